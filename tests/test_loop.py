@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ev_gym.measured import effects as fx
-from ev_gym.measured.inject import inject, periodic_load_w
+from ev_gym.measured.inject import inject, injection_base, periodic_load_w
 from ev_gym.measured.load import load_trip, shipped_trips
 from ev_gym.measured.loop import run_loop
 from ev_gym.measured.model import load_model
@@ -32,8 +32,6 @@ def test_summer_calibration_improves_holdout(summer):
         assert e["name"] in fx.BY_NAME and set(e["parameters"]) == set(e["uncertainty"])
 
 
-@pytest.mark.xfail(strict=True, reason="known: summer holdout SOC MAE rises 0.64 -> 0.79 % after calibration "
-                   "(battery_resistance x1.15 and the SOC channel pull differently on the holdout trips)")
 def test_summer_calibration_improves_holdout_soc(summer):
     assert summer["after"]["holdout"]["soc_mae_pct"] < summer["before"]["holdout"]["soc_mae_pct"]
 
@@ -63,18 +61,20 @@ def test_winter_energy_error_drops_70pct(winter):
         assert rep["after"][block]["energy_error_abs_mean_frac"] <= 0.3 * before
 
 
-@pytest.mark.xfail(strict=True, reason="known: 1 Hz power RMSE drops 31 % (fit) / 47 % (holdout); even with the "
-                   "MEASURED heater declared the replay RMSE is 1.8-3.7 kW per winter trip, so a 70 % drop is "
-                   "out of reach of this simulator's 1 Hz fidelity")
+@pytest.mark.xfail(strict=True, reason="known: 1 Hz power RMSE drops 30 % (fit) / 44 % (holdout). Bound: with the "
+                   "MEASURED heater declared (a perfect heater attribution) the summer model's winter RMSE is 2618 W "
+                   "(fit) / 2791 W (holdout), above the 70 % targets 1600 / 1288 W: beyond this simulator's 1 Hz "
+                   "fidelity on these trips")
 def test_winter_power_rmse_drops_70pct(winter):
     rep, _ = winter
     for block in ("fit", "holdout"):
         assert rep["after"][block]["power_rmse_w"] <= 0.3 * rep["before"][block]["power_rmse_w"]
 
 
-@pytest.mark.xfail(strict=True, reason="known: with the heater declared the summer-calibrated model still "
-                   "under-predicts winter trips by 1-2 kW (energy -9..-22 %); cabin_heating absorbs it: "
-                   "inferred/measured heater energy ~1.5")
+@pytest.mark.xfail(strict=True, reason="known: inferred/measured heater energy 1.61 (corr 0.51): with the heater "
+                   "declared the summer-calibrated model still under-predicts winter trips by 0.7-2 kW (~180 W + "
+                   "~80 W per m/s + less regen in a pooled regression: winter tyres/roads, cold regen limit), and "
+                   "cabin_heating, the only effect named, absorbs most of it")
 def test_winter_inferred_heater_energy_ratio(winter):
     rep, trips = winter
     inferred = np.concatenate([rep["_model"].aux_profile_w(t) for t in trips])
@@ -82,44 +82,52 @@ def test_winter_inferred_heater_energy_ratio(winter):
     assert 0.8 < inferred.sum() / measured.sum() < 1.25
 
 
-# Injection: the base is the model calibrated on the UNMODIFIED quiet trip (so its own residual is what
-# the loop already accounts for); each library effect is added with the library's own model (inject()).
+# Injection: the base is the loop's model of the UNMODIFIED trip plus every library effect fitted jointly on
+# it (inject.injection_base), so the injected effect is the only library-shaped structure left; each
+# effect is added with the library's own model (inject()) and written/re-read in the trip file format.
 INJECT = [
-    # auxiliary_load: tied with cabin_heating (3 parameters, dBIC 1.2 worse) until Occam's window
     pytest.param(QUIET, "auxiliary_load", {"power_w": 800.0}),
-    pytest.param(QUIET, "extra_mass", {"mass_kg": 200.0}, marks=pytest.mark.xfail(strict=True, reason=(
-        "known: named, but 154 kg recovered for 200 (23 % off); the base misses the real regen cap of the "
-        "data (see regen_limit), which, like less mass, reduces recovery in strong braking: with the cap "
-        "fitted (start-grid experiment, docs/calibration.md) 200.5 kg is recovered"))),
-    pytest.param(QUIET, "aero_drag", {"delta_cda_m2": 0.1}, marks=pytest.mark.xfail(strict=True, reason=(
-        "known: reported as a TIE drivetrain_efficiency/rolling_resistance on one trip, aero_drag not named"))),
+    pytest.param(QUIET, "extra_mass", {"mass_kg": 200.0}),
+    pytest.param(QUIET, "aero_drag", {"delta_cda_m2": 0.1}),
     pytest.param(QUIET, "rolling_resistance", {"delta_f": 0.003}),
     pytest.param(QUIET, "battery_resistance", {"scale": 1.5}),
     pytest.param(QUIET, "battery_capacity", {"scale": 0.8}),
-    pytest.param(QUIET, "drivetrain_efficiency", {"delta_eff_frac": -0.03}, marks=pytest.mark.xfail(
-        strict=True, reason="known: named first, but -0.087 recovered for -0.03 (extra_mass and aero_drag "
-        "named beside it share the signature)")),
-    pytest.param(QUIET, "cabin_heating", {"ua_w_per_k": 60.0, "warmup_j_per_k": 2e5, "tau_s": 300.0}),
-    pytest.param("TripA27", "air_conditioning", {"power_w": 500.0, "pulldown_w_per_k": 100.0},
-                 marks=pytest.mark.xfail(strict=True, reason="known: reported as a TIE cabin_heating/"
-                                         "rolling_resistance on hot TripA27; air_conditioning not named")),
+    pytest.param(QUIET, "drivetrain_efficiency", {"delta_eff_frac": -0.03}),
+    # HVAC effects describe an UNDECLARED load: the trip's measured heater / A/C channel is withheld (in
+    # the base run too), otherwise the effect is zero on it by definition (effects.cabin_heating_w).
+    pytest.param((QUIET, "heater"), "cabin_heating", {"ua_w_per_k": 60.0, "warmup_j_per_k": 2e5, "tau_s": 300.0}),
+    pytest.param(("TripA27", "aircon"), "air_conditioning", {"power_w": 500.0, "pulldown_w_per_k": 100.0},
+                 marks=pytest.mark.xfail(strict=True, reason="known: named auxiliary_load (~640 W): on one trip at "
+                                         "near-constant ambient the A/C is a constant plus a pull-down from the "
+                                         "start cabin temperature; the pull-down is not supported strongly enough, "
+                                         "and Occam's window prefers the 1-parameter constant")),
     pytest.param("TripB30", "regen_limit", {"charge_power_max_w": 10000.0},
-                 marks=pytest.mark.xfail(strict=True, reason="known: a 10 kW charge cap on cold TripB30 is not "
-                                         "named: the cap fit starts at 40 kW, above the trip's predicted peak "
-                                         "regen (22 kW), so it does not bind and its Jacobian is zero. A start "
-                                         "grid recovers 9.8 kW but also finds a real ~16 kW cap in the unmodified "
-                                         "quiet trip, which changes the bases (docs/calibration.md)")),
+                 marks=pytest.mark.xfail(strict=True, reason="known: a 10 kW charge cap on top of the real ~15 kW cap "
+                                         "of cold TripB30 is not named (dBIC above -10): it binds in only ~130 s "
+                                         "of the 921 s trip")),
 ]
 
 
 @pytest.fixture(scope="module")
 def quiet_bases(summer):
-    """Model calibrated on each unmodified injection trip (summer model as the starting point)."""
+    """Model calibrated by the loop on each unmodified injection trip (summer model as the start)."""
     out = {}
-    for name in {QUIET, "TripA27", "TripB30"}:
-        out[name] = run_loop([load_trip(name)], base=summer["_model"], progress=lambda s: None,
-                             thermal=False)["_model"]
+    for key in {QUIET, (QUIET, "heater"), ("TripA27", "aircon"), "TripB30"}:
+        out[key] = run_loop([_load(key)], base=summer["_model"], progress=lambda s: None,
+                            thermal=False)["_model"]
     return out
+
+
+@pytest.fixture(scope="module")
+def injection_bases(quiet_bases):
+    """Injection base: the loop's model plus every library effect fitted jointly on the unmodified trip
+    (inject.injection_base), so that the injected effect is the only library-shaped structure left."""
+    return {key: injection_base(_load(key), model) for key, model in quiet_bases.items()}
+
+
+def _load(key):
+    """A trip by name, or by (name, withheld channel)."""
+    return load_trip(key) if isinstance(key, str) else load_trip(key[0], withhold=[key[1]])
 
 
 def _magnitude_error(name, got, injected):
@@ -129,14 +137,14 @@ def _magnitude_error(name, got, injected):
     return abs(got - injected) / abs(ref)
 
 
-@pytest.mark.parametrize("trip_name,name,values", INJECT)
-def test_injected_effect_recovered(quiet_bases, trip_name, name, values, tmp_path):
+@pytest.mark.parametrize("trip_key,name,values", INJECT)
+def test_injected_effect_recovered(injection_bases, trip_key, name, values, tmp_path):
     from ev_gym.measured.load import write_trip
 
-    base = quiet_bases[trip_name]
-    trip = load_trip(trip_name)
+    base = injection_bases[trip_key]
+    trip = _load(trip_key)
     full = {**fx.get(name).null_values(), **values}
-    path = write_trip(inject(trip, base, [(name, full)]), tmp_path / f"{trip_name}_{name}.csv.gz")
+    path = write_trip(inject(trip, base, [(name, full)]), tmp_path / f"{trip.name}_{name}.csv.gz")
     rep = run_loop([load_trip(path)], base=base, progress=lambda s: None, thermal=False)
     assert rep["effects"] and rep["effects"][0]["name"] == name
     mag = fx.get(name).magnitude.name
@@ -148,14 +156,14 @@ def test_unmodified_quiet_trip_names_nothing(quiet_bases):
     assert rep["effects"] == [] and rep["ambiguous"] == []
 
 
-@pytest.mark.xfail(strict=True, reason="known failure: a 2 kW 120 s square-wave load is forced onto "
-                   "auxiliary_load (951 W); it is flagged as structured (excess 0.41), but no rule on the remaining "
-                   "structure or the explained share separates it from the real winter heater (winter fit trips: "
-                   "excess 5.0, explained 0.58; square wave: 0.41, 0.78)")
-def test_effect_outside_library_is_unexplained(quiet_bases):
+@pytest.mark.xfail(strict=True, reason="known failure: a 2 kW 120 s square-wave load (mean 1 kW) is forced onto "
+                   "auxiliary_load (1031 W) and the rest is not flagged as structured (excess 0.18 < 0.25): at 10 s "
+                   "blocks a 60 s on/off load is mostly its mean; no rule on the remaining structure or the explained "
+                   "share separates it from the real winter heater (winter fit trips: excess 5.0, explained 0.55)")
+def test_effect_outside_library_is_unexplained(injection_bases):
     trip = load_trip(QUIET)
-    mod = inject(trip, quiet_bases[QUIET], extra_load_w=periodic_load_w(trip, 2000.0))
-    rep = run_loop([mod], base=quiet_bases[QUIET], progress=lambda s: None, thermal=False)
+    mod = inject(trip, injection_bases[QUIET], extra_load_w=periodic_load_w(trip, 2000.0))
+    rep = run_loop([mod], base=injection_bases[QUIET], progress=lambda s: None, thermal=False)
     assert rep["effects"] == [] and rep["unexplained"]["structured"]
 
 

@@ -66,8 +66,11 @@ def _aux(cfg, trip, v):
 
 
 def cabin_heating_w(trip, ua_w_per_k, warmup_j_per_k, tau_s) -> np.ndarray:
-    """Heater electrical power (W): steady UA*(T_set - T_amb)+ plus a warm-up term
-    C*(T_set - T_cabin0)+/tau * exp(-t/tau) that brings the cabin from its start temperature."""
+    """UNDECLARED heater electrical power (W): steady UA*(T_set - T_amb)+ plus a warm-up term
+    C*(T_set - T_cabin0)+/tau * exp(-t/tau) that brings the cabin from its start temperature.
+    Zero on a trip that declares its measured heater channel: that load is already fed to the model."""
+    if trip.heater_power_w is not None:
+        return np.zeros(trip.n_steps)
     t = trip.time_s - trip.time_s[0]
     t_set = setpoint_c(trip)
     steady = ua_w_per_k * np.maximum(t_set - trip.ambient_temp_c, 0.0)
@@ -76,8 +79,11 @@ def cabin_heating_w(trip, ua_w_per_k, warmup_j_per_k, tau_s) -> np.ndarray:
 
 
 def aircon_w(trip, power_w, pulldown_w_per_k, tau_s) -> np.ndarray:
-    """A/C electrical power (W): steady `power_w` while the cabin is at or above... plus a pull-down term
-    pulldown*(T_cabin0 - T_set)+ * exp(-t/tau) from a hot start. Zero when ambient < 5 degC."""
+    """UNDECLARED A/C electrical power (W): steady `power_w` in warm weather plus a pull-down term
+    pulldown*(T_cabin0 - T_set)+ * exp(-t/tau) from a hot start. Zero when the mean ambient is below
+    5 degC, and on a trip that declares its measured A/C channel (that load is already fed to the model)."""
+    if trip.aircon_power_w is not None:
+        return np.zeros(trip.n_steps)
     t = trip.time_s - trip.time_s[0]
     active = float(np.mean(trip.ambient_temp_c) >= 5.0)
     pull = pulldown_w_per_k * max(cabin_start_temp_c(trip) - setpoint_c(trip), 0.0) * np.exp(-t / tau_s)

@@ -39,6 +39,18 @@ def _effect_entries(sel, prep, base, scales):
     return named, ambiguous
 
 
+# HVAC effects describe an UNDECLARED load: on a trip that declares the measured channel they are zero.
+DECLARED_BY = {"cabin_heating": "heater_power_w", "air_conditioning": "aircon_power_w"}
+
+
+def _active_candidates(names, trips) -> tuple[list[str], dict]:
+    """Drop the HVAC candidates whose measured channel every fit trip declares (they would be zero
+    there); returns (candidates, {skipped name: channel})."""
+    skipped = {n: DECLARED_BY[n] for n in names
+               if n in DECLARED_BY and all(getattr(t, DECLARED_BY[n]) is not None for t in trips)}
+    return [n for n in names if n not in skipped], skipped
+
+
 def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=None,
              criteria: Criteria | None = None, thermal: bool = True, progress=print) -> dict:
     """Run the loop; returns the JSON-ready report dict plus '_model' (CalibratedModel) and '_replays'.
@@ -46,8 +58,10 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
     thermal: also fit the lumped battery thermal model (heat capacity, UA) on the fit trips that have a
     battery temperature channel and fold it into the model (report block "battery_temperature")."""
     t0 = time.perf_counter()
-    candidates = list(candidates or [e.name for e in fx.LIBRARY])
     prep, hold = Prepared(fit_trips), Prepared(holdout_trips)
+    candidates, skipped = _active_candidates(candidates or [e.name for e in fx.LIBRARY], prep.trips)
+    if skipped:
+        progress(f"not candidates (their measured channel is declared on every fit trip): {sorted(skipped)}")
     progress(f"replaying {len(prep.trips)} fit + {len(hold.trips)} holdout trips")
     before_fit, before_hold = prep.replays(base), hold.replays(base) if hold.trips else []
     scales = estimate_scales(before_fit)
@@ -85,6 +99,7 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
         },
         "battery_temperature": thermal_block,
         "selection": {"criteria": dataclasses.asdict(criteria or Criteria()), "scales": scales.to_dict(),
+                      "candidates": candidates, "skipped_declared": skipped,
                       "sse_start": sel["sse_start"], "sse_end": sel["sse_end"], "n": sel["n"],
                       "n_eff_start": sel["n_eff_start"], "steps": sel["steps"]},
         "trips": {"fit": [t.name for t in prep.trips], "holdout": [t.name for t in hold.trips],
