@@ -6,8 +6,25 @@ import dataclasses
 
 import numpy as np
 
+from ev_gym.measured import effects as fx
 from ev_gym.measured.model import CalibratedModel
-from ev_gym.measured.selection import Prepared
+from ev_gym.measured.selection import Prepared, fit
+
+
+def injection_base(trip, model: CalibratedModel) -> CalibratedModel:
+    """The base for injection tests: `model` plus EVERY applicable library effect fitted jointly on the
+    unmodified `trip` (no selection; HVAC effects whose channel the trip declares are left out).
+
+    A selection-gated base leaves the trip's sub-threshold, library-shaped structure in the residual (on
+    TripA22 a constant +260 W that only enters together with aero_drag -0.05 m^2), and the loop run on the
+    injected trip then sizes injected + hidden. On this base the injected effect is the only library-shaped
+    structure left; the rest is the real trip's residual (driving dynamics, noise)."""
+    from ev_gym.measured.loop import _active_candidates
+    from ev_gym.measured.residuals import estimate_scales
+
+    prep = Prepared([trip])
+    names, _ = _active_candidates([e.name for e in fx.LIBRARY], prep.trips)
+    return fit(prep, model, names, estimate_scales(prep.replays(model))).model
 
 
 def periodic_load_w(trip, amplitude_w: float, period_s: float = 120.0) -> np.ndarray:

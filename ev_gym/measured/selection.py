@@ -111,6 +111,21 @@ def _values(names, x, free):
     return vals
 
 
+# A cap that does not bind has a zero Jacobian: least squares started above the trip's peak never moves.
+# Such parameters start at the best point of a geometric grid over their range (W).
+CAP_START_GRID = {"charge_power_max_w": tuple(float(c) for c in np.geomspace(4e3, 64e3, 9))}
+
+
+def _best_start(fun, x0, i, grid) -> float:
+    """Grid value of coordinate i (others at x0) with the lowest SSE."""
+    def sse(c):
+        x = np.array(x0, dtype=float)
+        x[i] = c
+        r = fun(x)
+        return float(r @ r)
+    return min(grid, key=sse)
+
+
 def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=None) -> Fit:
     """Least-squares fit of the free parameters of effects `names` on top of `model`.
 
@@ -123,8 +138,6 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
         start = (init or {}).get(n, {}).get(p.name)
         if start is None:
             start = p.null if p.lower <= p.null <= p.upper else p.lower + 0.5 * (p.upper - p.lower)
-            if p.name == "charge_power_max_w":
-                start = 40e3
             if fx.get(n).kind == "aux" and p is fx.get(n).magnitude:
                 start = p.scale
         x0.append(start / p.scale)
@@ -135,6 +148,10 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
     def fun(x):
         vals = _values(names, x, free)
         return vector(prep.replays(model, list(vals.items())), scales)
+
+    for i, (n, p) in enumerate(free):
+        if p.name in CAP_START_GRID and (init or {}).get(n, {}).get(p.name) is None:
+            x0[i] = _best_start(fun, x0, i, [c / p.scale for c in CAP_START_GRID[p.name]])
 
     res = least_squares(fun, x0, bounds=(lo, hi), diff_step=1e-3, x_scale=1.0, max_nfev=80)
     vals = _values(names, res.x, free)
