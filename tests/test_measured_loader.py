@@ -216,3 +216,48 @@ def test_grade_source_accelerometer_or_elevation(tmp_path):
     assert t3.grade_source == "elevation" and "rejected" in t3.grade_info["fallback"]
     df = df.drop(columns=["elevation_m", "accel_mps2"])
     assert load_trip(_write(tmp_path, df, "T4.csv")).grade_source == "none"
+
+
+def _noisy_frame(n=1200, dt=0.1, seed=0):
+    df = _frame(n, dt)
+    rng = np.random.default_rng(seed)
+    df["battery_current_a"] = 30 + rng.normal(0, 2, n)      # a real current is never a straight line
+    df["battery_voltage_v"] = 380 - 0.05 * df["battery_current_a"]
+    return df
+
+
+def _fill_straight(df, a, b):
+    """Overwrite rows a..b (inclusive) of speed, current, voltage by straight lines between rows a and b."""
+    for col in ("speed_mps", "battery_current_a", "battery_voltage_v"):
+        df.loc[a:b, col] = np.linspace(df.loc[a, col], df.loc[b, col], b - a + 1)
+    return df
+
+
+def test_interpolated_segment_near_start_cut_and_reported(tmp_path):
+    df = _fill_straight(_noisy_frame(n=2400), 100, 400)  # 30 s of linear fill after 10 s of data, 240 s in all
+    trip = load_trip(_write(tmp_path, df))
+    rep = [r for r in trip.repairs if "interpolated" in r.action]
+    assert len(rep) == 1 and rep[0].rows == ((0, 401),) and "100-401" in rep[0].action
+    assert trip.duration_s == pytest.approx(200.0)        # rows 401..2399 at 10 Hz (199.9 s) -> 200 bins of 1 s
+
+
+def test_no_interpolated_segment_in_measured_noise(tmp_path):
+    trip = load_trip(_write(tmp_path, _noisy_frame()))
+    assert not [r for r in trip.repairs if "interpolated" in r.action]
+
+
+def test_interpolated_segment_in_the_middle_is_error(tmp_path):
+    df = _fill_straight(_noisy_frame(), 400, 800)        # cutting it would cost > 25 % of the 1200 rows
+    with pytest.raises(DataError, match="interpolated"):
+        load_trip(_write(tmp_path, df))
+
+
+def test_shipped_tripb02_has_its_logger_dropout_cut():
+    """TUM TripB02 rows 649-1992 (10 Hz): speed, current, voltage and the heater channel ramp linearly (the
+    heater to a physically impossible 40 kW); the shipped 1 Hz file starts after it and says so."""
+    trip = load_trip("TripB02")
+    assert any("interpolated" in r.action for r in trip.repairs)
+    assert trip.heater_power_w.max() < 7000.0             # the i3's HV heater saturates near 6 kW
+    if (SHARED / "TripB02.csv.gz").exists():
+        raw = load_trip(SHARED / "TripB02.csv.gz")
+        assert [r.rows for r in raw.repairs if "interpolated" in r.action] == [((0, 1992),)]

@@ -10,7 +10,7 @@ from ev_gym.errors import DataError
 from ev_gym.measured.schema import read_schema, write_schema
 from ev_gym.measured.trip import GRADE_WINDOW_M, Trip, TripMeta, trip_from_frame
 from ev_gym.measured.tum import read_overview, read_tum_raw
-from ev_gym.measured.validate import Limits
+from ev_gym.measured.validate import Limits, Repair
 
 TUM_CITATION = ("Steinstraeter, Buberger, Trifonov, 'Battery and Heating Data in Real Driving Cycles', "
                 "IEEE DataPort 2020, doi:10.21227/6jr9-5235")
@@ -72,6 +72,7 @@ def load_trip(name_or_path: str | Path, *, dt_s: float = 1.0, withhold=(), limit
     """Load, validate, repair and resample a trip to `dt_s` (s). `withhold`: channel names to drop."""
     path = resolve(name_or_path)
     name = path.name.split(".")[0]
+    earlier: tuple = ()   # repairs recorded in a schema file's header (made when it was written)
     if path.suffix != ".parquet" and _is_tum(path):
         frame = read_tum_raw(path)
         meta, source = tum_meta(path, name), f"{path.name} ({TUM_CITATION})"
@@ -81,8 +82,10 @@ def load_trip(name_or_path: str | Path, *, dt_s: float = 1.0, withhold=(), limit
         fields = set(TripMeta.__dataclass_fields__)
         meta = TripMeta(**{k: v for k, v in header.get("meta", {}).items() if k in fields})
         source = header.get("source", path.name)
+        earlier = tuple(Repair(column=r["column"], rows=tuple(tuple(x) for x in r["rows"]), action=r["action"])
+                        for r in header.get("repairs", []))
     trip = trip_from_frame(frame, name=name, source=source, meta=meta, dt_s=dt_s, limits=limits,
-                           grade_window_m=grade_window_m)
+                           grade_window_m=grade_window_m, repairs=earlier)
     return trip.withhold(withhold) if withhold else trip
 
 

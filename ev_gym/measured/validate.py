@@ -8,6 +8,9 @@ Policy (defaults in `Limits`):
   `max_trim_frac` of the trip); inside the trip, runs up to `max_nan_run_s` are linearly
   interpolated (repair); longer runs -> error for a required channel, the channel is dropped for an
   optional one (repair); an all-NaN optional channel is dropped (repair);
+- interpolated segments (a logger dropout the source file filled by straight lines: speed, battery current
+  and voltage all exactly linear for >= `max_interpolated_s`) are not measurements: the trip is cut to its
+  longest part without such a segment (repair; error if that removes more than `max_trim_frac`);
 - impossible values -> error: SOC outside 0..1, speed < -`max_negative_speed_mps`, voltage <= 0,
   temperatures outside `temp_range_c`; small negative speed / heater / A/C power -> clipped to 0 (repair).
 """
@@ -52,6 +55,7 @@ class Limits:
     temp_range_c: tuple[float, float] = (-50.0, 80.0)
     voltage_range_v: tuple[float, float] = (1.0, 1000.0)
     current_abs_max_a: float = 2000.0
+    max_interpolated_s: float = 10.0   # straight-line runs at least this long are synthetic, s
 
 
 TEMP_COLUMNS = ("ambient_temp_c", "battery_temp_c", "battery_temp_max_c", "cabin_temp_c")
@@ -162,8 +166,51 @@ def validate(df: pd.DataFrame, *, file: str, limits: Limits | None = None):
         repairs.append(Repair(column=col, rows=tuple((int(src[a]), int(src[b - 1]) + 1) for a, b in rr),
                               action="NaN filled by linear interpolation in time (edge: nearest value)"))
 
-    _check_values(df, file, lim, repairs, src)
+    df = _cut_interpolated(df, file, lim, repairs)
+    _check_values(df, file, lim, repairs, df["source_row"].to_numpy())
     return df, repairs
+
+
+LINEAR_CHANNELS = ("speed_mps", "battery_current_a", "battery_voltage_v")
+
+
+def interpolated_runs(df: pd.DataFrame, min_s: float) -> list[tuple[int, int]]:
+    """[start, stop) row ranges of at least `min_s` where speed, current and voltage all lie on straight
+    lines (|second difference| <= 1e-3 max(|x|, 1), which admits the file's rounding) and each of them
+    changes over the run (a standstill is not a ramp): linear fill, not data."""
+    x = df[list(LINEAR_CHANNELS)].to_numpy(dtype=float)
+    t = df["time_s"].to_numpy(dtype=float)
+    if len(x) < 3:
+        return []
+    d2 = np.abs(np.diff(x, 2, axis=0))
+    straight = np.all(d2 <= 1e-3 * np.maximum(np.abs(x[1:-1]), 1.0), axis=1)
+    out = []
+    for a, b in runs(straight):
+        lo, hi = a, b + 2                      # second difference i spans rows i..i+2
+        if t[hi - 1] - t[lo] >= min_s and np.all(np.abs(x[hi - 1] - x[lo]) > 0):
+            out.append((lo, hi))
+    return out
+
+
+def _cut_interpolated(df, file, lim, repairs):
+    bad = interpolated_runs(df, lim.max_interpolated_s)
+    if not bad:
+        return df
+    src = df["source_row"].to_numpy()
+    edges = [0, *[e for a, b in bad for e in (a, b)], len(df)]
+    keep = max(((edges[i], edges[i + 1]) for i in range(0, len(edges), 2)), key=lambda r: r[1] - r[0])
+    removed = len(df) - (keep[1] - keep[0])
+    if removed > lim.max_trim_frac * len(df):
+        raise _err(f"linearly interpolated segment(s) (>= {lim.max_interpolated_s} s, speed, current and voltage "
+                   f"on straight lines) would remove {removed} of {len(df)} rows", file, ",".join(LINEAR_CHANNELS),
+                   [(int(src[a]), int(src[b - 1]) + 1) for a, b in bad])
+    cut = tuple(r for r in ((int(src[0]), int(src[keep[0] - 1]) + 1) if keep[0] else None,
+                            (int(src[keep[1]]), int(src[-1]) + 1) if keep[1] < len(df) else None) if r)
+    spans = ", ".join(f"{int(src[a])}-{int(src[b - 1]) + 1}" for a, b in bad)
+    repairs.append(Repair(column=",".join(LINEAR_CHANNELS), rows=cut,
+                          action=f"trip cut to its longest part without linearly interpolated segments "
+                                 f"(rows {spans}: logger dropout filled with straight lines in the source)"))
+    return df.iloc[keep[0]:keep[1]].reset_index(drop=True)
 
 
 def _check_values(df, file, lim, repairs, src):
