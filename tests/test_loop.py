@@ -36,13 +36,19 @@ def test_summer_calibration_improves_holdout_soc(summer):
     assert summer["after"]["holdout"]["soc_mae_pct"] < summer["before"]["holdout"]["soc_mae_pct"]
 
 
+def _heater_series(rep, trips):
+    """Inferred (the model's cabin_heating effects) and measured heater power over `trips`, W."""
+    inferred = np.concatenate([rep["_model"].aux_profile_w(t, ("cabin_heating",)) for t in trips])
+    measured = np.concatenate([t.extras["heater_power_measured_w"] for t in trips])
+    return inferred, measured
+
+
 def test_winter_heater_withheld_is_named_cabin_heating(winter):
     rep, trips = winter
     assert rep["effects"] and rep["effects"][0]["name"] == "cabin_heating"
-    model = rep["_model"]
-    inferred = np.concatenate([model.aux_profile_w(t) for t in trips])
-    measured = np.concatenate([t.extras["heater_power_measured_w"] for t in trips])
-    assert np.corrcoef(inferred, measured)[0, 1] > 0.5
+    inferred, measured = _heater_series(rep, trips)
+    assert np.corrcoef(inferred, measured)[0, 1] > 0.7
+    assert rep["heater_check"]["fit"]["correlation"] > 0.7 and rep["heater_check"]["holdout"]["correlation"] > 0.7
     th = rep["battery_temperature"]        # lumped thermal model fitted on the winter fit trips
     assert th["rmse_after_k"] < th["rmse_before_k"]
 
@@ -61,24 +67,28 @@ def test_winter_energy_error_drops_70pct(winter):
         assert rep["after"][block]["energy_error_abs_mean_frac"] <= 0.3 * before
 
 
-@pytest.mark.xfail(strict=True, reason="known: 1 Hz power RMSE drops 30 % (fit) / 44 % (holdout). Bound: with the "
-                   "MEASURED heater declared (a perfect heater attribution) the summer model's winter RMSE is 2618 W "
-                   "(fit) / 2791 W (holdout), above the 70 % targets 1600 / 1288 W: beyond this simulator's 1 Hz "
-                   "fidelity on these trips")
+def test_winter_power_rmse_at_oracle(winter):
+    """The attributed heater is as good, in 1 Hz power RMSE, as declaring the measured heater channel."""
+    rep, _ = winter
+    for block in ("fit", "holdout"):
+        oracle = rep["heater_check"][block]["power_rmse_with_measured_hvac_w"]
+        assert rep["after"][block]["power_rmse_w"] <= 1.05 * oracle
+        assert rep["after"][block]["power_rmse_w"] <= 0.6 * rep["before"][block]["power_rmse_w"]
+
+
+@pytest.mark.xfail(strict=True, reason="known: 1 Hz power RMSE drops 53 % (fit) / 44 % (holdout). Bound: the "
+                   "calibrated model with its cabin_heating replaced by the MEASURED heater (a perfect attribution) "
+                   "reaches 1793 W (fit) / 2441 W (holdout), above the 70 % targets 1140 / 1288 W: the rest is this "
+                   "simulator's 1 Hz fidelity (driving dynamics), not the heater (test_winter_power_rmse_at_oracle)")
 def test_winter_power_rmse_drops_70pct(winter):
     rep, _ = winter
     for block in ("fit", "holdout"):
         assert rep["after"][block]["power_rmse_w"] <= 0.3 * rep["before"][block]["power_rmse_w"]
 
 
-@pytest.mark.xfail(strict=True, reason="known: inferred/measured heater energy 1.61 (corr 0.51): with the heater "
-                   "declared the summer-calibrated model still under-predicts winter trips by 0.7-2 kW (~180 W + "
-                   "~80 W per m/s + less regen in a pooled regression: winter tyres/roads, cold regen limit), and "
-                   "cabin_heating, the only effect named, absorbs most of it")
 def test_winter_inferred_heater_energy_ratio(winter):
     rep, trips = winter
-    inferred = np.concatenate([rep["_model"].aux_profile_w(t) for t in trips])
-    measured = np.concatenate([t.extras["heater_power_measured_w"] for t in trips])
+    inferred, measured = _heater_series(rep, trips)
     assert 0.8 < inferred.sum() / measured.sum() < 1.25
 
 

@@ -65,17 +65,23 @@ def _aux(cfg, trip, v):
     return cfg, np.full(trip.n_steps, v["power_w"])
 
 
-def cabin_heating_w(trip, ua_w_per_k, warmup_j_per_k, tau_s) -> np.ndarray:
+# Rated electrical power of the BMW i3's high-voltage PTC coolant heater (5.5 kW): a heater request above
+# it is delivered at this power. A fixed shape parameter of cabin_heating (`max_power_w`).
+HEATER_MAX_POWER_W = 5500.0
+
+
+def cabin_heating_w(trip, ua_w_per_k, warmup_j_per_k, tau_s, max_power_w=HEATER_MAX_POWER_W) -> np.ndarray:
     """UNDECLARED heater electrical power (W): steady UA*(T_set - T_amb)+ plus a warm-up term
-    C*(T_set - T_cabin0)+/tau * exp(-t/tau) that brings the cabin from its start temperature.
-    Zero on a trip that declares its measured heater channel: that load is already fed to the model."""
+    C*(T_set - T_cabin0)+/tau * exp(-t/tau) that brings the cabin from its start temperature, limited to
+    the heater's `max_power_w`. Zero on a trip that declares its measured heater channel: that load is
+    already fed to the model."""
     if trip.heater_power_w is not None:
         return np.zeros(trip.n_steps)
     t = trip.time_s - trip.time_s[0]
     t_set = setpoint_c(trip)
     steady = ua_w_per_k * np.maximum(t_set - trip.ambient_temp_c, 0.0)
     warm = warmup_j_per_k * max(t_set - cabin_start_temp_c(trip), 0.0) / tau_s * np.exp(-t / tau_s)
-    return steady + warm
+    return np.minimum(steady + warm, max_power_w)
 
 
 def aircon_w(trip, power_w, pulldown_w_per_k, tau_s) -> np.ndarray:
@@ -91,7 +97,8 @@ def aircon_w(trip, power_w, pulldown_w_per_k, tau_s) -> np.ndarray:
 
 
 def _heating(cfg, trip, v):
-    return cfg, cabin_heating_w(trip, v["ua_w_per_k"], v["warmup_j_per_k"], v["tau_s"])
+    return cfg, cabin_heating_w(trip, v["ua_w_per_k"], v["warmup_j_per_k"], v["tau_s"],
+                                v.get("max_power_w", HEATER_MAX_POWER_W))
 
 
 def _aircon(cfg, trip, v):
@@ -137,8 +144,11 @@ LIBRARY: tuple[Effect, ...] = (
     Effect(name="cabin_heating", kind="aux", apply=_heating,
            params=(Param(name="ua_w_per_k", null=0.0, lower=0.0, upper=400.0, scale=50.0),
                    Param(name="warmup_j_per_k", null=0.0, lower=0.0, upper=2e6, scale=1e5),
-                   Param(name="tau_s", null=300.0, lower=60.0, upper=3000.0, scale=300.0)),
-           signature="offset growing with (set-point - ambient), plus a decaying warm-up from a cold cabin"),
+                   Param(name="tau_s", null=300.0, lower=60.0, upper=3000.0, scale=300.0),
+                   Param(name="max_power_w", null=HEATER_MAX_POWER_W, lower=1000.0, upper=20000.0, scale=1000.0,
+                         fixed=True)),
+           signature="offset growing with (set-point - ambient), plus a decaying warm-up from a cold cabin "
+                     "(limited to the heater's rated power)"),
     Effect(name="air_conditioning", kind="aux", apply=_aircon,
            params=(Param(name="power_w", null=0.0, lower=0.0, upper=4000.0, scale=300.0),
                    Param(name="pulldown_w_per_k", null=0.0, lower=0.0, upper=1000.0, scale=50.0),

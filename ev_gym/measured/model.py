@@ -30,12 +30,14 @@ class CalibratedModel:
         return CalibratedModel(config=self.config,
                                aux_effects=(*self.aux_effects, (name, tuple(values.items()))))
 
-    def aux_profile_w(self, trip) -> np.ndarray:
-        """Sum of the aux effects' loads on this trip (W, per sample)."""
+    def aux_profile_w(self, trip, names=None) -> np.ndarray:
+        """Sum of the aux effects' loads on this trip (W, per sample); only effects in `names` if given
+        (e.g. ("cabin_heating",): the heater power the model infers)."""
         total = np.zeros(trip.n_steps)
         for name, values in self.aux_effects:
-            _, load = fx.get(name).apply(self.config, trip, dict(values))
-            total += load
+            if names is None or name in names:
+                _, load = fx.get(name).apply(self.config, trip, dict(values))
+                total += load
         return total
 
     def to_dict(self) -> dict:

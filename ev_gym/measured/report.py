@@ -36,7 +36,7 @@ def _plots(rep, plots_dir: Path) -> list[str]:
             fig, ax = plt.subplots(figsize=(9, 3.5))
             off = 0.0
             for t in trips[:6]:
-                inferred = model.aux_profile_w(t)
+                inferred = model.aux_profile_w(t, ("cabin_heating",))
                 meas = t.extras.get("heater_power_measured_w")
                 tt = (t.time_s + off) / 60
                 ax.plot(tt, inferred / 1000, "C0", lw=1)
