@@ -106,15 +106,18 @@ INJECT = [
     # HVAC effects describe an UNDECLARED load: the trip's measured heater / A/C channel is withheld (in
     # the base run too), otherwise the effect is zero on it by definition (effects.cabin_heating_w).
     pytest.param((QUIET, "heater"), "cabin_heating", {"ua_w_per_k": 60.0, "warmup_j_per_k": 2e5, "tau_s": 300.0}),
+    pytest.param(QUIET, "regen_limit", {"charge_power_max_w": 10000.0}),
+    # A/C on the summer trip with the hottest cabin start (32.7 degC, 7.7 K above the set-point): the only
+    # one where its pull-down differs from a constant; on TripA22 the A/C IS a constant (= auxiliary_load).
     pytest.param(("TripA27", "aircon"), "air_conditioning", {"power_w": 500.0, "pulldown_w_per_k": 100.0},
-                 marks=pytest.mark.xfail(strict=True, reason="known: named auxiliary_load (~640 W): on one trip at "
-                                         "near-constant ambient the A/C is a constant plus a pull-down from the "
-                                         "start cabin temperature; the pull-down is not supported strongly enough, "
-                                         "and Occam's window prefers the 1-parameter constant")),
+                 marks=pytest.mark.xfail(strict=True, reason="known: named auxiliary_load 637 W (dBIC -67.4 vs "
+                                         "air_conditioning -64.3): the pull-down's ~230 kJ in the first minutes "
+                                         "buys less than the BIC cost of its parameter on one trip")),
+    # the same cap on a cold winter trip with few strong-regen events: the evidence stays below the bar
     pytest.param("TripB30", "regen_limit", {"charge_power_max_w": 10000.0},
-                 marks=pytest.mark.xfail(strict=True, reason="known: a 10 kW charge cap on top of the real ~15 kW cap "
-                                         "of cold TripB30 is not named (dBIC above -10): it binds in only ~130 s "
-                                         "of the 921 s trip")),
+                 marks=pytest.mark.xfail(strict=True, reason="known: regen_limit is the best candidate (10.9 kW, "
+                                         "9 % off) but dBIC -7.8 misses the -10 bar: on top of TripB30's own "
+                                         "~15 kW cap a 10 kW cap changes only 90 kJ of the 921 s trip")),
 ]
 
 
@@ -166,15 +169,13 @@ def test_unmodified_quiet_trip_names_nothing(quiet_bases):
     assert rep["effects"] == [] and rep["ambiguous"] == []
 
 
-@pytest.mark.xfail(strict=True, reason="known failure: a 2 kW 120 s square-wave load (mean 1 kW) is forced onto "
-                   "auxiliary_load (1031 W) and the rest is not flagged as structured (excess 0.18 < 0.25): at 10 s "
-                   "blocks a 60 s on/off load is mostly its mean; no rule on the remaining structure or the explained "
-                   "share separates it from the real winter heater (winter fit trips: excess 5.0, explained 0.55)")
 def test_effect_outside_library_is_unexplained(injection_bases):
     trip = load_trip(QUIET)
     mod = inject(trip, injection_bases[QUIET], extra_load_w=periodic_load_w(trip, 2000.0))
     rep = run_loop([mod], base=injection_bases[QUIET], progress=lambda s: None, thermal=False)
     assert rep["effects"] == [] and rep["unexplained"]["structured"]
+    line = rep["unexplained"]["periodic"][0]
+    assert line["trip"] == QUIET and abs(line["period_s"] - 120.0) < 10.0
 
 
 def test_outside_library_load_leaves_structure_flagged(quiet_bases):

@@ -78,9 +78,14 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
     progress("re-running with the calibrated model")
     after_fit, after_hold = prep.replays(model), hold.replays(model) if hold.trips else []
     if sel["structured"]:
-        note = ("residual left above the noise floor that no candidate explains"
-                + (f"; partial candidates {sel['partial']} explain only {sel['explained_frac']:.0%} of the "
-                   "structured residual and are not named" if sel["partial"] else ""))
+        per = sel["periodic"]
+        note = "residual left above the noise floor that no candidate explains"
+        if per:
+            note += (f"; a periodic load the library has no model for (~{per[0]['period_s']:.0f} s on "
+                     f"{per[0]['trip']}, p {per[0]['p_value']:.1g})")
+        if sel["partial"]:
+            note += (f"; candidates {sel['partial']} fit only part of it (explained share "
+                     f"{sel['explained_frac']:.0%}) and are not named")
     else:
         note = "residual at the noise floor"
     report = {
@@ -93,6 +98,7 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
             "structured_excess_frac": sel["structured_excess_frac"],
             "explained_frac": sel["explained_frac"],
             "partial_candidates": sel["partial"],
+            "periodic": sel["periodic"],
             "note": note,
             "residual_structure_before": structure(before_fit, prep.trips),
             "residual_structure_after": structure(after_fit, prep.trips),

@@ -172,3 +172,39 @@ def structure(reps, trips) -> dict:
         x = np.concatenate(v)
         out["corr"][k] = float(np.corrcoef(x, y)[0, 1]) if np.std(x) > 0 and np.std(y) > 0 else 0.0
     return out
+
+
+PERIODIC_BAND_S = (20.0, 300.0)   # periods searched for a line: the 10 s blocks resolve them, drifts excluded
+PERIODIC_HALF_BINS = 16           # local continuum: mean of the periodogram over +-16 bins, the centre +-1 left out
+
+
+def periodic_line(residual_w: np.ndarray, dt_s: float, band_s=PERIODIC_BAND_S) -> dict:
+    """Strongest spectral line of a power residual (W, per step) against its local continuum.
+
+    Periodogram I(f) of the mean-removed residual; continuum S(f) = mean of I over the n bins 2..h away on
+    either side (h = PERIODIC_HALF_BINS, fewer at the low edge, never the DC bin; the centre +-1 left out so
+    a line's leakage does not raise its own continuum). For a locally flat spectrum r = I/S ~ F(2, 2n):
+    P(r > x) = (1 + x/n)^-n; the most significant of the band's M bins has p = 1 - (1 - P_min)^M (exact
+    for white noise). A periodic load (an
+    on/off cycle) gives a line far above the continuum of driving dynamics. Returns {"ratio", "period_s",
+    "p_value", "n_freq"}."""
+    x = np.asarray(residual_w, dtype=float)
+    x = x - x.mean()
+    f = np.fft.rfftfreq(x.size, d=dt_s)
+    band = (f >= 1.0 / band_s[1]) & (f <= 1.0 / band_s[0])
+    h = PERIODIC_HALF_BINS
+    idx = np.flatnonzero(band)
+    if idx.size == 0 or f.size < 2 * h:
+        return {"ratio": 0.0, "period_s": None, "p_value": 1.0, "n_freq": 0}
+    spec = np.abs(np.fft.rfft(x)) ** 2
+    best_p, best = 2.0, (0.0, 0)
+    for i in idx:   # continuum bins i-h..i-2 and i+2..i+h, within 1..len-1 (never the DC bin)
+        neigh = np.r_[spec[max(1, i - h):max(1, i - 1)], spec[i + 2:min(f.size, i + h + 1)]]
+        n = neigh.size
+        r = spec[i] / max(float(neigh.mean()), 1e-300)
+        p_one = (1.0 + r / n) ** (-n)
+        if p_one < best_p:
+            best_p, best = p_one, (r, i)
+    ratio, k = best
+    p = float(-np.expm1(idx.size * np.log1p(-best_p)))
+    return {"ratio": float(ratio), "period_s": float(1.0 / f[k]), "p_value": p, "n_freq": int(idx.size)}

@@ -24,6 +24,10 @@ Adequacy ("not in the library", optional, off by default): the named set must ex
 `min_explained_frac` of the STRUCTURED excess of the starting residual, SSE_0 - n_eff. If it does not, nothing is
 named: the candidates are listed as partial explanations and the residual is reported as unexplained
 structure. After selection the residual is reported as structured when (SSE - n)/n > structured_frac.
+Periodic structure (`periodic_p`): a spectral line in a fit trip's 1 Hz power residual (periods 20-300 s,
+`residuals.periodic_line`) with p < periodic_p that is there before selection AND still there after it is
+a load the library has no model for (an on/off cycle): the named set only fits its mean, so it is listed as
+partial, nothing is named, and the residual is reported as structured.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ from scipy.optimize import least_squares
 from ev_gym.measured import effects as fx
 from ev_gym.measured.model import CalibratedModel
 from ev_gym.measured.replay import replay
-from ev_gym.measured.residuals import Scales, noise_n, vector
+from ev_gym.measured.residuals import Scales, noise_n, periodic_line, vector
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -52,6 +56,10 @@ class Criteria:
     # dynamics): a threshold that refuses the square wave refuses the heater first. See docs/calibration.md.
     min_explained_frac: float = 0.0
     structured_frac: float = 0.25
+    # Periodic line left by the named set (p-value per trip, over the band's frequencies). The shipped real
+    # trips after calibration: smallest p 0.13 (summer) / 0.21 (winter); a 2 kW 120 s on/off load on
+    # TripA22: p 7e-13.
+    periodic_p: float = 1e-6
     # Occam's window within a tie: a tied candidate is dropped when a candidate with fewer free parameters
     # has a dBIC at least as low; if one candidate is left it is named. Equal-k ties stay ambiguous.
     occam: bool = True
@@ -251,9 +259,22 @@ def select(prep: Prepared, model: CalibratedModel, scales: Scales, candidates, *
         if progress:
             progress(f"  named set explains only {explained:.0%} of the structured residual: "
                      f"nothing named (partial: {partial})")
+    lines_start = [periodic_line(r.residual("battery_power_w"), t.dt_s) for r, t in zip(reps0, prep.trips,
+                                                                                         strict=True)]
+    reps_end = prep.replays(joint.model) if joint is not None else reps0
+    lines_end = [periodic_line(r.residual("battery_power_w"), t.dt_s) for r, t in zip(reps_end, prep.trips,
+                                                                                       strict=True)]
+    periodic = [{"trip": t.name, **b} for t, a, b in zip(prep.trips, lines_start, lines_end, strict=True)
+                if a["p_value"] < crit.periodic_p and b["p_value"] < crit.periodic_p]
+    if periodic and chosen:
+        partial, chosen = [*partial, *chosen], []
+        if progress:
+            progress(f"  periodic structure the library does not model ({periodic[0]['trip']}: "
+                     f"{periodic[0]['period_s']:.0f} s, p {periodic[0]['p_value']:.1g}): nothing named "
+                     f"(partial: {partial})")
     sse_end = sse_cur
     return {"chosen": chosen, "ambiguous": ambiguous, "partial": partial, "fit": joint,
             "sse_start": sse0, "sse_end": sse_end, "n": n, "n_eff_start": n,
             "explained_frac": explained, "steps": steps,
-            "structured_excess_frac": float((sse_end - n) / n),
-            "structured": bool((sse_end - n) / n > crit.structured_frac)}
+            "structured_excess_frac": float((sse_end - n) / n), "periodic": periodic,
+            "structured": bool((sse_end - n) / n > crit.structured_frac or periodic)}
