@@ -13,6 +13,7 @@ COMMANDS = {
     "fit-cell": ("fit_cell", "fit battery cell tables from measured cell tests"),
     "replay": ("replay", "replay a measured trip through the model"),
     "loop": ("loop", "calibrate on measured trips: residual -> named effects -> fit -> before/after"),
+    "mass-check": ("mass_check", "extra_mass fitted per trip: trips with a declared extra load vs without"),
     "benchmark": ("benchmark", "baseline vs learned policies across cycles and temperatures"),
 }
 

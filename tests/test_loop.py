@@ -183,3 +183,26 @@ def test_outside_library_load_leaves_structure_flagged(quiet_bases):
     mod = inject(trip, quiet_bases[QUIET], extra_load_w=periodic_load_w(trip, 2000.0))
     rep = run_loop([mod], base=quiet_bases[QUIET], progress=lambda s: None, thermal=False)
     assert rep["unexplained"]["structured"]
+
+
+def test_extra_mass_on_trips_with_declared_passengers(winter):
+    """Overview notes '+60/+70/+80 kg' on B22-B25. Forced extra_mass fits on the winter-calibrated model
+    (measured HVAC declared): un-noted trips show no mass bias, and the noted-minus-un-noted difference is
+    positive and consistent with the declared mean (its 95 % Welch CI excludes 0 and contains it)."""
+    from ev_gym.measured.mass import mass_check
+
+    res = mass_check([load_trip(n) for n in WINTER], base=winter[0]["_model"])
+    assert res["noted"]["n"] == 4 and res["unnoted"]["n"] == 10
+    assert abs(res["unnoted"]["mean_kg"]) <= 50.0
+    lo, hi = res["difference"]["ci"]
+    assert 0.0 < lo and lo <= res["declared_mean_kg"] <= hi
+
+
+def test_welch_interval_hand_computed():
+    from ev_gym.measured.mass import welch
+
+    a, b = np.array([1.0, 2.0, 3.0]), np.array([0.0, 0.0, 1.0, 1.0])
+    w = welch(a, b)   # va = 1/3, vb = (1/3)/4; se = sqrt(1/3 + 1/12) = 0.6455
+    assert np.isclose(w["diff"], 1.5) and np.isclose(w["se"], np.sqrt(1 / 3 + 1 / 12))
+    df = (1 / 3 + 1 / 12) ** 2 / ((1 / 3) ** 2 / 2 + (1 / 12) ** 2 / 3)
+    assert np.isclose(w["df"], df)
