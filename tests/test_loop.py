@@ -206,3 +206,20 @@ def test_welch_interval_hand_computed():
     assert np.isclose(w["diff"], 1.5) and np.isclose(w["se"], np.sqrt(1 / 3 + 1 / 12))
     df = (1 / 3 + 1 / 12) ** 2 / ((1 / 3) ** 2 / 2 + (1 / 12) ** 2 / 3)
     assert np.isclose(w["df"], df)
+
+
+def test_outlier_trip_rule_hand_computed():
+    """Median 0.05, scaled MAD 1.4826 * 0.05: only the +1.2 trip is beyond max(5 MAD, 0.25) of the median."""
+    from types import SimpleNamespace
+
+    from ev_gym.measured.loop import outlier_trips
+    from ev_gym.measured.selection import Criteria
+
+    def rep(name, err):
+        return SimpleNamespace(trip_name=name, pred={"battery_power_w": np.array([1.0 + err])},
+                               meas={"battery_power_w": np.array([1.0])})
+    reps = [rep(f"T{i}", e) for i, e in enumerate([0.0, 0.05, 0.1, 0.0, 0.1, 1.2])]
+    out = outlier_trips(reps, Criteria())
+    assert [o["trip"] for o in out] == ["T5"]
+    assert np.isclose(out[0]["median_frac"], 0.075) and np.isclose(out[0]["limit_frac"], 5 * 1.4826 * 0.05)
+    assert outlier_trips(reps[:3], Criteria()) == [] and outlier_trips(reps, Criteria(outlier_mad=0)) == []

@@ -43,6 +43,24 @@ def _effect_entries(sel, prep, base, scales):
 DECLARED_BY = {"cabin_heating": "heater_power_w", "air_conditioning": "aircon_power_w"}
 
 
+def outlier_trips(reps, crit: Criteria) -> list[dict]:
+    """Fit trips whose starting trip-energy error (pred - meas)/meas lies more than `crit.outlier_mad`
+    scaled MADs AND more than `crit.outlier_min_frac` from the fit set's median (>= 4 trips): data the
+    model cannot be reconciled with (e.g. TUM TripA06, whose heater channel claims 5.3 kW of its 5.7 kW
+    battery draw while driving 46 km), kept out of the fit and reported."""
+    if len(reps) < 4 or crit.outlier_mad <= 0:
+        return []
+    err = np.array([(np.sum(r.pred["battery_power_w"]) - np.sum(r.meas["battery_power_w"]))
+                    / np.sum(r.meas["battery_power_w"]) for r in reps])
+    med = float(np.median(err))
+    mad = 1.4826 * float(np.median(np.abs(err - med)))
+    limit = max(crit.outlier_mad * mad, crit.outlier_min_frac)
+    return [{"trip": r.trip_name, "energy_error_frac": float(e), "median_frac": med, "limit_frac": limit,
+             "reason": "starting trip-energy error far from the other fit trips' (robust z > "
+                       f"{crit.outlier_mad:g} MAD and > {crit.outlier_min_frac:g})"}
+            for r, e in zip(reps, err, strict=True) if abs(e - med) > limit]
+
+
 def _active_candidates(names, trips) -> tuple[list[str], dict]:
     """Drop the HVAC candidates whose measured channel every fit trip declares (they would be zero
     there); returns (candidates, {skipped name: channel})."""
@@ -58,15 +76,24 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
     thermal: also fit the lumped battery thermal model (heat capacity, UA) on the fit trips that have a
     battery temperature channel and fold it into the model (report block "battery_temperature")."""
     t0 = time.perf_counter()
+    crit = criteria or Criteria()
     prep, hold = Prepared(fit_trips), Prepared(holdout_trips)
+    progress(f"replaying {len(prep.trips)} fit + {len(hold.trips)} holdout trips")
+    before_fit, before_hold = prep.replays(base), hold.replays(base) if hold.trips else []
+    excluded = outlier_trips(before_fit, crit)
+    if excluded:
+        progress(f"excluded from the fit (energy error far from the other fit trips'): "
+                 f"{[(e['trip'], round(e['energy_error_frac'], 2)) for e in excluded]}")
+        out = {e["trip"] for e in excluded}
+        prep_out = Prepared([t for t in prep.trips if t.name in out])
+        prep = Prepared([t for t in prep.trips if t.name not in out])
+        before_fit = [r for r in before_fit if r.trip_name not in out]
     candidates, skipped = _active_candidates(candidates or [e.name for e in fx.LIBRARY], prep.trips)
     if skipped:
         progress(f"not candidates (their measured channel is declared on every fit trip): {sorted(skipped)}")
-    progress(f"replaying {len(prep.trips)} fit + {len(hold.trips)} holdout trips")
-    before_fit, before_hold = prep.replays(base), hold.replays(base) if hold.trips else []
     scales = estimate_scales(before_fit)
     progress(f"selecting effects among {len(candidates)} candidates")
-    sel = select(prep, base, scales, candidates, criteria=criteria, progress=progress)
+    sel = select(prep, base, scales, candidates, criteria=crit, progress=progress)
     model = sel["fit"].model if sel["fit"] is not None and (sel["chosen"] or sel["ambiguous"]) else base
     named, ambiguous = _effect_entries(sel, prep, base, scales)
     thermal_block = None
@@ -77,6 +104,11 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
         thermal_block = th
     progress("re-running with the calibrated model")
     after_fit, after_hold = prep.replays(model), hold.replays(model) if hold.trips else []
+    if excluded:
+        excluded_block = {"trips": excluded, "before": metrics(prep_out.replays(base)),
+                          "after": metrics(prep_out.replays(model))}
+    else:
+        excluded_block = {"trips": [], "before": {}, "after": {}}
     if sel["structured"]:
         per = sel["periodic"]
         note = "residual left above the noise floor that no candidate explains"
@@ -93,6 +125,7 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
         "after": {"fit": metrics(after_fit), "holdout": metrics(after_hold)},
         "effects": named,
         "ambiguous": ambiguous,
+        "excluded": excluded_block,
         "unexplained": {
             "structured": sel["structured"],
             "structured_excess_frac": sel["structured_excess_frac"],
@@ -105,7 +138,7 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
         },
         "battery_temperature": thermal_block,
         "heater_check": {"fit": heater_check(model, prep.trips), "holdout": heater_check(model, hold.trips)},
-        "selection": {"criteria": dataclasses.asdict(criteria or Criteria()), "scales": scales.to_dict(),
+        "selection": {"criteria": dataclasses.asdict(crit), "scales": scales.to_dict(),
                       "candidates": candidates, "skipped_declared": skipped,
                       "sse_start": sel["sse_start"], "sse_end": sel["sse_end"], "n": sel["n"],
                       "n_eff_start": sel["n_eff_start"], "steps": sel["steps"]},

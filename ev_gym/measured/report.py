@@ -66,6 +66,16 @@ def write_markdown(rep, path: Path, *, plots_dir=None) -> Path:
                 lines.append(f"| {phase} | {block} | {m['energy_error_frac']:+.3f} | "
                              f"{m['energy_error_abs_mean_frac']:.3f} | {m['power_rmse_w']:.0f} | "
                              f"{m['soc_mae_pct']:.2f} |")
+    for e in rep.get("excluded", {}).get("trips", []):
+        lines.append(f"\nExcluded from the fit: {e['trip']} (starting energy error {e['energy_error_frac']:+.2f} vs "
+                     f"the fit set's median {e['median_frac']:+.2f}, limit +-{e['limit_frac']:.2f})")
+    hc = rep.get("heater_check") or {}
+    for block in ("fit", "holdout"):
+        h = hc.get(block)
+        if h:
+            lines.append(f"\nInferred vs measured heater ({block}): correlation {h['correlation']:.2f}, energy ratio "
+                         f"{h['energy_ratio']:.2f}; power RMSE with the measured HVAC declared instead "
+                         f"{h['power_rmse_with_measured_hvac_w']:.0f} W")
     lines += ["", "## Effects named", ""]
     for e in rep["effects"]:
         pars = ", ".join(f"{k} = {v:.4g} ± {e['uncertainty'][k]:.2g}" for k, v in e["parameters"].items())

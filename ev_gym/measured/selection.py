@@ -64,6 +64,10 @@ class Criteria:
     # has a dBIC at least as low; if one candidate is left it is named. Equal-k ties stay ambiguous.
     occam: bool = True
     max_effects: int = 5
+    # Outlier fit trips (loop.outlier_trips): starting trip-energy error > outlier_mad scaled MADs and
+    # > outlier_min_frac from the fit set's median; 0 disables.
+    outlier_mad: float = 5.0
+    outlier_min_frac: float = 0.25
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
