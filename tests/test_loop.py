@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from ev_gym.measured import effects as fx
+from ev_gym.measured import injection_study as study
 from ev_gym.measured.inject import inject, injection_base, periodic_load_w
 from ev_gym.measured.load import load_trip, shipped_trips
 from ev_gym.measured.loop import run_loop
@@ -92,76 +93,45 @@ def test_winter_inferred_heater_energy_ratio(winter):
     assert 0.8 < inferred.sum() / measured.sum() < 1.25
 
 
-# Injection: the base is the loop's model of the UNMODIFIED trip plus every library effect fitted jointly on
-# it (inject.injection_base), so the injected effect is the only library-shaped structure left; each
-# effect is added with the library's own model (inject()) and written/re-read in the trip file format.
-INJECT = [
-    pytest.param(QUIET, "auxiliary_load", {"power_w": 800.0}),
-    pytest.param(QUIET, "extra_mass", {"mass_kg": 200.0}),
-    pytest.param(QUIET, "aero_drag", {"delta_cda_m2": 0.1}),
-    pytest.param(QUIET, "rolling_resistance", {"delta_f": 0.003}),
-    pytest.param(QUIET, "battery_resistance", {"scale": 1.5}),
-    pytest.param(QUIET, "battery_capacity", {"scale": 0.8}),
-    pytest.param(QUIET, "drivetrain_efficiency", {"delta_eff_frac": -0.03}),
-    # HVAC effects describe an UNDECLARED load: the trip's measured heater / A/C channel is withheld (in
-    # the base run too), otherwise the effect is zero on it by definition (effects.cabin_heating_w).
-    pytest.param((QUIET, "heater"), "cabin_heating", {"ua_w_per_k": 60.0, "warmup_j_per_k": 2e5, "tau_s": 300.0}),
-    pytest.param(QUIET, "regen_limit", {"charge_power_max_w": 10000.0}),
-    # A/C on the summer trip with the hottest cabin start (32.7 degC, 7.7 K above the set-point): the only
-    # one where its pull-down differs from a constant; on TripA22 the A/C IS a constant (= auxiliary_load).
-    pytest.param(("TripA27", "aircon"), "air_conditioning", {"power_w": 500.0, "pulldown_w_per_k": 100.0},
-                 marks=pytest.mark.xfail(strict=True, reason="known: named auxiliary_load 637 W (dBIC -67.4 vs "
-                                         "air_conditioning -64.3): the pull-down's ~230 kJ in the first minutes "
-                                         "buys less than the BIC cost of its parameter on one trip")),
-    # the same cap on a cold winter trip with few strong-regen events: the evidence stays below the bar
-    pytest.param("TripB30", "regen_limit", {"charge_power_max_w": 10000.0},
-                 marks=pytest.mark.xfail(strict=True, reason="known: regen_limit is the best candidate (10.9 kW, "
-                                         "9 % off) but dBIC -7.8 misses the -10 bar: on top of TripB30's own "
-                                         "~15 kW cap a 10 kW cap changes only 90 kJ of the 921 s trip")),
-]
+# Injection (ev_gym.measured.injection_study.CASES): the base is the loop's model of the UNMODIFIED trip plus
+# every library effect fitted jointly on it (inject.injection_base), so the injected effect is the only
+# library-shaped structure left; each effect is added with the library's own model (inject()) and
+# written/re-read in the trip file format.
+KNOWN_FAIL = {
+    (("TripA27", "aircon"), "air_conditioning"): "known: named auxiliary_load 637 W (dBIC -67.4 vs "
+    "air_conditioning -64.3): the pull-down's ~230 kJ in the first minutes buys less than the BIC cost of its "
+    "parameter on one trip",
+    ("TripB30", "regen_limit"): "known: regen_limit is the best candidate (10.9 kW, 9 % off) but dBIC -7.8 "
+    "misses the -10 bar: on top of TripB30's own ~15 kW cap a 10 kW cap changes only 90 kJ of the 921 s trip",
+}
+INJECT = [pytest.param(k, n, v, marks=[pytest.mark.xfail(strict=True, reason=KNOWN_FAIL[(k, n)])]
+                       if (k, n) in KNOWN_FAIL else []) for k, n, v in study.CASES]
 
 
 @pytest.fixture(scope="module")
 def quiet_bases(summer):
     """Model calibrated by the loop on each unmodified injection trip (summer model as the start)."""
-    out = {}
-    for key in {QUIET, (QUIET, "heater"), ("TripA27", "aircon"), "TripB30"}:
-        out[key] = run_loop([_load(key)], base=summer["_model"], progress=lambda s: None,
-                            thermal=False)["_model"]
-    return out
+    return {key: study.loop_base(key, summer["_model"]) for key in {k for k, _, _ in study.CASES}}
 
 
 @pytest.fixture(scope="module")
 def injection_bases(quiet_bases):
     """Injection base: the loop's model plus every library effect fitted jointly on the unmodified trip
     (inject.injection_base), so that the injected effect is the only library-shaped structure left."""
-    return {key: injection_base(_load(key), model) for key, model in quiet_bases.items()}
-
-
-def _load(key):
-    """A trip by name, or by (name, withheld channel)."""
-    return load_trip(key) if isinstance(key, str) else load_trip(key[0], withhold=[key[1]])
-
-
-def _magnitude_error(name, got, injected):
-    """|recovered - injected| relative to the injected change from the effect's null value."""
-    mag = fx.get(name).magnitude
-    ref = injected if not mag.lower <= mag.null <= mag.upper else injected - mag.null
-    return abs(got - injected) / abs(ref)
+    return {key: injection_base(study.load_key(key), model) for key, model in quiet_bases.items()}
 
 
 @pytest.mark.parametrize("trip_key,name,values", INJECT)
 def test_injected_effect_recovered(injection_bases, trip_key, name, values, tmp_path):
-    from ev_gym.measured.load import write_trip
+    res = study.run_case(trip_key, name, values, injection_bases[trip_key], tmp_path)
+    assert res["named"] and res["named"][0] == name
+    assert res["error_frac"] <= study.MAX_ERROR_FRAC
 
-    base = injection_bases[trip_key]
-    trip = _load(trip_key)
-    full = {**fx.get(name).null_values(), **values}
-    path = write_trip(inject(trip, base, [(name, full)]), tmp_path / f"{trip.name}_{name}.csv.gz")
-    rep = run_loop([load_trip(path)], base=base, progress=lambda s: None, thermal=False)
-    assert rep["effects"] and rep["effects"][0]["name"] == name
-    mag = fx.get(name).magnitude.name
-    assert _magnitude_error(name, rep["effects"][0]["parameters"][mag], values[mag]) <= 0.2
+
+def test_magnitude_error_hand_computed():
+    assert study.magnitude_error("extra_mass", 190.0, 200.0) == pytest.approx(0.05)
+    assert study.magnitude_error("battery_capacity", 0.82, 0.8) == pytest.approx(0.1)       # null 1.0
+    assert study.magnitude_error("regen_limit", 9000.0, 10000.0) == pytest.approx(0.1)      # null outside
 
 
 def test_unmodified_quiet_trip_names_nothing(quiet_bases):
