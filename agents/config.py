@@ -66,12 +66,23 @@ class TrainParams:
     action_repeat: int = 1              # training only: each decision held for this many env steps
     torch_threads: int = 1              # torch.set_num_threads while training (small nets: 1 is fastest)
     normalize_reward: bool = False      # training only: SB3 VecNormalize(norm_obs=False, norm_reward=True)
+    # Best-checkpoint selection on a VALIDATION set drawn from the TRAINING cycles (never the held-out ones):
+    # every `val_freq` decisions, one deterministic episode per (training cycle, val_temps_c) at initial SOC
+    # `val_initial_soc`; the model with the best mean reward is shipped (0 = ship the final model).
+    val_freq: int = 0
+    val_temps_c: tuple[float, ...] = (-20.0, -10.0, 0.0, 10.0, 25.0)
+    val_initial_soc: float = 0.7
 
     def __post_init__(self) -> None:
         for key in ("total_timesteps", "n_envs", "n_eval_episodes", "action_repeat", "torch_threads"):
             if int(getattr(self, key)) < 1:
                 raise ConfigError(f"[train].{key} = {getattr(self, key)!r}: must be >= 1")
-        for key in ("eval_freq", "checkpoint_freq"):
+        object.__setattr__(self, "val_temps_c", tuple(float(x) for x in self.val_temps_c))
+        if not self.val_temps_c:
+            raise ConfigError("[train].val_temps_c: needs at least one temperature")
+        if not 0.0 < float(self.val_initial_soc) <= 1.0:
+            raise ConfigError(f"[train].val_initial_soc = {self.val_initial_soc!r}: must be in (0, 1]")
+        for key in ("eval_freq", "checkpoint_freq", "val_freq"):
             if int(getattr(self, key)) < 0:
                 raise ConfigError(f"[train].{key} = {getattr(self, key)!r}: must be >= 0")
         if self.vec_env not in ("auto", "project", "sb3"):

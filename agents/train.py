@@ -5,9 +5,11 @@
                            [--tensorboard DIR] [--no-progress]
 
 Trains on the cycles/temperatures of the config's [env] table, evaluates every `eval_freq` steps on the
-held-out [eval_env] table (EvalCallback, best model kept), checkpoints every `checkpoint_freq` steps, and
-writes `<out>/<name>_s<seed>.zip` + `<name>_s<seed>.json` (config, versions, seed, timesteps, wall time,
-final held-out evaluation).
+held-out [eval_env] table (EvalCallback, logged only: never used to pick a model), checkpoints every
+`checkpoint_freq` steps, and writes `<out>/<name>_s<seed>.zip` + `<name>_s<seed>.json` (config, versions,
+seed, timesteps, wall time, final held-out evaluation). With `[train].val_freq` > 0 a second EvalCallback
+scores fixed validation episodes drawn from the TRAINING cycles (`validation_episodes`) and the better of
+the best checkpoint and the final model is saved (`validation_selection` in the json).
 """
 
 from __future__ import annotations
@@ -26,6 +28,38 @@ from agents.envs import make_env
 from ev_gym.errors import ConfigError, EvGymError
 
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
+
+
+def validation_episodes(cfg: AgentConfig) -> list[dict[str, Any]]:
+    """gym.make kwargs of the fixed validation episodes: every TRAINING cycle x `val_temps_c`, initial SOC
+    `val_initial_soc`, the rest of the training [env] table (reward weights, ...). Never the held-out split."""
+    from ev_gym.env import CYCLE_SPLITS
+
+    train_kwargs = cfg.env_kwargs()
+    cycle = train_kwargs.get("cycle", "train")
+    names = list(cycle) if isinstance(cycle, list | tuple) else list(CYCLE_SPLITS.get(cycle, (cycle,)))
+    held_out = set(CYCLE_SPLITS["test"])
+    if held_out & set(names):
+        raise ConfigError(f"{cfg.source}: validation (best-checkpoint selection) would use held-out cycles "
+                          f"{sorted(held_out & set(names))}; train on the 'train' split")
+    return [{**train_kwargs, "cycle": name, "ambient_temp_c": temp, "initial_soc": cfg.train.val_initial_soc}
+            for name in names for temp in cfg.train.val_temps_c]
+
+
+def make_validation_env(cfg: AgentConfig):
+    """One DummyVecEnv sub-env per validation episode (each fully determined by its cycle/temperature/SOC),
+    stepped at every env step like the benchmark."""
+    import gymnasium as gym
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from agents.envs import ENV_ID, _register
+
+    _register()
+
+    episodes = validation_episodes(cfg)
+    fns = [lambda kw=kw: Monitor(gym.make(ENV_ID, render_mode=None, **kw)) for kw in episodes]
+    return DummyVecEnv(fns), len(episodes)
 
 
 def versions() -> dict[str, str]:
@@ -58,6 +92,7 @@ def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str
     import torch
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import VecNormalize
 
     tp = cfg.train
     torch.set_num_threads(tp.torch_threads)
@@ -68,8 +103,6 @@ def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str
     if tp.normalize_reward:
         # rewards only (running std of the discounted return): the policy sees raw observations, so the
         # saved model needs no normalisation statistics at inference and is scored on the raw reward
-        from stable_baselines3.common.vec_env import VecNormalize
-
         env = VecNormalize(env, norm_obs=False, norm_reward=True,
                            gamma=float(cfg.algo_kwargs.get("gamma", 0.99)))
     # held-out evaluation at every env step, exactly as the benchmark runs the agent
@@ -79,6 +112,15 @@ def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str
     model = build_model(cfg, env, seed=tp.seed, tensorboard_log=tensorboard_log, verbose=verbose)
     callbacks = []
     work = out_dir / f"{stem}_work"
+    val_cb = None
+    if tp.val_freq:
+        val_env, n_val = make_validation_env(cfg)
+        if tp.normalize_reward:
+            val_env = VecNormalize(val_env, norm_obs=False, norm_reward=False, training=False)
+        val_cb = EvalCallback(val_env, n_eval_episodes=n_val, eval_freq=max(tp.val_freq // tp.n_envs, 1),
+                              log_path=str(work / "validation"), best_model_save_path=str(work / "validation"),
+                              deterministic=True, verbose=verbose)
+        callbacks.append(val_cb)
     if tp.eval_freq:
         callbacks.append(EvalCallback(eval_env, n_eval_episodes=tp.n_eval_episodes,
                                       eval_freq=max(tp.eval_freq // tp.n_envs, 1), log_path=str(work),
@@ -91,6 +133,28 @@ def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str
                 tb_log_name=stem)
     wall_s = time.perf_counter() - start
     model_path = out_dir / f"{stem}.zip"
+    selection = None
+    if val_cb is not None:
+        import numpy as np
+
+        # the final model is a candidate too: evaluate it on the same validation episodes
+        final_r, _ = evaluate_policy(model, val_cb.eval_env, n_eval_episodes=val_cb.n_eval_episodes,
+                                     deterministic=True)
+        log = np.load(work / "validation" / "evaluations.npz")
+        means = log["results"].mean(axis=1)
+        best_i = int(np.argmax(means))
+        selection = {"rule": "best mean reward on the validation episodes (training cycles x val_temps_c, "
+                             "initial SOC val_initial_soc); the held-out split is never used",
+                     "n_episodes": val_cb.n_eval_episodes, "evaluations": int(means.size),
+                     "final_timesteps": int(model.num_timesteps), "final_val_mean_reward": float(final_r)}
+        if means[best_i] > final_r:
+            model = algo_class(cfg.algo).load(work / "validation" / "best_model.zip", device="cpu")
+            selection.update(selected="best checkpoint", selected_timesteps=int(log["timesteps"][best_i]),
+                             selected_val_mean_reward=float(means[best_i]))
+        else:
+            selection.update(selected="final model", selected_timesteps=int(model.num_timesteps),
+                             selected_val_mean_reward=float(final_r))
+        val_cb.eval_env.close()
     model.save(model_path)
     mean_r, std_r = evaluate_policy(model, eval_env, n_eval_episodes=tp.n_eval_episodes, deterministic=True)
     env.close()
@@ -103,6 +167,7 @@ def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str
         "command": command, "config_source": cfg.source, "config": cfg.to_dict(),
         "held_out_eval": {"n_episodes": tp.n_eval_episodes, "mean_reward": float(mean_r),
                           "std_reward": float(std_r)},
+        "validation_selection": selection,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     (out_dir / f"{stem}.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")

@@ -32,7 +32,7 @@ def tiny(task: str, algo: str, *, seed: int = 0, timesteps: int = 256) -> agent_
     if task != "regen_blend":
         env["preconditioning_s"] = 60.0
     train_params = replace(cfg.train, total_timesteps=timesteps, seed=seed, n_envs=1, eval_freq=128,
-                           n_eval_episodes=1, checkpoint_freq=128)
+                           n_eval_episodes=1, checkpoint_freq=128, val_freq=0)  # selection: its own test
     return replace(cfg, train=train_params, env={**cfg.env, **env}, eval_env={**cfg.eval_env, **env},
                    algo_kwargs={**cfg.algo_kwargs, **TINY[algo]})
 
@@ -167,3 +167,29 @@ def test_reward_normalisation_is_training_only(tmp_path):
     assert meta["config"]["train"]["normalize_reward"] is True
     metrics, _ = run_episode(model, make_env(cfg.env_kwargs(held_out=True)), seed=10_000 + cfg.train.seed)
     assert meta["held_out_eval"]["mean_reward"] == pytest.approx(metrics["episode_reward"], rel=1e-5)
+
+
+def test_best_checkpoint_selection_on_training_cycles_only(tmp_path):
+    """val_freq: EvalCallback on fixed validation episodes from the TRAINING cycles; the shipped zip is the
+    candidate (checkpoints + final model) with the best validation reward, and scores that reward again."""
+    from agents.train import validation_episodes
+    from ev_gym.benchmark.loop import make_env, run_episode
+
+    cfg = tiny("preheat", "ppo")
+    env = {**cfg.env, "cycle": "udds"}
+    cfg = replace(cfg, env=env, train=replace(cfg.train, val_freq=128, val_temps_c=(-15.0,), val_initial_soc=0.6,
+                                              eval_freq=0, checkpoint_freq=0, normalize_reward=True))
+    episodes = validation_episodes(cfg)
+    assert [(e["cycle"], e["ambient_temp_c"], e["initial_soc"]) for e in episodes] == [("udds", -15.0, 0.6)]
+    model, meta = train(cfg, out_dir=tmp_path, progress_bar=False)
+    sel = meta["validation_selection"]
+    log = np.load(tmp_path / "preheat-ppo_s0_work" / "validation" / "evaluations.npz")
+    assert sel["evaluations"] == 2 and sel["n_episodes"] == 1
+    assert sel["selected_val_mean_reward"] == pytest.approx(max(log["results"].max(), sel["final_val_mean_reward"]))
+    shipped = agent_config.algo_class("ppo").load(tmp_path / "preheat-ppo_s0.zip", device="cpu")
+    metrics, _ = run_episode(shipped, make_env(episodes[0]), seed=0)
+    assert metrics["episode_reward"] == pytest.approx(sel["selected_val_mean_reward"], rel=1e-5)
+    held_out = replace(cfg, env={**cfg.env, "cycle": "train"}, train=replace(cfg.train, val_temps_c=(0.0,)))
+    assert {e["cycle"] for e in validation_episodes(held_out)} == {"udds", "hwfet", "wltc3b", "nedc"}
+    with pytest.raises(ConfigError, match="held-out"):
+        validation_episodes(replace(cfg, env={**cfg.env, "cycle": "us06"}))
