@@ -306,7 +306,7 @@ class EVColdCycleEnv(gym.Env):
 
     ## Observation Space
 
-    `Box(float32, shape=(16,))`; each entry is `clip((x - offset) / scale, low, high)` of the physical
+    `Box(float32, shape=(19,))`; each entry is `clip((x - offset) / scale, low, high)` of the physical
     value x below (`ev_gym.env.decode_observation(obs)` returns the physical values).
 
     | idx | name                         | unit  | offset | scale  | low | high |
@@ -422,7 +422,8 @@ class EVColdCycleEnv(gym.Env):
         tb0 = ambient_c if self.options.initial_battery_temp_c is None else float(self.options.initial_battery_temp_c)
         env_obs.reset_episode(run.p, run.tab, self._s, self._o, self._ep, run.g, run.target_mps, index,
                               int(run.offsets[index]), int(run.n_drive[index]), run.n_pre, ambient_c, soc0, tb0)
-        env_obs.encode(self._s, self._o, self._ep, run.g, run.target_mps, run.preview_steps, self._obs)
+        env_obs.encode(run.p, run.tab, self._s, self._o, self._ep, run.g, run.target_mps, run.grade_rad,
+                       run.plating_temp_c, run.plating_c_rate, run.preview_steps, self._obs)
         self._done = False
         return self._obs.copy(), {"cycle": run.cycle_names[index], "ambient_temp_c": ambient_c, "initial_soc": soc0,
                                   "initial_battery_temp_c": tb0}

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from ev_gym.kernel import step as kernel_step
-from ev_gym.layout import OUT, STATE
+from ev_gym.layout import N_OUT, OUT, STATE
 from ev_gym.plating import allowed_charge_current_a, excess_charge_current_a
 
 PREVIEW_S = (1.0, 2.0, 3.0, 5.0, 10.0)  # target-speed preview horizons (s ahead of the current sample)
@@ -34,6 +34,13 @@ OBS_TABLE: tuple[tuple[str, str, float, float, float, float, str], ...] = (
     ("charge_power_available_w", "W", 0.0, 200e3, 0.0, 1.0, "limiter's charge power limit (magnitude)"),
     ("progress_frac", "-", 0.0, 1.0, 0.0, 1.0, "steps done / episode steps (incl. plugged window)"),
     ("plugged", "-", 0.0, 1.0, 0.0, 1.0, "1 in the plugged pre-conditioning window, 0 driving"),
+    ("plating_free_charge_current_a", "A", 0.0, 100.0, 0.0, 1.0,
+     "allowed (plating-free) charge current at the battery temperature: derating table x capacity"),
+    ("full_regen_charge_current_a", "A", 0.0, 200.0, 0.0, 1.0,
+     "battery charge current (magnitude, 0 if discharging) of the next step with full regen, heater off "
+     "(kernel probe on a copy of the state); 0 while plugged and at the episode end"),
+    ("plating_free_regen_share", "-", 0.0, 1.0, 0.0, 1.0,
+     "min(1, plating_free_charge_current_a / full_regen_charge_current_a); 1 when no charge current"),
 )
 OBS_NAMES = tuple(row[0] for row in OBS_TABLE)
 N_OBS = len(OBS_TABLE)
@@ -77,7 +84,24 @@ def _put(obs, i: int, x: float) -> None:
 
 
 @njit(cache=True)
-def encode(s, o, ep, g, target, preview_steps, obs) -> None:
+def full_regen_charge_current_a(p, tab, s, ep, g, target, grade) -> float:
+    """Charge current (A, >= 0) the next driving step would draw with regen share 1 and the heater off.
+
+    A `kernel.step` on copies of the state and outputs (nothing advances): what the BMS/motor controller
+    knows before braking. 0 in the plugged window and once the cycle is over.
+    """
+    k, n_pre, n_drive, off = int(ep[E_K]), int(ep[E_NPRE]), int(ep[E_NDR]), int(ep[E_OFF])
+    if k < n_pre or k - n_pre >= n_drive:
+        return 0.0
+    j = off + k - n_pre
+    probe_s = s.copy()
+    probe_o = np.zeros(N_OUT)
+    kernel_step(p, tab, probe_s, probe_o, target[j], target[j + 1], grade[j], ep[E_AMB], 0.0, 0.0, 1.0, 0.0, g[G_DT])
+    return max(0.0, -probe_o[O_I])
+
+
+@njit(cache=True)
+def encode(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, preview_steps, obs) -> None:
     """Write the normalised observation of the current state into `obs` (float32, N_OBS)."""
     k, n_pre, n_drive, off = int(ep[E_K]), int(ep[E_NPRE]), int(ep[E_NDR]), int(ep[E_OFF])
     j = min(max(k - n_pre, 0), n_drive)  # current cycle sample
@@ -96,6 +120,11 @@ def encode(s, o, ep, g, target, preview_steps, obs) -> None:
     _put(obs, b + 6, -o[O_LCHG])
     _put(obs, b + 7, k / (n_pre + n_drive))
     _put(obs, b + 8, 1.0 if k < n_pre else 0.0)
+    allowed_a = allowed_charge_current_a(plating_temp_c, plating_c_rate, s[S_TB], g[G_CAP])
+    full_a = full_regen_charge_current_a(p, tab, s, ep, g, target, grade)
+    _put(obs, b + 9, allowed_a)
+    _put(obs, b + 10, full_a)
+    _put(obs, b + 11, 1.0 if full_a <= allowed_a else allowed_a / full_a)
 
 
 @njit(cache=True)
@@ -186,7 +215,7 @@ def env_step(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate,
     regen, heater = action_to_controls(action, regen_col, heater_col, heater_max_w)
     reward, terminated, truncated = advance(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate,
                                             regen, heater, terms)
-    encode(s, o, ep, g, target, preview_steps, obs)
+    encode(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, preview_steps, obs)
     return True, reward, terminated, truncated, regen, heater
 
 

@@ -3,7 +3,7 @@
 `StockPolicy`: the stock controls — all available regen (the kernel's rule-based regen and power
 limiter do the rest) and no battery heating. `ThermostatPolicy`: stock regen plus a hysteresis
 thermostat on the battery heater. Both read only the observation (battery temperature decoded with
-`ev_gym.env.decode_observation`) and work on a single observation (16,) or a batch (n, 16), so a
+`ev_gym.env.decode_observation`) and work on a single observation (19,) or a batch (n, 19), so a
 benchmark treats them like an SB3 model: `action, _ = policy.predict(obs, deterministic=True)`.
 """
 

@@ -40,14 +40,14 @@ def _step_one(i, p, tab, S, O, E, g, target, grade, offsets, n_drive, plat_t, pl
     r, te, tr = env_obs.advance(p, tab, S[i], O[i], E[i], g, target, grade, plat_t, plat_c, regen, heater, terms[i])
     rewards[i], terminated[i], truncated[i] = r, te, tr
     if te or tr:
-        env_obs.encode(S[i], O[i], E[i], g, target, preview, final_obs[i])
+        env_obs.encode(p, tab, S[i], O[i], E[i], g, target, grade, plat_t, plat_c, preview, final_obs[i])
         final_e[i, :] = E[i]
         final_s[i, :] = S[i]
         c, amb, soc0 = env_obs.sample_episode(u[i, 0], u[i, 1], u[i, 2], offsets.size, amb_lo, amb_hi, soc_lo,
                                               soc_hi)
         tb0 = amb if np.isnan(tb_fixed) else tb_fixed
         env_obs.reset_episode(p, tab, S[i], O[i], E[i], g, target, c, offsets[c], n_drive[c], n_pre, amb, soc0, tb0)
-    env_obs.encode(S[i], O[i], E[i], g, target, preview, obs[i])
+    env_obs.encode(p, tab, S[i], O[i], E[i], g, target, grade, plat_t, plat_c, preview, obs[i])
 
 
 @njit(cache=True)
@@ -76,7 +76,7 @@ class EVColdCycleVectorEnv(VectorEnv):
     Arguments: `num_envs`, `parallel` (False, default: one thread; True: numba `prange` over sub-envs,
     which only pays off on an otherwise idle multi-core machine, see docs/env.md), and the
     keyword arguments of EVColdCycle-v0 (same validation). Actions: (num_envs, n) in [-1, 1] (clipped);
-    wrong shape or NaN raises ValueError. Observations: (num_envs, 16) float32.
+    wrong shape or NaN raises ValueError. Observations: (num_envs, 19) float32.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
@@ -129,7 +129,8 @@ class EVColdCycleVectorEnv(VectorEnv):
             tb0 = amb if np.isnan(self._tb_fixed) else self._tb_fixed
             env_obs.reset_episode(run.p, run.tab, self._S[i], self._O[i], self._E[i], run.g, run.target_mps, c,
                                   int(run.offsets[c]), int(run.n_drive[c]), run.n_pre, amb, soc0, tb0)
-            env_obs.encode(self._S[i], self._O[i], self._E[i], run.g, run.target_mps, run.preview_steps, self._obs[i])
+            env_obs.encode(run.p, run.tab, self._S[i], self._O[i], self._E[i], run.g, run.target_mps, run.grade_rad,
+                           run.plating_temp_c, run.plating_c_rate, run.preview_steps, self._obs[i])
         self._needs_reset = False
         return self._obs.copy(), {}
 

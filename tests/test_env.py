@@ -33,7 +33,7 @@ def test_registered_and_spaces():
     assert env.spec.id == "EVColdCycle-v0"
     assert env.action_space.shape == (2,) and env.action_space.dtype == np.float32
     assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
-    assert env.observation_space.shape == (16,) and env.observation_space.dtype == np.float32
+    assert env.observation_space.shape == (19,) and env.observation_space.dtype == np.float32
     assert gym.make("EVColdCycle-v0", task="preheat").action_space.shape == (1,)
 
 
@@ -218,4 +218,47 @@ def test_sb3_make_vec_env_works_without_a_render_mode_workaround():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # gym.make warns about the mode before the env refuses it
         venv = make_vec_env("EVColdCycle-v0", n_envs=2, env_kwargs={"task": "preheat"})
-    assert venv.reset().shape == (2, 16)
+    assert venv.reset().shape == (2, 19)
+
+
+@pytest.mark.parametrize("ambient_c, allowed_a", [(-20.0, 0.05 * 60.0), (-15.0, 0.075 * 60.0), (0.0, 0.2 * 60.0),
+                                                  (25.0, 1.5 * 60.0), (40.0, 1.5 * 60.0)])
+def test_plating_free_charge_current_observation(ambient_c, allowed_a):
+    """Derating table (charge_derating.csv) x 60 Ah at the (isothermal) battery temperature, by hand:
+    -20 degC 0.05 C, -15 degC halfway between 0.05 C (-20) and 0.1 C (-10), 0 degC 0.2 C, 25+ degC 1.5 C."""
+    env = gym.make("EVColdCycle-v0", task="regen_blend", cycle="us06", ambient_temp_c=ambient_c, initial_soc=0.7)
+    obs, _ = env.reset(seed=0)
+    assert decode_observation(obs)["plating_free_charge_current_a"] == pytest.approx(allowed_a, rel=1e-6)
+
+
+def test_full_regen_charge_current_is_the_next_steps_charge_current_at_full_regen():
+    """Observed full-regen charge current = the charge current the next step then draws with regen 1 (regen_blend:
+    heater off); the share = min(1, allowed / that current); 0 current -> share 1."""
+    env = gym.make("EVColdCycle-v0", task="regen_blend", cycle="us06", ambient_temp_c=0.0, initial_soc=0.7)
+    obs, _ = env.reset(seed=0)
+    charging = 0
+    while True:
+        d = decode_observation(obs)
+        obs, _, terminated, truncated, info = env.step(np.array([1.0], dtype=np.float32))
+        drawn_a = max(0.0, -info["step"]["battery_current_a"])
+        assert d["full_regen_charge_current_a"] == pytest.approx(drawn_a, abs=1e-4)  # float32 obs
+        full_a, allowed_a = d["full_regen_charge_current_a"], d["plating_free_charge_current_a"]
+        if full_a > allowed_a:
+            charging += 1
+            assert d["plating_free_regen_share"] == pytest.approx(allowed_a / full_a, rel=1e-5)
+        elif full_a == 0.0:
+            assert d["plating_free_regen_share"] == 1.0
+        if terminated or truncated:
+            break
+    assert charging > 50  # us06 brakes hard: many steps above the 12 A allowed at 0 degC
+    assert decode_observation(obs)["full_regen_charge_current_a"] == 0.0  # episode over
+
+
+def test_full_regen_charge_current_is_zero_while_plugged():
+    env = gym.make("EVColdCycle-v0", task="preheat", cycle="us06", ambient_temp_c=-20.0, preconditioning_s=60.0)
+    obs, _ = env.reset(seed=0)
+    for _ in range(30):
+        d = decode_observation(obs)
+        assert d["plugged"] == 1.0 and d["full_regen_charge_current_a"] == 0.0
+        assert d["plating_free_regen_share"] == 1.0
+        obs, *_ = env.step(np.array([1.0], dtype=np.float32))
