@@ -173,7 +173,7 @@ def default_policies(agents_dir: str | None = None) -> list[str]:
 
 
 def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None = None,
-                  cycles: list[str] | None = None, temps: list[float] = (-20, -10, 0, 10, 25), seeds: int = 3,
+                  cycles: list[str] | None = None, temps: list[float] = (-20, -10, 0, 10, 25), seeds: int = 5,
                   out: Path | None = None, workers: int = 0, progress: bool = True, plots: bool = True,
                   tuned: dict | None = None, agents_dir: str | None = None) -> BenchmarkResult:
     """Run the grid and write rows.csv, summary.{csv,md}, diff.{csv,md}, position.md, report.md and plots."""

@@ -7,7 +7,7 @@ heuristic and the open-loop bound; and plots (energy vs temperature, SOC/battery
 The grid runs in parallel local processes (--workers, default: all cores).
 
 Defaults (a few minutes on 2 cores): built-ins + every shipped agent in agents/trained, the held-out split
-(us06, cadc_urban, munich_urban), -20,-10,0,10,25 degC, 3 seeds.
+(us06, cadc_urban, munich_urban), -20,-10,0,10,25 degC, 5 seeds.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="cycle names or a split (default: the held-out split 'test')")
     parser.add_argument("--temps", type=_temps, default=[-20.0, -10.0, 0.0, 10.0, 25.0],
                         help="ambient temperatures (degC), comma-separated; default -20,-10,0,10,25")
-    parser.add_argument("--seeds", type=int, default=3, help="env seeds (and training seeds of learned agents)")
+    parser.add_argument("--seeds", type=int, default=5, help="env seeds (and training seeds of learned agents)")
     parser.add_argument("--out", type=Path, default=Path("benchmark_results"), help="output directory")
     parser.add_argument("--workers", type=int, default=0, help="local processes (0 = all cores, 1 = serial)")
     parser.add_argument("--agents-dir", type=Path, default=None, help="trained agents (default agents/trained)")
