@@ -261,3 +261,12 @@ def test_shipped_tripb02_has_its_logger_dropout_cut():
     if (SHARED / "TripB02.csv.gz").exists():
         raw = load_trip(SHARED / "TripB02.csv.gz")
         assert [r.rows for r in raw.repairs if "interpolated" in r.action] == [((0, 1992),)]
+
+
+def test_withhold_then_restore_round_trip():
+    trip = load_trip("TripB25")
+    held = trip.withhold(["heater", "aircon"])
+    assert held.heater_power_w is None and np.array_equal(held.withheld_value("heater"), trip.heater_power_w)
+    back = held.restore(["heater", "aircon"])
+    assert back.withheld == () and np.array_equal(back.heater_power_w, trip.heater_power_w)
+    assert np.array_equal(back.aircon_power_w, trip.aircon_power_w)

@@ -65,6 +65,9 @@ def _aux(cfg, trip, v):
     return cfg, np.full(trip.n_steps, v["power_w"])
 
 
+# HVAC effects describe an UNDECLARED load: each is zero on a trip that declares this measured channel.
+DECLARED_BY = {"cabin_heating": "heater_power_w", "air_conditioning": "aircon_power_w"}
+
 # Rated electrical power of the BMW i3's high-voltage PTC coolant heater (5.5 kW): a heater request above
 # it is delivered at this power. A fixed shape parameter of cabin_heating (`max_power_w`).
 HEATER_MAX_POWER_W = 5500.0
@@ -75,7 +78,7 @@ def cabin_heating_w(trip, ua_w_per_k, warmup_j_per_k, tau_s, max_power_w=HEATER_
     C*(T_set - T_cabin0)+/tau * exp(-t/tau) that brings the cabin from its start temperature, limited to
     the heater's `max_power_w`. Zero on a trip that declares its measured heater channel: that load is
     already fed to the model."""
-    if trip.heater_power_w is not None:
+    if getattr(trip, DECLARED_BY["cabin_heating"]) is not None:
         return np.zeros(trip.n_steps)
     t = trip.time_s - trip.time_s[0]
     t_set = setpoint_c(trip)
@@ -88,7 +91,7 @@ def aircon_w(trip, power_w, pulldown_w_per_k, tau_s) -> np.ndarray:
     """UNDECLARED A/C electrical power (W): steady `power_w` in warm weather plus a pull-down term
     pulldown*(T_cabin0 - T_set)+ * exp(-t/tau) from a hot start. Zero when the mean ambient is below
     5 degC, and on a trip that declares its measured A/C channel (that load is already fed to the model)."""
-    if trip.aircon_power_w is not None:
+    if getattr(trip, DECLARED_BY["air_conditioning"]) is not None:
         return np.zeros(trip.n_steps)
     t = trip.time_s - trip.time_s[0]
     active = float(np.mean(trip.ambient_temp_c) >= 5.0)

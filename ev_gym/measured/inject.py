@@ -19,11 +19,11 @@ def injection_base(trip, model: CalibratedModel) -> CalibratedModel:
     TripA22 a constant +260 W that only enters together with aero_drag -0.05 m^2), and the loop run on the
     injected trip then sizes injected + hidden. On this base the injected effect is the only library-shaped
     structure left; the rest is the real trip's residual (driving dynamics, noise)."""
-    from ev_gym.measured.loop import _active_candidates
+    from ev_gym.measured.loop import active_candidates
     from ev_gym.measured.residuals import estimate_scales
 
     prep = Prepared([trip])
-    names, _ = _active_candidates([e.name for e in fx.LIBRARY], prep.trips)
+    names, _ = active_candidates([e.name for e in fx.LIBRARY], prep.trips)
     return fit(prep, model, names, estimate_scales(prep.replays(model))).model
 
 

@@ -39,10 +39,6 @@ def _effect_entries(sel, prep, base, scales):
     return named, ambiguous
 
 
-# HVAC effects describe an UNDECLARED load: on a trip that declares the measured channel they are zero.
-DECLARED_BY = {"cabin_heating": "heater_power_w", "air_conditioning": "aircon_power_w"}
-
-
 def outlier_trips(reps, crit: Criteria) -> list[dict]:
     """Fit trips whose starting trip-energy error (pred - meas)/meas lies more than `crit.outlier_mad`
     scaled MADs AND more than `crit.outlier_min_frac` from the fit set's median (>= 4 trips): data the
@@ -61,11 +57,12 @@ def outlier_trips(reps, crit: Criteria) -> list[dict]:
             for r, e in zip(reps, err, strict=True) if abs(e - med) > limit]
 
 
-def _active_candidates(names, trips) -> tuple[list[str], dict]:
+def active_candidates(names, trips) -> tuple[list[str], dict]:
     """Drop the HVAC candidates whose measured channel every fit trip declares (they would be zero
     there); returns (candidates, {skipped name: channel})."""
-    skipped = {n: DECLARED_BY[n] for n in names
-               if n in DECLARED_BY and all(getattr(t, DECLARED_BY[n]) is not None for t in trips)}
+    declared = fx.DECLARED_BY
+    skipped = {n: declared[n] for n in names
+               if n in declared and all(getattr(t, declared[n]) is not None for t in trips)}
     return [n for n in names if n not in skipped], skipped
 
 
@@ -88,7 +85,7 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
         prep_out = Prepared([t for t in prep.trips if t.name in out])
         prep = Prepared([t for t in prep.trips if t.name not in out])
         before_fit = [r for r in before_fit if r.trip_name not in out]
-    candidates, skipped = _active_candidates(candidates or [e.name for e in fx.LIBRARY], prep.trips)
+    candidates, skipped = active_candidates(candidates or [e.name for e in fx.LIBRARY], prep.trips)
     if skipped:
         progress(f"not candidates (their measured channel is declared on every fit trip): {sorted(skipped)}")
     scales = estimate_scales(before_fit)
@@ -155,32 +152,21 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
     return report
 
 
-HVAC_EFFECTS = ("cabin_heating", "air_conditioning")
-
-
-def _with_measured_hvac(trip):
-    """The trip with its withheld heater / A/C channels declared again (the measured values)."""
-    back = {col: trip.extras[f"{col[:-2]}_measured_w"] for col in ("heater_power_w", "aircon_power_w")
-            if f"{col[:-2]}_measured_w" in trip.extras}
-    return dataclasses.replace(trip, withheld=tuple(w for w in trip.withheld if w not in ("heater", "aircon")),
-                               **back)
-
-
 def heater_check(model: CalibratedModel, trips) -> dict | None:
     """The heater power the model infers (its cabin_heating effects, W) against the measured heater channel
     of the trips where that channel was withheld: Pearson correlation of the 1 Hz series and energy ratio
     inferred / measured, pooled over those trips; and the 1 Hz power RMSE of the same model with its HVAC
     effects replaced by the MEASURED HVAC channels (what a perfect attribution would reach). None if no
     trip has a withheld, measured heater."""
-    trips = [t for t in trips if t.extras.get("heater_power_measured_w") is not None]
+    trips = [t for t in trips if t.withheld_value("heater") is not None]
     if not trips:
         return None
     inferred = np.concatenate([model.aux_profile_w(t, ("cabin_heating",)) for t in trips])
-    measured = np.concatenate([t.extras["heater_power_measured_w"] for t in trips])
+    measured = np.concatenate([t.withheld_value("heater") for t in trips])
     corr = float(np.corrcoef(inferred, measured)[0, 1]) if inferred.std() > 0 and measured.std() > 0 else 0.0
     oracle = CalibratedModel(config=model.config,
-                             aux_effects=tuple(e for e in model.aux_effects if e[0] not in HVAC_EFFECTS))
-    rmse = metrics(Prepared([_with_measured_hvac(t) for t in trips]).replays(oracle))["power_rmse_w"]
+                             aux_effects=tuple(e for e in model.aux_effects if e[0] not in fx.DECLARED_BY))
+    rmse = metrics(Prepared([t.restore(["heater", "aircon"]) for t in trips]).replays(oracle))["power_rmse_w"]
     return {"correlation": corr, "energy_ratio": float(inferred.sum() / measured.sum()),
             "inferred_mean_w": float(inferred.mean()), "measured_mean_w": float(measured.mean()),
             "power_rmse_with_measured_hvac_w": rmse, "trips": [t.name for t in trips]}

@@ -37,7 +37,7 @@ def _plots(rep, plots_dir: Path) -> list[str]:
             off = 0.0
             for t in trips[:6]:
                 inferred = model.aux_profile_w(t, ("cabin_heating",))
-                meas = t.extras.get("heater_power_measured_w")
+                meas = t.withheld_value("heater")
                 tt = (t.time_s + off) / 60
                 ax.plot(tt, inferred / 1000, "C0", lw=1)
                 if meas is not None:

@@ -21,6 +21,12 @@ WITHHOLDABLE = {"heater": "heater_power_w", "aircon": "aircon_power_w",
                 "battery_temp": "battery_temp_c", "elevation": "elevation_m"}
 
 
+def measured_key(column: str) -> str:
+    """`extras` key under which a withheld channel keeps its measured values: heater_power_w ->
+    heater_power_measured_w, battery_temp_c -> battery_temp_measured_c."""
+    return column.replace("_w", "_measured_w").replace("_c", "_measured_c")
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class TripMeta:
     """Per-trip metadata (TUM overview.csv or the generic schema header)."""
@@ -99,6 +105,15 @@ class Trip:
                      grade_rad=self.grade_rad.copy(), source=self.source,
                      elevation_m=None if self.elevation_m is None else self.elevation_m.copy())
 
+    def withheld_value(self, channel: str):
+        """The measured values of a withheld channel ('heater', ...), kept in `extras`; None if absent."""
+        return self.extras.get(measured_key(WITHHOLDABLE[channel]))
+
+    def restore(self, channels) -> Trip:
+        """Inverse of `withhold`: declare the named withheld channels again with their measured values."""
+        back = {WITHHOLDABLE[ch]: self.withheld_value(ch) for ch in channels if self.withheld_value(ch) is not None}
+        return dataclasses.replace(self, withheld=tuple(w for w in self.withheld if w not in channels), **back)
+
     def withhold(self, channels) -> Trip:
         """Copy without the named channels ('heater', 'aircon', 'battery_temp', 'elevation')."""
         changes, extras = {}, dict(self.extras)
@@ -108,7 +123,7 @@ class Trip:
             col = WITHHOLDABLE[ch]
             changes[col] = None
             if getattr(self, col) is not None:   # kept for checking an attribution, never fed to the model
-                extras[col.replace("_w", "_measured_w").replace("_c", "_measured_c")] = getattr(self, col)
+                extras[measured_key(col)] = getattr(self, col)
         return dataclasses.replace(self, withheld=tuple(sorted({*self.withheld, *channels})), extras=extras,
                                    **changes)
 
