@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ev_gym.config import resolve_toml
 from ev_gym.errors import ConfigError
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "agents"
@@ -178,15 +179,7 @@ def available() -> list[str]:
 
 def resolve(name_or_path: str | Path) -> Path:
     """A config path from a path or a shipped config name."""
-    path = Path(name_or_path)
-    if path.suffix == ".toml":
-        if not path.exists():
-            raise ConfigError(f"agent config file not found: {path}")
-        return path
-    shipped = CONFIG_DIR / f"{name_or_path}.toml"
-    if not shipped.exists():
-        raise ConfigError(f"unknown agent config {str(name_or_path)!r}; shipped: {available()}")
-    return shipped
+    return resolve_toml(name_or_path, CONFIG_DIR, kind="agent config")
 
 
 def load(name_or_path: str | Path) -> AgentConfig:

@@ -24,16 +24,23 @@ def available() -> list[str]:
     return sorted(p.stem for p in CONFIG_DIR.glob("*.toml"))
 
 
-def _resolve(name_or_path: str | Path) -> Path:
+def resolve_toml(name_or_path: str | Path, directory: Path, kind: str = "config") -> Path:
+    """A TOML path: an existing file / a .toml path, or the name of a shipped `directory/<name>.toml`.
+    ConfigError naming what is shipped otherwise (`kind` names the kind of file in the message)."""
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         if not path.exists():
-            raise ConfigError(f"config file not found: {path}")
+            raise ConfigError(f"{kind} file not found: {path}")
         return path
-    shipped = CONFIG_DIR / f"{name_or_path}.toml"
+    shipped = directory / f"{name_or_path}.toml"
     if not shipped.exists():
-        raise ConfigError(f"unknown config {str(name_or_path)!r}; shipped configs: {available()}")
+        shipped_names = sorted(p.stem for p in directory.glob("*.toml"))
+        raise ConfigError(f"unknown {kind} {str(name_or_path)!r}; shipped: {shipped_names}")
     return shipped
+
+
+def _resolve(name_or_path: str | Path) -> Path:
+    return resolve_toml(name_or_path, CONFIG_DIR)
 
 
 def config_from_dict(data: dict, *, origin: str = "<dict>") -> ModelConfig:
