@@ -127,6 +127,11 @@ def _regen(cfg, trip, v):
                 charge_derate_slope_w_per_k=v["derate_slope_w_per_k"]), None
 
 
+def _regen_torque(cfg, trip, v):
+    cap = min(cfg.motor.regen_torque_max_nm, v["regen_torque_max_nm"])   # a cap only lowers the envelope
+    return _rep(cfg, "motor", regen_torque_max_nm=float(cap)), None
+
+
 def _resistance(cfg, trip, v):
     return _rep(cfg, "battery", resistance_factor=cfg.battery.resistance_factor * v["scale"]), None
 
@@ -173,6 +178,10 @@ LIBRARY: tuple[Effect, ...] = (
                    Param(name="derate_slope_w_per_k", null=1e9, lower=100.0, upper=1e9, scale=1e3,
                          fixed=True)),
            signature="less charging than predicted in strong regen events"),
+    Effect(name="regen_torque_limit", kind="config", apply=_regen_torque,
+           params=(Param(name="regen_torque_max_nm", null=1e9, lower=20.0, upper=250.0, scale=20.0),),
+           signature="less charging than predicted in hard braking, the shortfall growing with speed "
+                     "(a motor torque cap, friction brakes take the rest)"),
     Effect(name="battery_resistance", kind="config", apply=_resistance,
            params=(Param(name="scale", null=1.0, lower=0.3, upper=5.0, scale=0.2),),
            signature="voltage sag proportional to current"),

@@ -9,6 +9,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ev_gym.measured import effects as fx
+from ev_gym.measured.checks import heater_check, regen_torque_check
 from ev_gym.measured.model import CalibratedModel
 from ev_gym.measured.residuals import estimate_scales, metrics, structure
 from ev_gym.measured.selection import Criteria, Prepared, fit, select, sse_of
@@ -135,6 +136,7 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
         },
         "battery_temperature": thermal_block,
         "heater_check": {"fit": heater_check(model, prep.trips), "holdout": heater_check(model, hold.trips)},
+        "regen_torque_check": regen_torque_check(model, [*prep.trips, *hold.trips]),
         "selection": {"criteria": dataclasses.asdict(crit), "scales": scales.to_dict(),
                       "candidates": candidates, "skipped_declared": skipped,
                       "sse_start": sel["sse_start"], "sse_end": sel["sse_end"], "n": sel["n"],
@@ -150,26 +152,6 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
                                                    "before_holdout": before_hold, "after_holdout": after_hold}
     report["_trips"] = prep.trips
     return report
-
-
-def heater_check(model: CalibratedModel, trips) -> dict | None:
-    """The heater power the model infers (its cabin_heating effects, W) against the measured heater channel
-    of the trips where that channel was withheld: Pearson correlation of the 1 Hz series and energy ratio
-    inferred / measured, pooled over those trips; and the 1 Hz power RMSE of the same model with its HVAC
-    effects replaced by the MEASURED HVAC channels (what a perfect attribution would reach). None if no
-    trip has a withheld, measured heater."""
-    trips = [t for t in trips if t.withheld_value("heater") is not None]
-    if not trips:
-        return None
-    inferred = np.concatenate([model.aux_profile_w(t, ("cabin_heating",)) for t in trips])
-    measured = np.concatenate([t.withheld_value("heater") for t in trips])
-    corr = float(np.corrcoef(inferred, measured)[0, 1]) if inferred.std() > 0 and measured.std() > 0 else 0.0
-    oracle = CalibratedModel(config=model.config,
-                             aux_effects=tuple(e for e in model.aux_effects if e[0] not in fx.DECLARED_BY))
-    rmse = metrics(Prepared([t.restore(["heater", "aircon"]) for t in trips]).replays(oracle))["power_rmse_w"]
-    return {"correlation": corr, "energy_ratio": float(inferred.sum() / measured.sum()),
-            "inferred_mean_w": float(inferred.mean()), "measured_mean_w": float(measured.mean()),
-            "power_rmse_with_measured_hvac_w": rmse, "trips": [t.name for t in trips]}
 
 
 def fit_single(trips, base: CalibratedModel, name: str) -> dict:

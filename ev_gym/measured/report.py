@@ -76,6 +76,11 @@ def write_markdown(rep, path: Path, *, plots_dir=None) -> Path:
             lines.append(f"\nInferred vs measured heater ({block}): correlation {h['correlation']:.2f}, energy ratio "
                          f"{h['energy_ratio']:.2f}; power RMSE with the measured HVAC declared instead "
                          f"{h['power_rmse_with_measured_hvac_w']:.0f} W")
+    rt = rep.get("regen_torque_check")
+    if rt:
+        lines.append(f"\nRegenerative torque: model cap {rt['model_cap_nm']:.1f} Nm; measured motor torque floor "
+                     f"{rt['measured_floor_nm']:.1f} Nm ({rt['n_trips']} trips; "
+                     f"{rt['braking_share_beyond_cap']:.2%} of braking samples beyond the cap)")
     lines += ["", "## Effects named", ""]
     for e in rep["effects"]:
         pars = ", ".join(f"{k} = {v:.4g} ± {e['uncertainty'][k]:.2g}" for k, v in e["parameters"].items())

@@ -124,8 +124,9 @@ def _values(names, x, free):
 
 
 # A cap that does not bind has a zero Jacobian: least squares started above the trip's peak never moves.
-# Such parameters start at the best point of a geometric grid over their range (W).
-CAP_START_GRID = {"charge_power_max_w": tuple(float(c) for c in np.geomspace(4e3, 64e3, 9))}
+# Such parameters start at the best point of a geometric grid over their range (W, Nm).
+CAP_START_GRID = {"charge_power_max_w": tuple(float(c) for c in np.geomspace(4e3, 64e3, 9)),
+                  "regen_torque_max_nm": tuple(float(c) for c in np.geomspace(20.0, 240.0, 9))}
 
 
 def _best_start(fun, x0, i, grid) -> float:
