@@ -54,8 +54,9 @@ def measured_steps(trip) -> dict:
 
 
 def replay(trip, model: CalibratedModel, *, config=None, extra_aux_w=None, cycle=None,
-           meas: dict | None = None) -> Replay:
-    """Simulate `trip` with `model` (or `config` overriding model.config), adding `extra_aux_w` (W)."""
+           meas: dict | None = None, channels: tuple[str, ...] = CHANNELS) -> Replay:
+    """Simulate `trip` with `model` (or `config` overriding model.config), adding `extra_aux_w` (W).
+    `channels`: the simulator outputs (`ev_gym.layout.OUT` names) kept in `pred`."""
     cfg = model.config if config is None else config
     aux = declared_hvac_w(trip) + model.aux_profile_w(trip)
     if extra_aux_w is not None:
@@ -66,6 +67,6 @@ def replay(trip, model: CalibratedModel, *, config=None, extra_aux_w=None, cycle
                    ambient_temp_c=float(np.mean(trip.ambient_temp_c)), initial_soc=float(trip.soc[0]),
                    initial_battery_temp_c=t_batt, aux_power_w=aux, trace=False, out_of_range="clamp")
     mat = res.matrix
-    pred = {ch: mat[:, OUT[ch]] for ch in CHANNELS}
+    pred = {ch: mat[:, OUT[ch]] for ch in channels}
     return Replay(trip_name=trip.name, time_s=res.time_s - trip.time_s[0], pred=pred,
                   meas=meas if meas is not None else measured_steps(trip), aux_input_w=aux)
