@@ -77,10 +77,37 @@ def test_winter_power_rmse_at_oracle(winter):
         assert rep["after"][block]["power_rmse_w"] <= 0.6 * rep["before"][block]["power_rmse_w"]
 
 
-@pytest.mark.xfail(strict=True, reason="known: 1 Hz power RMSE drops 53 % (fit) / 44 % (holdout). Bound: the "
-                   "calibrated model with its cabin_heating replaced by the MEASURED heater (a perfect attribution) "
-                   "reaches 1793 W (fit) / 2441 W (holdout), above the 70 % targets 1140 / 1288 W: the rest is this "
-                   "simulator's 1 Hz fidelity (driving dynamics), not the heater (test_winter_power_rmse_at_oracle)")
+def test_winter_regen_torque_cap_matches_measured_torque(winter):
+    """The loop names a regenerative torque cap from battery current/voltage/SOC alone; the motor torque
+    channel it never fits to has its floor at the same torque (the i3 generates at most ~85 Nm)."""
+    rep, _ = winter
+    names = [e["name"] for e in rep["effects"]]
+    assert "regen_torque_limit" in names
+    cap = rep["effects"][names.index("regen_torque_limit")]["parameters"]["regen_torque_max_nm"]
+    check = rep["regen_torque_check"]
+    assert check["model_cap_nm"] == pytest.approx(cap)
+    assert abs(cap - check["measured_floor_nm"]) <= 0.1 * check["measured_floor_nm"]
+
+
+def test_winter_rmse_target_below_regression_floor(winter):
+    """Why the 70 % RMSE target is not met: a leave-one-trip-out linear re-mix of the calibrated model's
+    own wheel power (ev_gym.measured.floor_study, measured HVAC declared) stays above 0.3 x the starting
+    RMSE on the winter fit set, so no re-parametrisation of this driving physics reaches it there."""
+    from ev_gym.measured import floor_study
+
+    rep, _ = winter
+    trips = [load_trip(n) for n in WINTER]
+    per = floor_study.loto_rmse_w(trips, rep["_model"])
+    fit_floor = floor_study.pooled(per, floor_study.WINTER_FIT, trips)
+    assert fit_floor > 0.3 * rep["before"]["fit"]["power_rmse_w"]
+    assert rep["after"]["fit"]["power_rmse_w"] < 1.25 * fit_floor
+
+
+@pytest.mark.xfail(strict=True, reason="known: 1 Hz power RMSE drops 54 % (fit) / 48 % (holdout). The calibrated "
+                   "model with the MEASURED heater declared reaches about the same (test_winter_power_rmse_at_oracle), "
+                   "and a leave-one-trip-out linear re-mix of its wheel power reaches 1492 / 1922 W, above the 70 % "
+                   "targets 1140 / 1288 W (test_winter_rmse_target_below_regression_floor): the rest is 1 Hz "
+                   "driving dynamics and BMS behaviour the replay inputs do not carry")
 def test_winter_power_rmse_drops_70pct(winter):
     rep, _ = winter
     for block in ("fit", "holdout"):
@@ -132,6 +159,7 @@ def test_magnitude_error_hand_computed():
     assert study.magnitude_error("extra_mass", 190.0, 200.0) == pytest.approx(0.05)
     assert study.magnitude_error("battery_capacity", 0.82, 0.8) == pytest.approx(0.1)       # null 1.0
     assert study.magnitude_error("regen_limit", 9000.0, 10000.0) == pytest.approx(0.1)      # null outside
+    assert study.magnitude_error("regen_torque_limit", 55.0, 50.0) == pytest.approx(0.1)    # null outside
 
 
 def test_unmodified_quiet_trip_names_nothing(quiet_bases):

@@ -24,6 +24,10 @@ SUMMER_HOLDOUT = ("TripA17", "TripA24", "TripA27", "TripA29", "TripA31")
 # effects describe an UNDECLARED load, so their trip's measured channel is withheld (in the base run too).
 # A/C goes on the summer trip with the hottest cabin start (TripA27, 7.7 K above its set-point), the only
 # one where its pull-down differs from a constant; the cap also on a cold winter trip (TripB30).
+# cabin_heating on TripA22 (17 degC ambient, set-point 23 degC): its UA is fitted with an SE of about
+# 13 W/K whatever the injected value (the trip's own residual projects onto the 6 K steady term), and a
+# 60 W/K injection was recovered 16-22 % low depending on the base, inside one SE: a 20 % test of it was a
+# coin toss. 120 W/K (winter fits give 75) makes the SE 11 % of the magnitude.
 CASES = (
     (QUIET, "auxiliary_load", {"power_w": 800.0}),
     (QUIET, "extra_mass", {"mass_kg": 200.0}),
@@ -32,8 +36,9 @@ CASES = (
     (QUIET, "battery_resistance", {"scale": 1.5}),
     (QUIET, "battery_capacity", {"scale": 0.8}),
     (QUIET, "drivetrain_efficiency", {"delta_eff_frac": -0.03}),
-    ((QUIET, "heater"), "cabin_heating", {"ua_w_per_k": 60.0, "warmup_j_per_k": 2e5, "tau_s": 300.0}),
+    ((QUIET, "heater"), "cabin_heating", {"ua_w_per_k": 120.0, "warmup_j_per_k": 2e5, "tau_s": 300.0}),
     (QUIET, "regen_limit", {"charge_power_max_w": 10000.0}),
+    (QUIET, "regen_torque_limit", {"regen_torque_max_nm": 50.0}),
     (("TripA27", "aircon"), "air_conditioning", {"power_w": 500.0, "pulldown_w_per_k": 100.0}),
     ("TripB30", "regen_limit", {"charge_power_max_w": 10000.0}),
 )
