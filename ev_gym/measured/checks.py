@@ -11,6 +11,7 @@ from ev_gym.measured.selection import Prepared
 
 # Robust floor of the measured motor torque: this percentile of the samples (Nm, negative = generating).
 TORQUE_FLOOR_PERCENTILE = 0.1
+BRAKING_TORQUE_NM = -5.0   # a measured motor torque below this counts as a braking (generating) sample
 
 
 def heater_check(model: CalibratedModel, trips) -> dict | None:
@@ -37,14 +38,15 @@ def regen_torque_check(model: CalibratedModel, trips) -> dict | None:
     """The model's regenerative torque cap (Nm, `motor.regen_torque_max_nm`, e.g. from the
     regen_torque_limit effect) against the measured motor torque channel (`motor_torque_nm`, negative
     when generating): its robust floor (the `TORQUE_FLOOR_PERCENTILE` percentile, Nm), and the share of the
-    braking samples (measured torque < -5 Nm) more negative than the cap. None if no trip has the channel."""
-    tq = [t.extras["motor_torque_nm"] for t in trips if "motor_torque_nm" in t.extras]
-    if not tq:
+    braking samples (measured torque < BRAKING_TORQUE_NM) more negative than the cap. None if no trip has
+    the channel."""
+    per_trip = [t.extras["motor_torque_nm"] for t in trips if "motor_torque_nm" in t.extras]
+    if not per_trip:
         return None
-    tq = np.concatenate(tq)
+    tq = np.concatenate(per_trip)
     cap = float(model.config.motor.regen_torque_max_nm)
-    braking = tq[tq < -5.0]
+    braking = tq[tq < BRAKING_TORQUE_NM]
     return {"model_cap_nm": cap, "measured_floor_nm": float(-np.percentile(tq, TORQUE_FLOOR_PERCENTILE)),
             "measured_min_nm": float(-tq.min()),
             "braking_share_beyond_cap": float(np.mean(braking < -cap)) if braking.size else 0.0,
-            "n_trips": len([t for t in trips if "motor_torque_nm" in t.extras])}
+            "n_trips": len(per_trip)}

@@ -19,16 +19,15 @@ import numpy as np
 
 from ev_gym.measured.model import CalibratedModel, load_model
 from ev_gym.measured.replay import declared_hvac_w, replay
+from ev_gym.measured.ship import WINTER
 
-WINTER_FIT = ("TripB02", "TripB16", "TripB17", "TripB18", "TripB21", "TripB22", "TripB23", "TripB24")
-WINTER_HOLDOUT = ("TripB25", "TripB26", "TripB30", "TripB31", "TripB35", "TripB38")
+# the documented winter split (docs/calibration.md section 2): first 8 shipped winter trips fit, rest holdout
+WINTER_FIT, WINTER_HOLDOUT = WINTER[:8], WINTER[8:]
 LAGS_S = (1, 2)
 
 
 def _shift(x: np.ndarray, k: int) -> np.ndarray:
-    """x delayed by k samples (k < 0: advanced), edges held."""
-    if k == 0:
-        return x.copy()
+    """x delayed by k != 0 samples (k < 0: advanced), edges held."""
     out = np.roll(x, k)
     if k > 0:
         out[:k] = x[0]
@@ -50,17 +49,15 @@ def features(trip, model: CalibratedModel) -> tuple[np.ndarray, np.ndarray]:
 
 
 def loto_rmse_w(trips, model: CalibratedModel) -> dict:
-    """{trip name: LOTO RMSE (W)} and pooled RMSE over all trips ("pooled")."""
+    """{trip name: LOTO RMSE (W)}: fitted on the other trips, scored on this one."""
     data = {t.name: features(t, model) for t in trips}
-    out, sq, n = {}, 0.0, 0
+    out = {}
     for name in data:
         x = np.concatenate([data[k][0] for k in data if k != name])
         y = np.concatenate([data[k][1] for k in data if k != name])
         coef, *_ = np.linalg.lstsq(x, y, rcond=None)
         r = data[name][1] - data[name][0] @ coef
         out[name] = float(np.sqrt(np.mean(r**2)))
-        sq, n = sq + float(r @ r), n + r.size
-    out["pooled"] = float(np.sqrt(sq / n))
     return out
 
 
