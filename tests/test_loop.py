@@ -103,11 +103,28 @@ def test_winter_rmse_target_below_regression_floor(winter):
     assert rep["after"]["fit"]["power_rmse_w"] < 1.25 * fit_floor
 
 
+def test_winter_rmse_target_below_charge_cap_oracle(winter):
+    """The cold-battery charge derate cannot close the gap either: the calibrated replay with its charging
+    clipped at the car's measured envelope in each (trip, battery-temperature bin) (ev_gym.measured.
+    charge_study, an oracle) stays above 0.3 x the starting RMSE on both sets, yet does lower the holdout."""
+    from ev_gym.measured import charge_study
+
+    rep, trips = winter
+    for block, names in (("fit", WINTER[:8]), ("holdout", WINTER[8:])):
+        res = [charge_study.oracle_rmse_w(t, rep["_model"]) for t in trips if t.name in names]
+        steps = sum(r[2] for r in res)
+        plain, clipped = (np.sqrt(sum(r[k] ** 2 * r[2] for r in res) / steps) for k in (0, 1))
+        assert plain == pytest.approx(rep["after"][block]["power_rmse_w"], rel=1e-6)
+        assert clipped < plain
+        assert clipped > 0.3 * rep["before"][block]["power_rmse_w"]
+
+
 @pytest.mark.xfail(strict=True, reason="known: 1 Hz power RMSE drops 54 % (fit) / 48 % (holdout). The calibrated "
                    "model with the MEASURED heater declared reaches about the same (test_winter_power_rmse_at_oracle), "
                    "and a leave-one-trip-out linear re-mix of its wheel power reaches 1492 / 1922 W, above the 70 % "
-                   "targets 1140 / 1288 W (test_winter_rmse_target_below_regression_floor): the rest is 1 Hz "
-                   "driving dynamics and BMS behaviour the replay inputs do not carry")
+                   "targets 1140 / 1288 W (test_winter_rmse_target_below_regression_floor); a perfect per-trip charge "
+                   "cap (oracle) reaches 1648 / 1792 W (test_winter_rmse_target_below_charge_cap_oracle): the rest "
+                   "is 1 Hz driving dynamics and BMS behaviour the replay inputs do not carry")
 def test_winter_power_rmse_drops_70pct(winter):
     rep, _ = winter
     for block in ("fit", "holdout"):
