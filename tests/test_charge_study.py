@@ -65,3 +65,18 @@ def test_clipped_power_hand_computed():
     # 3 degC bin: charging clipped at 2 kW (discharge and weaker charging untouched); 7 degC: envelope < 0 -> no charge
     assert cs.clipped_power_w(temp, pred_w, rows) == pytest.approx([-2000.0, 5000.0, -1000.0, 0.0])
     assert pred_w[0] == -9000.0   # input not modified
+
+
+def test_missing_battery_temperature_is_a_clear_error():
+    import dataclasses
+
+    from ev_gym.errors import DataError
+
+    trip = dataclasses.replace(load_trip("TripB18"), battery_temp_c=None)
+    with pytest.raises(DataError, match="battery temperature"):
+        cs.trip_study(trip, load_model())
+
+
+def test_pooled_rmse_hand_computed():
+    studies = [{"rmse_w": 3.0, "oracle_rmse_w": 1.0, "steps": 1}, {"rmse_w": 1.0, "oracle_rmse_w": 1.0, "steps": 3}]
+    assert cs.pooled_rmse_w(studies, "rmse_w") == pytest.approx(np.sqrt((9 + 3) / 4))

@@ -111,9 +111,9 @@ def test_winter_rmse_target_below_charge_cap_oracle(winter):
 
     rep, trips = winter
     for block, names in (("fit", WINTER[:8]), ("holdout", WINTER[8:])):
-        res = [charge_study.oracle_rmse_w(t, rep["_model"]) for t in trips if t.name in names]
-        steps = sum(r[2] for r in res)
-        plain, clipped = (np.sqrt(sum(r[k] ** 2 * r[2] for r in res) / steps) for k in (0, 1))
+        studies = [charge_study.trip_study(t, rep["_model"]) for t in trips if t.name in names]
+        plain = charge_study.pooled_rmse_w(studies, "rmse_w")
+        clipped = charge_study.pooled_rmse_w(studies, "oracle_rmse_w")
         assert plain == pytest.approx(rep["after"][block]["power_rmse_w"], rel=1e-6)
         assert clipped < plain
         assert clipped > 0.3 * rep["before"][block]["power_rmse_w"]

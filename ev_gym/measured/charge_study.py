@@ -10,7 +10,7 @@ model's median charge there (W), and the mean SOC (%).
 `temperature_only_violation_w` is the largest drop of the envelope from a colder row to a warmer row: a
 charge cap that depends on battery temperature alone (never falling as the battery warms) cannot fit
 rows that violate it by more than the sampling spread; the violating rows tell which other variable
-(SOC) it also needs. `oracle_rmse_w` bounds what any charge cap could gain: the replay's charging clipped
+(SOC) it also needs. `trip_study`'s oracle bounds what any charge cap could gain: the replay's charging clipped
 at the measured envelope of each (trip, temperature bin), a cap no model could know in advance.
 
     python -m ev_gym.measured.charge_study [--config winter.json] [TRIP ...]   # default: shipped winter trips
@@ -23,6 +23,7 @@ import sys
 
 import numpy as np
 
+from ev_gym.errors import DataError
 from ev_gym.measured.model import CalibratedModel, load_model
 from ev_gym.measured.replay import replay
 from ev_gym.measured.ship import WINTER
@@ -53,15 +54,15 @@ def envelope_rows(trip_name: str, battery_temp_c, soc, pred_power_w, meas_power_
 
 def _replayed(trip, model):
     if trip.battery_temp_c is None:
-        raise ValueError(f"{trip.name}: charge_study needs the measured battery temperature channel")
+        raise DataError("charge_study needs the measured battery temperature channel", file=trip.source,
+                        column="battery_temp_c")
     rep = replay(trip, model, channels=("battery_power_w",))
     return trip.battery_temp_c[1:], rep.pred["battery_power_w"], rep.meas["battery_power_w"]
 
 
 def trip_envelope(trip, model: CalibratedModel) -> list[dict]:
     """`envelope_rows` of one trip's replay (trip needs a battery temperature channel)."""
-    temp, pred, meas = _replayed(trip, model)
-    return envelope_rows(trip.name, temp, trip.soc[1:], pred, meas)
+    return trip_study(trip, model)["rows"]
 
 
 def clipped_power_w(battery_temp_c, pred_power_w, rows) -> np.ndarray:
@@ -75,13 +76,19 @@ def clipped_power_w(battery_temp_c, pred_power_w, rows) -> np.ndarray:
     return out
 
 
-def oracle_rmse_w(trip, model: CalibratedModel) -> tuple[float, float, int]:
-    """(1 Hz power RMSE (W) of the replay, the same with `clipped_power_w`, steps) of one trip."""
+def trip_study(trip, model: CalibratedModel) -> dict:
+    """One replay of `trip`: {"rows": envelope rows, "rmse_w": 1 Hz power RMSE (W), "oracle_rmse_w": the same
+    with `clipped_power_w`, "steps": replay steps}."""
     temp, pred, meas = _replayed(trip, model)
     rows = envelope_rows(trip.name, temp, trip.soc[1:], pred, meas)
     clipped = clipped_power_w(temp, pred, rows)
-    return (float(np.sqrt(np.mean((meas - pred) ** 2))), float(np.sqrt(np.mean((meas - clipped) ** 2))),
-            int(pred.size))
+    return {"rows": rows, "rmse_w": float(np.sqrt(np.mean((meas - pred) ** 2))),
+            "oracle_rmse_w": float(np.sqrt(np.mean((meas - clipped) ** 2))), "steps": int(pred.size)}
+
+
+def pooled_rmse_w(studies, key: str) -> float:
+    """RMSE (W) pooled over `trip_study` results, weighted by their steps; key 'rmse_w' or 'oracle_rmse_w'."""
+    return float(np.sqrt(sum(s[key] ** 2 * s["steps"] for s in studies) / sum(s["steps"] for s in studies)))
 
 
 def temperature_only_violation_w(rows) -> tuple[float, dict | None, dict | None]:
@@ -103,8 +110,8 @@ def main(argv=None, out=sys.stdout) -> dict:
     ap.add_argument("--config", default=None, help="calibrated model (loop report JSON); default config if omitted")
     args = ap.parse_args(argv)
     model = load_model(args.config)
-    rows = [r for n in args.trips for r in trip_envelope(load_trip(n, withhold=("heater", "aircon")), model)]
-    rows.sort(key=lambda r: (r["battery_temp_c"], r["soc_pct"]))
+    studies = [trip_study(load_trip(n, withhold=("heater", "aircon")), model) for n in args.trips]
+    rows = sorted((r for st in studies for r in st["rows"]), key=lambda r: (r["battery_temp_c"], r["soc_pct"]))
     print("| trip | battery degC | SOC % | measured charge kW | model charge kW | binding s |", file=out)
     print("|---|---|---|---|---|---|", file=out)
     for r in rows:
@@ -115,15 +122,10 @@ def main(argv=None, out=sys.stdout) -> dict:
         print(f"\ntemperature-only cap violated by {drop / 1e3:.1f} kW: {cold['trip']} at {cold['battery_temp_c']:.0f} "
               f"degC, SOC {cold['soc_pct']:.0f} % charges more than {warm['trip']} at {warm['battery_temp_c']:.0f} "
               f"degC, SOC {warm['soc_pct']:.0f} %", file=out)
-    oracle = {}
-    for name in args.trips:
-        oracle[name] = oracle_rmse_w(load_trip(name, withhold=("heater", "aircon")), model)
-    steps = sum(o[2] for o in oracle.values())
-    before, after = (float(np.sqrt(sum(o[k] ** 2 * o[2] for o in oracle.values()) / steps)) for k in (0, 1))
+    before, after = pooled_rmse_w(studies, "rmse_w"), pooled_rmse_w(studies, "oracle_rmse_w")
     print(f"oracle (model charging clipped at the measured envelope): pooled 1 Hz power RMSE {before:.0f} -> "
           f"{after:.0f} W", file=out)
     return {"rows": rows, "temperature_only_violation_w": drop, "oracle_rmse_w": {"before": before, "after": after}}
-
 
 if __name__ == "__main__":
     main()
