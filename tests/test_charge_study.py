@@ -40,8 +40,8 @@ def test_cold_trips_charge_cap_needs_soc():
     """Shipped TripB18 (3 degC, SOC ~80 %) takes almost no regen where the model asks > 5 kW, while TripB38
     (1-2 degC, SOC ~55-58 %) takes > 10 kW: no battery-temperature-only cap fits both."""
     model = load_model()
-    b18 = cs.trip_envelope(load_trip("TripB18", withhold=("heater", "aircon")), model)
-    b38 = cs.trip_envelope(load_trip("TripB38", withhold=("heater", "aircon")), model)
+    b18 = cs.trip_study(load_trip("TripB18", withhold=("heater", "aircon")), model)["rows"]
+    b38 = cs.trip_study(load_trip("TripB38", withhold=("heater", "aircon")), model)["rows"]
     r18 = {r["battery_temp_c"]: r for r in b18}[3.0]
     assert r18["measured_charge_w"] < 3e3 and r18["model_charge_w"] > 5e3 and r18["soc_pct"] > 75
     warmest38 = max(b38, key=lambda r: r["battery_temp_c"])
@@ -79,4 +79,5 @@ def test_missing_battery_temperature_is_a_clear_error():
 
 def test_pooled_rmse_hand_computed():
     studies = [{"rmse_w": 3.0, "oracle_rmse_w": 1.0, "steps": 1}, {"rmse_w": 1.0, "oracle_rmse_w": 1.0, "steps": 3}]
-    assert cs.pooled_rmse_w(studies, "rmse_w") == pytest.approx(np.sqrt((9 + 3) / 4))
+    assert cs.pooled(studies, "rmse_w") == pytest.approx(np.sqrt((9 + 3) / 4))
+    assert cs.pooled(studies, "oracle_rmse_w") == pytest.approx(1.0)

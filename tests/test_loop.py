@@ -106,14 +106,15 @@ def test_winter_rmse_target_below_regression_floor(winter):
 def test_winter_rmse_target_below_charge_cap_oracle(winter):
     """The cold-battery charge derate cannot close the gap either: the calibrated replay with its charging
     clipped at the car's measured envelope in each (trip, battery-temperature bin) (ev_gym.measured.
-    charge_study, an oracle) stays above 0.3 x the starting RMSE on both sets, yet does lower the holdout."""
+    charge_study, an oracle) lowers the RMSE on both sets but stays above 0.3 x the starting RMSE."""
     from ev_gym.measured import charge_study
+    from ev_gym.measured.floor_study import WINTER_FIT, WINTER_HOLDOUT
 
     rep, trips = winter
-    for block, names in (("fit", WINTER[:8]), ("holdout", WINTER[8:])):
+    for block, names in (("fit", WINTER_FIT), ("holdout", WINTER_HOLDOUT)):
         studies = [charge_study.trip_study(t, rep["_model"]) for t in trips if t.name in names]
-        plain = charge_study.pooled_rmse_w(studies, "rmse_w")
-        clipped = charge_study.pooled_rmse_w(studies, "oracle_rmse_w")
+        plain = charge_study.pooled(studies, "rmse_w")
+        clipped = charge_study.pooled(studies, "oracle_rmse_w")
         assert plain == pytest.approx(rep["after"][block]["power_rmse_w"], rel=1e-6)
         assert clipped < plain
         assert clipped > 0.3 * rep["before"][block]["power_rmse_w"]

@@ -26,6 +26,7 @@ import numpy as np
 from ev_gym.errors import DataError
 from ev_gym.measured.model import CalibratedModel, load_model
 from ev_gym.measured.replay import replay
+from ev_gym.measured.residuals import pooled_rmse_w
 from ev_gym.measured.ship import WINTER
 
 BINDING_MARGIN_W = 4e3       # model charges this much more than measured (W)
@@ -60,11 +61,6 @@ def _replayed(trip, model):
     return trip.battery_temp_c[1:], rep.pred["battery_power_w"], rep.meas["battery_power_w"]
 
 
-def trip_envelope(trip, model: CalibratedModel) -> list[dict]:
-    """`envelope_rows` of one trip's replay (trip needs a battery temperature channel)."""
-    return trip_study(trip, model)["rows"]
-
-
 def clipped_power_w(battery_temp_c, pred_power_w, rows) -> np.ndarray:
     """An ORACLE: the predicted power (W, + discharge) with its charging clipped, in each temperature bin
     that has a row, at that row's measured envelope (a perfect per-trip charge cap)."""
@@ -86,9 +82,9 @@ def trip_study(trip, model: CalibratedModel) -> dict:
             "oracle_rmse_w": float(np.sqrt(np.mean((meas - clipped) ** 2))), "steps": int(pred.size)}
 
 
-def pooled_rmse_w(studies, key: str) -> float:
-    """RMSE (W) pooled over `trip_study` results, weighted by their steps; key 'rmse_w' or 'oracle_rmse_w'."""
-    return float(np.sqrt(sum(s[key] ** 2 * s["steps"] for s in studies) / sum(s["steps"] for s in studies)))
+def pooled(studies, key: str) -> float:
+    """RMSE (W) pooled over `trip_study` results; key 'rmse_w' or 'oracle_rmse_w'."""
+    return pooled_rmse_w([s[key] for s in studies], [s["steps"] for s in studies])
 
 
 def temperature_only_violation_w(rows) -> tuple[float, dict | None, dict | None]:
@@ -122,7 +118,7 @@ def main(argv=None, out=sys.stdout) -> dict:
         print(f"\ntemperature-only cap violated by {drop / 1e3:.1f} kW: {cold['trip']} at {cold['battery_temp_c']:.0f} "
               f"degC, SOC {cold['soc_pct']:.0f} % charges more than {warm['trip']} at {warm['battery_temp_c']:.0f} "
               f"degC, SOC {warm['soc_pct']:.0f} %", file=out)
-    before, after = pooled_rmse_w(studies, "rmse_w"), pooled_rmse_w(studies, "oracle_rmse_w")
+    before, after = pooled(studies, "rmse_w"), pooled(studies, "oracle_rmse_w")
     print(f"oracle (model charging clipped at the measured envelope): pooled 1 Hz power RMSE {before:.0f} -> "
           f"{after:.0f} W", file=out)
     return {"rows": rows, "temperature_only_violation_w": drop, "oracle_rmse_w": {"before": before, "after": after}}

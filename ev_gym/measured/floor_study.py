@@ -19,6 +19,7 @@ import numpy as np
 
 from ev_gym.measured.model import CalibratedModel, load_model
 from ev_gym.measured.replay import declared_hvac_w, replay
+from ev_gym.measured.residuals import pooled_rmse_w
 from ev_gym.measured.ship import WINTER
 
 # the documented winter split (docs/calibration.md section 2): first 8 shipped winter trips fit, rest holdout
@@ -64,7 +65,7 @@ def loto_rmse_w(trips, model: CalibratedModel) -> dict:
 def pooled(per_trip: dict, names, trips) -> float:
     """Pooled RMSE (W) over `names` from per-trip RMSEs, weighted by their replay steps."""
     steps = {t.name: t.n_steps - 1 for t in trips}
-    return float(np.sqrt(sum(per_trip[n] ** 2 * steps[n] for n in names) / sum(steps[n] for n in names)))
+    return pooled_rmse_w([per_trip[n] for n in names], [steps[n] for n in names])
 
 
 def main(argv=None, out=sys.stdout) -> dict:

@@ -126,6 +126,12 @@ def effective_n(segs) -> float:
     return total
 
 
+def pooled_rmse_w(rmse_w, steps) -> float:
+    """RMSE (W) pooled from per-trip RMSEs `rmse_w` (W) of trips with `steps` samples each."""
+    rmse, n = np.asarray(rmse_w, float), np.asarray(steps, float)
+    return float(np.sqrt(np.sum(rmse**2 * n) / np.sum(n)))
+
+
 def metrics(reps) -> dict:
     """energy_error_frac (pooled, signed, (pred - meas)/meas), per-trip values and their mean |.|,
     power_rmse_w (1 Hz battery power), soc_mae_pct, voltage_rmse_v, battery_temp_rmse_k."""
