@@ -14,13 +14,13 @@ ENV_ID = "EVColdCycle-v0"
 
 def _register() -> None:
     import ev_gym  # noqa: F401  (registers EVColdCycle-v0)
-    import ev_gym.env  # noqa: F401
+    import ev_gym.envs.env  # noqa: F401
 
 
 def project_vec_env_available() -> bool:
     """True when ev_gym ships a vector env with an SB3 adapter."""
     try:
-        from ev_gym.vector_env import SB3VecEnvAdapter, make_vec  # noqa: F401
+        from ev_gym.envs.vector_env import SB3VecEnvAdapter, make_vec  # noqa: F401
     except ImportError:
         return False
     return True
@@ -30,7 +30,7 @@ def make_env(env_kwargs: dict[str, Any], *, n_envs: int, seed: int, kind: str = 
              subproc: bool = False, action_repeat: int = 1) -> tuple[VecEnv, str]:
     """A VecEnv of `n_envs` EVColdCycle-v0 copies and the name of the implementation used.
 
-    kind: "project" (ev_gym.vector_env.make_vec + SB3VecEnvAdapter), "sb3" (SB3 make_vec_env over gym.make, each env
+    kind: "project" (ev_gym.make_vec + SB3VecEnvAdapter), "sb3" (SB3 make_vec_env over gym.make, each env
     wrapped in Monitor) or "auto" (project when available). Seeds are seed, seed+1, ... per env.
     action_repeat > 1 wraps each env in `agents.wrappers.ActionRepeat` (sb3 kind only).
     """
@@ -44,7 +44,7 @@ def make_env(env_kwargs: dict[str, Any], *, n_envs: int, seed: int, kind: str = 
             raise ConfigError("vec_env = 'project' but ev_gym.make_vec / SB3VecEnvAdapter are not available")
         from stable_baselines3.common.vec_env import VecMonitor
 
-        from ev_gym.vector_env import SB3VecEnvAdapter, make_vec
+        from ev_gym.envs.vector_env import SB3VecEnvAdapter, make_vec
 
         venv = SB3VecEnvAdapter(make_vec(n_envs, **env_kwargs))
         venv.seed(seed)

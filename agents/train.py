@@ -33,7 +33,7 @@ TRAINED_DIR = Path(__file__).resolve().parent / "trained"
 def validation_episodes(cfg: AgentConfig) -> list[dict[str, Any]]:
     """gym.make kwargs of the fixed validation episodes: every TRAINING cycle x `val_temps_c`, initial SOC
     `val_initial_soc`, the rest of the training [env] table (reward weights, ...). Never the held-out split."""
-    from ev_gym.env import CYCLE_SPLITS
+    from ev_gym.envs.env import CYCLE_SPLITS
 
     train_kwargs = cfg.env_kwargs()
     cycle = train_kwargs.get("cycle", "train")

@@ -18,7 +18,7 @@ import pandas as pd
 class InformedCap:
     def __init__(self, c): self.c = c
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
-        from ev_gym.env import decode_observation
+        from ev_gym.envs.env import decode_observation
         d = decode_observation(obs)
         full, allowed = d["full_regen_charge_current_a"], d["plating_free_charge_current_a"]
         share = 1.0 if full <= self.c * allowed else self.c * allowed / full

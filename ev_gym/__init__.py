@@ -16,11 +16,11 @@ __all__ = ["SimResult", "cycles", "load_config", "make_vec", "simulate", "__vers
 
 # Gymnasium registration (plain data; the env module is imported only by gym.make).
 if "EVColdCycle-v0" not in _gymnasium.registry:
-    _gymnasium.register(id="EVColdCycle-v0", entry_point="ev_gym.env:EVColdCycleEnv")
+    _gymnasium.register(id="EVColdCycle-v0", entry_point="ev_gym.envs.env:EVColdCycleEnv")
 
 
 def make_vec(num_envs: int, **kwargs):
-    """Batched EVColdCycle-v0 (`ev_gym.vector_env.EVColdCycleVectorEnv`); imported lazily."""
-    from ev_gym.vector_env import make_vec as _make_vec
+    """Batched EVColdCycle-v0 (`ev_gym.envs.vector_env.EVColdCycleVectorEnv`); imported lazily."""
+    from ev_gym.envs.vector_env import make_vec as _make_vec
 
     return _make_vec(num_envs, **kwargs)

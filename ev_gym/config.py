@@ -13,7 +13,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from ev_gym.errors import ConfigError
-from ev_gym.params import SECTION_CLASSES, ModelConfig
+from ev_gym.model.params import SECTION_CLASSES, ModelConfig
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 DEFAULT_CONFIG = "i3_stock"

@@ -1,7 +1,7 @@
 """Drive cycles: a speed (and grade) trace on a uniform time grid, shipped or read from CSV.
 
 CSV format: header row, comma-separated, one row per sample.
-- required: ``time_s`` and ``speed_mps`` (or ``speed_kmh`` instead; converted in ev_gym.units);
+- required: ``time_s`` and ``speed_mps`` (or ``speed_kmh`` instead; converted in ev_gym.model.units);
 - optional: ``grade_frac`` (rise/run, positive uphill) or ``elevation_m`` (grade then computed by
   ev_gym.grade over distance). With both, ``grade_frac`` sets the grade and ``elevation_m`` is kept.
 Other columns are ignored. Shipped cycles live in the top-level ``cycles/`` folder (see PROVENANCE.md).
@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ev_gym import units
 from ev_gym.errors import ConfigError, DataError
 from ev_gym.grade import DEFAULT_WINDOW_M, grade_from_elevation
+from ev_gym.model import units
 
 CYCLES_DIR = Path(__file__).resolve().parent.parent / "cycles"
 MAX_SPEED_MPS = 100.0  # 360 km/h: anything above is taken as a unit mistake

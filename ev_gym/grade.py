@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ev_gym.errors import DataError
-from ev_gym.params import GRAVITY_MPS2
+from ev_gym.model.params import GRAVITY_MPS2
 
 DEFAULT_WINDOW_M = 100.0
 DEFAULT_MAX_GRADE_FRAC = 0.15  # 15 %: steeper than nearly all public roads a car trip would use

@@ -11,11 +11,11 @@ import pandas as pd
 from ev_gym.config import load_config
 from ev_gym.cycles import Cycle, load
 from ev_gym.errors import ConfigError, TableRangeError
-from ev_gym.kernel import run_cycle
-from ev_gym.layout import N_OUT, OUT, STATE, Packed, initial_state, pack
-from ev_gym.params import ModelConfig
+from ev_gym.model.kernel import run_cycle
+from ev_gym.model.layout import N_OUT, OUT, STATE, Packed, initial_state, pack
+from ev_gym.model.params import ModelConfig
+from ev_gym.model.vehicle import STANDARD_PRESSURE_PA
 from ev_gym.summary import summarise
-from ev_gym.vehicle import STANDARD_PRESSURE_PA
 
 OUT_OF_RANGE_POLICIES = ("raise", "clamp")
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ev_gym.layout import OUT
-from ev_gym.units import J_PER_KWH, mps_to_kmh
+from ev_gym.model.layout import OUT
+from ev_gym.model.units import J_PER_KWH, mps_to_kmh
 
 PERCENTILES = (5, 25, 50, 75, 90, 95, 99)
 BREAKDOWN = {

@@ -148,7 +148,7 @@ def test_action_repeat_sums_rewards_and_keeps_episode_metrics():
 
 
 def test_training_on_the_project_vector_env(tmp_path):
-    pytest.importorskip("ev_gym.vector_env")
+    pytest.importorskip("ev_gym.envs.vector_env")
     cfg = tiny("regen_blend", "ppo")
     cfg = replace(cfg, train=replace(cfg.train, n_envs=4, vec_env="project", eval_freq=0, checkpoint_freq=0))
     _, meta = train(cfg, out_dir=tmp_path, progress_bar=False)

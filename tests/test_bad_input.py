@@ -7,7 +7,7 @@ from ev_gym import simulate
 from ev_gym.config import config_from_dict, config_to_dict, load_config, to_toml
 from ev_gym.cycles import Cycle
 from ev_gym.errors import ConfigError, DataError, TableRangeError
-from ev_gym.tables import RC_COLS, read_grid
+from ev_gym.model.tables import RC_COLS, read_grid
 
 
 def test_config_round_trip(tmp_path):

@@ -5,9 +5,9 @@ import io
 import numpy as np
 import pytest
 
-from ev_gym.measured import charge_study as cs
 from ev_gym.measured.load import load_trip
 from ev_gym.measured.model import load_model
+from ev_gym.measured.studies import charge_study as cs
 
 
 def test_envelope_rows_hand_computed():

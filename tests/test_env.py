@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ev_gym  # noqa: F401  (registers EVColdCycle-v0)
-from ev_gym.env import CYCLE_SPLITS, EVColdCycleEnv, decode_observation
+from ev_gym.envs.env import CYCLE_SPLITS, EVColdCycleEnv, decode_observation
 from ev_gym.errors import ConfigError
 from ev_gym.simulate import simulate
 

@@ -10,7 +10,7 @@ from ev_gym.errors import DataError
 from ev_gym.fitting.rc_fit import fit_rc, hat_basis
 from ev_gym.fitting.readers import read_arbin_ocv, read_dynamic
 from ev_gym.fitting.table_io import read_table_set
-from ev_gym.tables import load_cell_tables
+from ev_gym.model.tables import load_cell_tables
 
 SUBSET = Path(__file__).resolve().parents[1] / "ev_gym" / "data" / "a123_subset"
 DYN = SUBSET / "dyn" / "A123_DYN_50_P25_s1.csv.gz"

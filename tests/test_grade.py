@@ -5,7 +5,7 @@ import pytest
 
 from ev_gym.errors import DataError
 from ev_gym.grade import distance_from_speed, grade_from_accelerometer, grade_from_elevation
-from ev_gym.params import GRAVITY_MPS2
+from ev_gym.model.params import GRAVITY_MPS2
 
 
 def _trace(n_s=600, speed_mps=10.0):

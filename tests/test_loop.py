@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from ev_gym.measured import effects as fx
-from ev_gym.measured import injection_study as study
 from ev_gym.measured.inject import inject, injection_base, periodic_load_w
 from ev_gym.measured.load import load_trip, shipped_trips
 from ev_gym.measured.loop import run_loop
 from ev_gym.measured.model import load_model
+from ev_gym.measured.studies import injection_study as study
 
 SUMMER = [n for n in shipped_trips() if n.startswith("TripA")]
 WINTER = [n for n in shipped_trips() if n.startswith("TripB")]
@@ -91,9 +91,9 @@ def test_winter_regen_torque_cap_matches_measured_torque(winter):
 
 def test_winter_rmse_target_below_regression_floor(winter):
     """Why the 70 % RMSE target is not met: a leave-one-trip-out linear re-mix of the calibrated model's
-    own wheel power (ev_gym.measured.floor_study, measured HVAC declared) stays above 0.3 x the starting
+    own wheel power (ev_gym.measured.studies.floor_study, measured HVAC declared) stays above 0.3 x the starting
     RMSE on the winter fit set, so no re-parametrisation of this driving physics reaches it there."""
-    from ev_gym.measured import floor_study
+    from ev_gym.measured.studies import floor_study
 
     rep, _ = winter
     trips = [load_trip(n) for n in WINTER]
@@ -107,8 +107,8 @@ def test_winter_rmse_target_below_charge_cap_oracle(winter):
     """The cold-battery charge derate cannot close the gap either: the calibrated replay with its charging
     clipped at the car's measured envelope in each (trip, battery-temperature bin) (ev_gym.measured.
     charge_study, an oracle) lowers the RMSE on both sets but stays above 0.3 x the starting RMSE."""
-    from ev_gym.measured import charge_study
-    from ev_gym.measured.floor_study import WINTER_FIT, WINTER_HOLDOUT
+    from ev_gym.measured.studies import charge_study
+    from ev_gym.measured.studies.floor_study import WINTER_FIT, WINTER_HOLDOUT
 
     rep, trips = winter
     for block, names in (("fit", WINTER_FIT), ("holdout", WINTER_HOLDOUT)):
@@ -138,7 +138,7 @@ def test_winter_inferred_heater_energy_ratio(winter):
     assert 0.8 < inferred.sum() / measured.sum() < 1.25
 
 
-# Injection (ev_gym.measured.injection_study.CASES): the base is the loop's model of the UNMODIFIED trip plus
+# Injection (ev_gym.measured.studies.injection_study.CASES): the base is the loop's model of the UNMODIFIED trip plus
 # every library effect fitted jointly on it (inject.injection_base), so the injected effect is the only
 # library-shaped structure left; each effect is added with the library's own model (inject()) and
 # written/re-read in the trip file format.

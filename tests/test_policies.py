@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import ev_gym
-from ev_gym.env import decode_observation
+from ev_gym.envs.env import decode_observation
+from ev_gym.envs.policies import StockPolicy, ThermostatPolicy
 from ev_gym.errors import ConfigError
-from ev_gym.policies import StockPolicy, ThermostatPolicy
 from ev_gym.simulate import simulate
 
 

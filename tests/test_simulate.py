@@ -8,8 +8,8 @@ import pytest
 from ev_gym import cycles, simulate
 from ev_gym.config import load_config
 from ev_gym.cycles import Cycle
-from ev_gym.params import GRAVITY_MPS2
-from ev_gym.vehicle import air_density_kgpm3
+from ev_gym.model.params import GRAVITY_MPS2
+from ev_gym.model.vehicle import air_density_kgpm3
 
 STOCK = load_config("i3_stock")
 

@@ -8,9 +8,9 @@ import pytest
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 import ev_gym
+from ev_gym.envs.vector_env import EVColdCycleVectorEnv
 from ev_gym.errors import ConfigError
 from ev_gym.simulate import simulate
-from ev_gym.vector_env import EVColdCycleVectorEnv
 
 
 @pytest.mark.parametrize("parallel", [False, True])
@@ -125,7 +125,7 @@ def test_sb3_adapter_runs_ppo_and_reports_terminal_observation():
     pytest.importorskip("stable_baselines3")
     from stable_baselines3 import PPO
 
-    from ev_gym.vector_env import SB3VecEnvAdapter
+    from ev_gym.envs.vector_env import SB3VecEnvAdapter
 
     adapter = SB3VecEnvAdapter(EVColdCycleVectorEnv(8, task="preheat", cycle="us06", preconditioning_s=0.0))
     adapter.seed(0)

@@ -16,10 +16,10 @@ STEP_COLUMNS = ("heater_w", "regen_frac", "battery_current_a", "battery_temp_c",
 
 
 def make_env(env_kwargs: dict[str, Any]):
-    """gym.make of EVColdCycle-v0 (imports ev_gym.env, which registers it)."""
+    """gym.make of EVColdCycle-v0 (imports ev_gym.envs.env, which registers it)."""
     import gymnasium as gym
 
-    import ev_gym.env  # noqa: F401
+    import ev_gym.envs.env  # noqa: F401
 
     return gym.make(ENV_ID, **env_kwargs)
 
@@ -30,7 +30,7 @@ def run_episode(policy, env, *, seed: int, trace: bool = False) -> tuple[dict[st
     Returns the episode metrics (with `episode_reward` added) and, if `trace`, one dict per step (state after
     the step): the decoded observation (physical units), the applied controls from info["step"] and the action.
     """
-    from ev_gym.env import decode_observation
+    from ev_gym.envs.env import decode_observation
 
     obs, _ = env.reset(seed=seed)
     state, episode_start = None, np.ones((1,), dtype=bool)

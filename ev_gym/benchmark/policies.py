@@ -4,8 +4,8 @@ Built-in names (run on every benchmarked task):
 
 | name              | what                                                                          |
 |-------------------|-------------------------------------------------------------------------------|
-| `baseline`        | `ev_gym.policies.StockPolicy(task)`: the stock controls (full regen, heater off) |
-| `thermostat`      | `ev_gym.policies.ThermostatPolicy(task)` with its default threshold            |
+| `baseline`        | `ev_gym.envs.policies.StockPolicy(task)`: the stock controls (full regen, heater off) |
+| `thermostat`      | `ev_gym.envs.policies.ThermostatPolicy(task)` with its default threshold            |
 | `tuned-heuristic` | reference heuristic with its parameter tuned on the TRAINING split (references.py) |
 | `open-loop-bound` | best open-loop schedule on a coarse grid, searched per episode (references.py) |
 
@@ -30,11 +30,11 @@ def builtin_policy(name: str, task: str, tuned: dict | None = None):
     from ev_gym.benchmark.references import tuned_heuristic
 
     if name == "baseline":
-        from ev_gym.policies import StockPolicy
+        from ev_gym.envs.policies import StockPolicy
 
         return StockPolicy(task)
     if name == "thermostat":
-        from ev_gym.policies import ThermostatPolicy
+        from ev_gym.envs.policies import ThermostatPolicy
 
         return ThermostatPolicy(task)
     if name == HEURISTIC:

@@ -45,7 +45,7 @@ class OpenLoopSchedule:
     drive_action: tuple[float, ...]
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
-        from ev_gym.env import decode_observation
+        from ev_gym.envs.env import decode_observation
 
         plugged = decode_observation(obs)["plugged"] > 0.5
         action = self.plugged_action if plugged else self.drive_action
@@ -69,8 +69,8 @@ class CurrentCapRegen:
     heater_action: float = -1.0
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
-        from ev_gym.env import decode_observation
-        from ev_gym.plating import load_derating
+        from ev_gym.envs.env import decode_observation
+        from ev_gym.model.plating import load_derating
 
         d = decode_observation(obs)
         derating = _derating(load_derating)
@@ -119,7 +119,7 @@ def lookahead_episode(env, *, seed: int, levels=REGEN_LEVELS, trace: bool = Fals
     (ties: the largest regen share). Task regen_blend only. Returns (metrics with episode_reward, trace rows
     or None) like `loop.run_episode`."""
     from ev_gym.benchmark.loop import STEP_COLUMNS
-    from ev_gym.env import decode_observation
+    from ev_gym.envs.env import decode_observation
 
     env.reset(seed=seed)
     total = 0.0
@@ -173,7 +173,7 @@ def tuned_heuristic(task: str, tuned: dict | None = None):
 
 def thermostat(task: str, *, on_below_c: float = 5.0, plugged_only: bool = True):
     """The project's thermostat, off 5 K above the switch-on threshold."""
-    from ev_gym.policies import ThermostatPolicy
+    from ev_gym.envs.policies import ThermostatPolicy
 
     return ThermostatPolicy(task, on_below_c=float(on_below_c), off_above_c=float(on_below_c) + 5.0,
                             plugged_only=bool(plugged_only))

@@ -180,7 +180,7 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     from ev_gym.benchmark import plots as plot_mod
     from ev_gym.benchmark import table
     from ev_gym.benchmark.references import load_tuned
-    from ev_gym.env import CYCLE_SPLITS
+    from ev_gym.envs.env import CYCLE_SPLITS
 
     start = time.perf_counter()
     agents_dir = str(agents_dir) if agents_dir else None

@@ -39,7 +39,7 @@ def tune(tasks: list[str], *, seeds: int = 2, workers: int = 0, temps=TUNING_TEM
     from multiprocessing import get_context
 
     from ev_gym.benchmark.run import task_env_kwargs
-    from ev_gym.env import CYCLE_SPLITS
+    from ev_gym.envs.env import CYCLE_SPLITS
 
     jobs = [(task, params, cycle, float(t), s, task_env_kwargs(task)) for task in tasks for params in TUNING_GRID[task]
             for cycle in CYCLE_SPLITS["train"] for t in temps for s in range(seeds)]

@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
 
     fit = fit_cell(args.a123_dir)
     val = validate(fit.tables, fit.runs)
-    print("Held-out validation (ev_gym.battery.simulate_current_profile, 1-RC):")
+    print("Held-out validation (ev_gym.model.battery.simulate_current_profile, 1-RC):")
     print(val.round(1).to_string(index=False))
     if args.validate_only:
         return 0

@@ -71,8 +71,8 @@ def write_table_set(tables: TableSet, directory: str | Path) -> Path:
 
 
 def read_table_set(directory: str | Path) -> TableSet:
-    """Read a table set written by :func:`write_table_set` through the core loader (`ev_gym.tables`)."""
-    from ev_gym.tables import OCV_COLS, RC_COLS, load_cell_tables
+    """Read a table set written by :func:`write_table_set` through the core loader (`ev_gym.model.tables`)."""
+    from ev_gym.model.tables import OCV_COLS, RC_COLS, load_cell_tables
 
     cells = load_cell_tables(Path(directory))
     ocv, rc = cells.ocv, cells.rc

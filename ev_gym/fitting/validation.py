@@ -1,4 +1,4 @@
-"""Cell-level validation with the project's battery kernel (ev_gym.battery.simulate_current_profile).
+"""Cell-level validation with the project's battery kernel (ev_gym.model.battery.simulate_current_profile).
 
 Each dynamic run is simulated from its start (SoC 1, relaxed) at its test temperature with the
 fitted table set; errors are taken on the held-out fold only.
@@ -11,10 +11,10 @@ import tempfile
 import numpy as np
 import pandas as pd
 
-from ev_gym.battery import simulate_current_profile
 from ev_gym.fitting.dynamic import VALIDATION_FOLD, DynamicRun
 from ev_gym.fitting.table_io import TableSet, write_table_set
-from ev_gym.tables import load_cell_tables
+from ev_gym.model.battery import simulate_current_profile
+from ev_gym.model.tables import load_cell_tables
 
 RMSE_BOUND_V = {25.0: 0.030, -25.0: 0.100}
 

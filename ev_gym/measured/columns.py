@@ -13,7 +13,7 @@ import re
 import pandas as pd
 
 from ev_gym.errors import DataError
-from ev_gym.units import kmh_to_mps
+from ev_gym.model.units import kmh_to_mps
 
 W_PER_KW = 1000.0
 FRAC_PER_PCT = 0.01

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ev_gym.params import ModelConfig
+from ev_gym.model.params import ModelConfig
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

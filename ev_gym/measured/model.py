@@ -11,7 +11,7 @@ import numpy as np
 
 from ev_gym.config import config_from_dict, config_to_dict, load_config
 from ev_gym.measured import effects as fx
-from ev_gym.params import ModelConfig
+from ev_gym.model.params import ModelConfig
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

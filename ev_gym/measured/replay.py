@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ev_gym.layout import OUT
 from ev_gym.measured.model import CalibratedModel
+from ev_gym.model.layout import OUT
 from ev_gym.simulate import simulate
 
 CHANNELS = ("battery_power_w", "battery_current_a", "battery_voltage_v", "soc", "battery_temp_c")
@@ -56,7 +56,7 @@ def measured_steps(trip) -> dict:
 def replay(trip, model: CalibratedModel, *, config=None, extra_aux_w=None, cycle=None,
            meas: dict | None = None, channels: tuple[str, ...] = CHANNELS) -> Replay:
     """Simulate `trip` with `model` (or `config` overriding model.config), adding `extra_aux_w` (W).
-    `channels`: the simulator outputs (`ev_gym.layout.OUT` names) kept in `pred`."""
+    `channels`: the simulator outputs (`ev_gym.model.layout.OUT` names) kept in `pred`."""
     cfg = model.config if config is None else config
     aux = declared_hvac_w(trip) + model.aux_profile_w(trip)
     if extra_aux_w is not None:

@@ -7,7 +7,7 @@ and a constant. Fitted on all trips but one, scored on that one. It may re-weigh
 freely, so it bounds from below what re-parametrising this simulator's driving physics could reach on an
 unseen trip. It cannot see information the replay does not have (driver's pedal, motor torque, BMS limits).
 
-    python -m ev_gym.measured.floor_study [--config winter.json]   # winter trips, measured HVAC declared
+    python -m ev_gym.measured.studies.floor_study [--config winter.json]   # winter trips, measured HVAC declared
 """
 
 from __future__ import annotations

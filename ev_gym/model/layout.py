@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ev_gym.motor import build_loss_map
-from ev_gym.params import ModelConfig
-from ev_gym.tables import OCV_COLS, RC_COLS, CellTables, Grid2D, load_cell_tables
-from ev_gym.vehicle import STANDARD_PRESSURE_PA
+from ev_gym.model.motor import build_loss_map
+from ev_gym.model.params import ModelConfig
+from ev_gym.model.tables import OCV_COLS, RC_COLS, CellTables, Grid2D, load_cell_tables
+from ev_gym.model.vehicle import STANDARD_PRESSURE_PA
 
 
 def _index(names: str) -> dict[str, int]:

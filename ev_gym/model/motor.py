@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ev_gym.params import MotorParams
+from ev_gym.model.params import MotorParams
 
 
 def loss_w(params: MotorParams, omega_radps, torque_nm):

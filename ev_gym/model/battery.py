@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ev_gym.lookup import interp2, interp2_three
+from ev_gym.model.lookup import interp2, interp2_three
 
 
 @njit(cache=True)
@@ -97,7 +97,7 @@ def simulate_current_profile(tables, current_a, dt_s: float, soc0: float, temp_c
     Voltage at sample k is evaluated with the state at the start of that sample (V, at table level).
     Returns arrays `voltage_v`, `soc`, `v_rc_v`, `ocv_v`.
     """
-    from ev_gym.layout import battery_lookup_offsets, pack_cell_tables
+    from ev_gym.model.layout import battery_lookup_offsets, pack_cell_tables
 
     tab, p_all = pack_cell_tables(tables)
     current = np.ascontiguousarray(current_a, dtype=np.float64)

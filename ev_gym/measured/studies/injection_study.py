@@ -1,7 +1,7 @@
 """Injection study: add each library effect with a known magnitude to a quiet measured trip and check that
 the loop names it and recovers its magnitude (docs/calibration.md section 4; the same cases as the tests).
 
-    python -m ev_gym.measured.injection_study          # prints the Markdown table (about a minute)
+    python -m ev_gym.measured.studies.injection_study          # prints the Markdown table (about a minute)
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Observation encoding and the compiled env step shared by `EVColdCycleEnv` and the vector env.
 
-Both envs call the functions here, and these call `ev_gym.kernel.step`: one copy of the physics, one
+Both envs call the functions here, and these call `ev_gym.model.kernel.step`: one copy of the physics, one
 copy of the observation/reward code. Physics stays SI; normalisation happens only in `encode`
 (``obs = clip((x - offset) / scale, low, high)``), and `decode_observation` inverts it.
 
@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ev_gym.kernel import step as kernel_step
-from ev_gym.layout import N_OUT, OUT, STATE
-from ev_gym.plating import allowed_charge_current_a, excess_charge_current_a
+from ev_gym.model.kernel import step as kernel_step
+from ev_gym.model.layout import N_OUT, OUT, STATE
+from ev_gym.model.plating import allowed_charge_current_a, excess_charge_current_a
 
 PREVIEW_S = (1.0, 2.0, 3.0, 5.0, 10.0)  # target-speed preview horizons (s ahead of the current sample)
 

@@ -17,7 +17,7 @@ import pandas as pd
 
 from ev_gym.errors import DataError
 
-BATTERY_DATA_DIR = Path(__file__).resolve().parent / "data" / "battery"
+BATTERY_DATA_DIR = Path(__file__).resolve().parents[1] / "data" / "battery"
 SOC_COL, TEMP_COL = "SoC", "Temperature [degC]"
 OCV_COLS = ("OCV [V]",)
 RC_COLS = ("R0 [Ohm]", "R1 [Ohm]", "C1 [F]")

@@ -17,12 +17,12 @@ import math
 import numpy as np
 from numba import njit
 
-from ev_gym.battery import cell_parameters, current_for_power_a, power_limit_w, rc_mean_coeffs
-from ev_gym.layout import BATTERY_SLICE, N_OUT, OUT, PARAM, STATE
-from ev_gym.lookup import interp2
-from ev_gym.motor import max_torque_nm
-from ev_gym.units import ZERO_C_IN_K
-from ev_gym.vehicle import aero_force_n, air_density_kgpm3, grade_force_n, road_load_n, rolling_force_n
+from ev_gym.model.battery import cell_parameters, current_for_power_a, power_limit_w, rc_mean_coeffs
+from ev_gym.model.layout import BATTERY_SLICE, N_OUT, OUT, PARAM, STATE
+from ev_gym.model.lookup import interp2
+from ev_gym.model.motor import max_torque_nm
+from ev_gym.model.units import ZERO_C_IN_K
+from ev_gym.model.vehicle import aero_force_n, air_density_kgpm3, grade_force_n, road_load_n, rolling_force_n
 
 # Parameter indices as compile-time constants.
 _P = PARAM

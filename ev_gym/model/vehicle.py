@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from ev_gym.params import AIR_GAS_CONSTANT_J_PER_KGK, GRAVITY_MPS2
+from ev_gym.model.params import AIR_GAS_CONSTANT_J_PER_KGK, GRAVITY_MPS2
 
 STANDARD_PRESSURE_PA = 101325.0
 

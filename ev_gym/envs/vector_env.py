@@ -1,10 +1,10 @@
-"""Batched EVColdCycle-v0: all sub-envs advance in one compiled call of `ev_gym.kernel.step` loops.
+"""Batched EVColdCycle-v0: all sub-envs advance in one compiled call of `ev_gym.model.kernel.step` loops.
 
 `EVColdCycleVectorEnv` is a `gymnasium.vector.VectorEnv` (autoreset mode SAME_STEP: when a sub-env's
 episode ends, the returned observation is already the first of its next episode; the last one is in
 `info["final_obs"]`, the episode's metrics in `info["episode_metrics"]`, masks `info["_final_obs"]`,
 `info["_episode_metrics"]`). Per-sub-env state lives in 2-D arrays (one row per sub-env) and the same
-compiled functions as the single env (`ev_gym.env_obs`) do the step, the observation, the reward and
+compiled functions as the single env (`ev_gym.envs.observation`) do the step, the observation, the reward and
 the reset, so a sub-env follows exactly the trajectory of `EVColdCycleEnv` given the same start.
 
 Randomness: every step draws the start conditions a sub-env would use if it resets (three uniforms per
@@ -21,11 +21,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import njit, prange
 
-from ev_gym import env_obs
-from ev_gym.env import EnvOptions, Run
-from ev_gym.env_obs import EP, N_EP, N_OBS, REWARD_TERMS
+from ev_gym.envs import observation as env_obs
+from ev_gym.envs.env import EnvOptions, Run
+from ev_gym.envs.observation import EP, N_EP, N_OBS, REWARD_TERMS
 from ev_gym.errors import ConfigError
-from ev_gym.layout import N_OUT, N_STATE
+from ev_gym.model.layout import N_OUT, N_STATE
 
 _N_TERMS = len(REWARD_TERMS)
 

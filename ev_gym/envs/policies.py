@@ -3,7 +3,7 @@
 `StockPolicy`: the stock controls — all available regen (the kernel's rule-based regen and power
 limiter do the rest) and no battery heating. `ThermostatPolicy`: stock regen plus a hysteresis
 thermostat on the battery heater. Both read only the observation (battery temperature decoded with
-`ev_gym.env.decode_observation`) and work on a single observation (19,) or a batch (n, 19), so a
+`ev_gym.envs.env.decode_observation`) and work on a single observation (19,) or a batch (n, 19), so a
 benchmark treats them like an SB3 model: `action, _ = policy.predict(obs, deterministic=True)`.
 """
 
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ev_gym.env import TASKS
-from ev_gym.env_obs import N_OBS, OBS_NAMES, OBS_OFFSET, OBS_SCALE
+from ev_gym.envs.env import TASKS
+from ev_gym.envs.observation import N_OBS, OBS_NAMES, OBS_OFFSET, OBS_SCALE
 from ev_gym.errors import ConfigError
 
 _I_TEMP = OBS_NAMES.index("battery_temp_c")

@@ -1,6 +1,6 @@
 """EVColdCycle-v0: a Gymnasium environment around the ev_gym powertrain kernel (BMW i3 60 Ah, cold weather).
 
-The env drives the same `ev_gym.kernel.step` as `ev_gym.simulate` (through `ev_gym.env_obs`, shared with
+The env drives the same `ev_gym.model.kernel.step` as `ev_gym.simulate` (through `ev_gym.envs.observation`, shared with
 the vector env): there is no second copy of the physics. See `EVColdCycleEnv` for the spec.
 """
 
@@ -15,14 +15,14 @@ import numpy as np
 from gymnasium import spaces
 
 from ev_gym import cycles as cycles_mod
-from ev_gym import env_obs
 from ev_gym.config import load_config
 from ev_gym.cycles import Cycle
-from ev_gym.env_obs import EP, N_EP, N_G, N_OBS, OBS_HIGH, OBS_LOW, REWARD_TERMS, decode_observation
+from ev_gym.envs import observation as env_obs
+from ev_gym.envs.observation import EP, N_EP, N_G, N_OBS, OBS_HIGH, OBS_LOW, REWARD_TERMS, decode_observation
 from ev_gym.errors import ConfigError, UnsupportedRenderModeError
-from ev_gym.layout import N_OUT, N_STATE, OUT, STATE
-from ev_gym.params import ModelConfig
-from ev_gym.plating import load_derating
+from ev_gym.model.layout import N_OUT, N_STATE, OUT, STATE
+from ev_gym.model.params import ModelConfig
+from ev_gym.model.plating import load_derating
 from ev_gym.simulate import packed_model
 
 __all__ = ["EVColdCycleEnv", "EnvOptions", "RewardWeights", "CYCLE_SPLITS", "TASKS", "decode_observation"]
@@ -272,12 +272,12 @@ class EVColdCycleEnv(gym.Env):
 
     A BMW i3 (60 Ah, 96s1p) follows a drive cycle in the cold (the re-implemented powertrain model of the
     cold-weather study: road load, PMSM loss map, 1-RC battery with temperature-dependent tables, power
-    limiter, stock regen rule, PID driver). Each step advances `ev_gym.kernel.step` by `dt_s` — the same
+    limiter, stock regen rule, PID driver). Each step advances `ev_gym.model.kernel.step` by `dt_s` — the same
     kernel as `ev_gym.simulate`. The agent controls, depending on `task`:
 
     * `"regen_blend"`: how much of the available regenerative braking is used (the friction brakes take
       the rest). Trade-off: energy recovered vs. lithium-plating risk from charging a cold battery,
-      measured as charge current above a temperature-dependent allowed current (`ev_gym.plating`, table
+      measured as charge current above a temperature-dependent allowed current (`ev_gym.model.plating`, table
       `ev_gym/data/plating/charge_derating.csv`; shape from Battery University BU-410 and Gao et al.,
       Batteries 8 (2022) 234; values are estimates, see PROVENANCE.md there).
     * `"preheat"`: battery heater power. An optional plugged-in pre-conditioning window of
@@ -307,7 +307,7 @@ class EVColdCycleEnv(gym.Env):
     ## Observation Space
 
     `Box(float32, shape=(19,))`; each entry is `clip((x - offset) / scale, low, high)` of the physical
-    value x below (`ev_gym.env.decode_observation(obs)` returns the physical values).
+    value x below (`ev_gym.envs.env.decode_observation(obs)` returns the physical values).
 
     | idx | name                         | unit  | offset | scale  | low | high |
     |-----|------------------------------|-------|--------|--------|-----|------|

@@ -18,7 +18,7 @@ from numba import njit
 
 from ev_gym.errors import DataError
 
-DERATING_CSV = Path(__file__).resolve().parent / "data" / "plating" / "charge_derating.csv"
+DERATING_CSV = Path(__file__).resolve().parents[1] / "data" / "plating" / "charge_derating.csv"
 TEMP_COL, C_RATE_COL = "Temperature [degC]", "Allowed charge [C]"
 
 

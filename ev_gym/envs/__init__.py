@@ -1,0 +1,1 @@
+"""EVColdCycle-v0: the Gymnasium env, its observation/reward code, the vector env and baseline policies."""

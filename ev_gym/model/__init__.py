@@ -1,0 +1,1 @@
+"""The powertrain model: parameters, component physics, table lookup, kernel layout and the kernel."""
