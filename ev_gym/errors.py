@@ -34,3 +34,7 @@ class TableRangeError(EvGymError, ValueError):
 class UnsupportedRenderModeError(ConfigError, TypeError):
     """A render mode the env does not have. Also a TypeError, so callers that probe for rendering
     support the usual way (SB3's make_vec_env retries without render_mode on TypeError) keep working."""
+
+
+class OutputError(EvGymError, ValueError):
+    """An output path that cannot be written (names the option and the path)."""
