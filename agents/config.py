@@ -1,6 +1,6 @@
 """Agent configuration files (TOML): what to train, on which cycles, with which SB3 hyper-parameters.
 
-A file has four parts, each mapped 1:1 onto the thing it configures:
+A file has three parts, each mapped 1:1 onto the thing it configures, plus the shared evaluation protocol:
 
 ```toml
 name = "preheat-ppo"        # agent name (directory under agents/trained/)
@@ -11,12 +11,9 @@ algo = "ppo"                # ppo | sac
 total_timesteps = 100000
 ...
 
-[env]                       # keyword arguments of gym.make("EVColdCycle-v0", ...) for TRAINING
-cycle = "train"
-ambient_temp_c = [-20.0, 25.0]
-
-[eval_env]                  # the same for the HELD-OUT evaluation (EvalCallback, benchmark)
-cycle = "test"
+[env]                       # keyword arguments of gym.make("EVColdCycle-v0", ...) for TRAINING, on top of
+cycle = "train"             # the task's table of configs/benchmark.toml (reward weights, initial SOC, ...)
+ambient_temp_c = [-22.0, 25.0]
 
 [ppo]                       # keyword arguments of stable_baselines3.PPO(...) ([sac] for SAC)
 learning_rate = 3e-4
@@ -24,9 +21,14 @@ learning_rate = 3e-4
 net_arch = [64, 64]
 ```
 
+The HELD-OUT evaluation env (EvalCallback, the metadata's held_out_eval) is not in this file: it is the
+evaluation protocol of `ev-gym benchmark`, `ev_gym.benchmark.protocol.load().held_out_env_kwargs(task)`
+(configs/benchmark.toml), so agents are evaluated on exactly the objective the benchmark scores. An
+[eval_env] table is an error saying so; keys of [env] override the protocol's for training only.
+
 Unknown keys are a `ConfigError` naming the file and key: top level and [train] against this module,
-[ppo]/[sac] against the SB3 constructor signature. [env]/[eval_env] are passed to `gym.make`, whose
-env constructor rejects unknown keywords itself. `task` is written into both env tables.
+[ppo]/[sac] against the SB3 constructor signature. [env] is passed to `gym.make`, whose env constructor
+rejects unknown keywords itself. `task` is written into both envs.
 """
 
 from __future__ import annotations
@@ -38,13 +40,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ev_gym.benchmark.protocol import PROTOCOL_PATH
+from ev_gym.benchmark.protocol import load as load_protocol
 from ev_gym.config import resolve_toml
 from ev_gym.errors import ConfigError
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "agents"
 TASKS = ("preheat", "regen_blend", "both")
 ALGOS = ("ppo", "sac")
-TOP_LEVEL = ("name", "task", "algo", "train", "env", "eval_env", *ALGOS)
+TOP_LEVEL = ("name", "task", "algo", "train", "env", *ALGOS)
 # SB3 constructor arguments the training script sets itself.
 RESERVED_ALGO_KEYS = ("env", "seed", "tensorboard_log", "verbose", "_init_setup_model")
 # TOML has no None: these strings in an [algo] table mean None.
@@ -59,7 +63,7 @@ class TrainParams:
     total_timesteps: int = 100_000      # env steps in total
     seed: int = 0                       # SB3 / torch / env seed
     n_envs: int = 2                     # parallel training envs
-    vec_env: str = "auto"               # "auto" (project vector env if available), "project", "sb3"
+    vec_env: str = "auto"               # "auto" (project vector env unless action_repeat > 1), "project", "sb3"
     subproc: bool = False               # sb3 only: SubprocVecEnv instead of DummyVecEnv
     eval_freq: int = 10_000             # env steps between held-out evaluations (0 = none)
     n_eval_episodes: int = 4            # episodes per held-out evaluation
@@ -92,7 +96,8 @@ class TrainParams:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class AgentConfig:
-    """A whole agent file; `algo_kwargs` go to the SB3 constructor unchanged (after None mapping)."""
+    """A whole agent file; `algo_kwargs` go to the SB3 constructor unchanged (after None mapping). `env` is the
+    protocol's task settings updated with the file's [env]; `eval_env` the protocol's held-out settings."""
 
     name: str
     task: str
@@ -143,6 +148,9 @@ def _check_algo_kwargs(algo: str, kwargs: dict[str, Any], origin: str) -> None:
 
 def config_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> AgentConfig:
     """Validate nested dicts (a parsed TOML file) into an `AgentConfig`."""
+    if "eval_env" in data:
+        raise ConfigError(f"{origin}: [eval_env]: the held-out evaluation env is the benchmark protocol "
+                          f"({PROTOCOL_PATH}, [tasks.<task>]), shared with ev-gym benchmark; remove the table")
     for key in data:
         if key not in TOP_LEVEL:
             raise ConfigError(f"{origin}: unknown top-level key {key!r}; allowed: {list(TOP_LEVEL)}")
@@ -164,12 +172,14 @@ def config_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> AgentCo
             raise ConfigError(f"{origin}: unknown key [train].{key}; allowed: {names}")
     algo_kwargs = _none_mapped(dict(data.get(algo, {})))
     _check_algo_kwargs(algo, algo_kwargs, origin)
-    for table in ("env", "eval_env"):
-        if "task" in data.get(table, {}):
-            raise ConfigError(f"{origin}: [{table}].task: set the task once, at the top level")
+    if "task" in data.get("env", {}):
+        raise ConfigError(f"{origin}: [env].task: set the task once, at the top level")
+    protocol = load_protocol()
+    env = {k: v for k, v in protocol.env_kwargs(task).items() if k != "task"}
+    eval_env = {k: v for k, v in protocol.held_out_env_kwargs(task).items() if k != "task"}
     return AgentConfig(name=str(data["name"]), task=task, algo=algo, train=TrainParams(**train_data),
-                       env=dict(data.get("env", {})), eval_env=dict(data.get("eval_env", {})),
-                       algo_kwargs=algo_kwargs, source=origin)
+                       env={**env, **data.get("env", {})}, eval_env=eval_env, algo_kwargs=algo_kwargs,
+                       source=origin)
 
 
 def available() -> list[str]:

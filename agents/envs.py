@@ -1,4 +1,4 @@
-"""Training and evaluation vector envs for SB3: the project's vector env when available, else make_vec_env."""
+"""Training and evaluation vector envs for SB3: the project's batched env (`SB3VecEnvAdapter`), or make_vec_env."""
 
 from __future__ import annotations
 
@@ -17,21 +17,13 @@ def _register() -> None:
     import ev_gym.envs.env  # noqa: F401
 
 
-def project_vec_env_available() -> bool:
-    """True when ev_gym ships a vector env with an SB3 adapter."""
-    try:
-        from ev_gym.envs.vector_env import SB3VecEnvAdapter, make_vec  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 def make_env(env_kwargs: dict[str, Any], *, n_envs: int, seed: int, kind: str = "auto",
              subproc: bool = False, action_repeat: int = 1) -> tuple[VecEnv, str]:
     """A VecEnv of `n_envs` EVColdCycle-v0 copies and the name of the implementation used.
 
-    kind: "project" (ev_gym.make_vec + SB3VecEnvAdapter), "sb3" (SB3 make_vec_env over gym.make, each env
-    wrapped in Monitor) or "auto" (project when available). Seeds are seed, seed+1, ... per env.
+    kind: "project" (ev_gym.make_vec + SB3VecEnvAdapter, which fills SB3's `episode` info itself), "sb3" (SB3
+    make_vec_env over gym.make, each env wrapped in Monitor) or "auto" (project unless action_repeat > 1).
+    Seeds: "project" seeds its one batch generator with `seed`; "sb3" uses seed, seed+1, ... per env.
     action_repeat > 1 wraps each env in `agents.wrappers.ActionRepeat` (sb3 kind only).
     """
     _register()
@@ -39,23 +31,21 @@ def make_env(env_kwargs: dict[str, Any], *, n_envs: int, seed: int, kind: str = 
         raise ConfigError(f"vec env kind {kind!r}: allowed 'auto', 'project', 'sb3'")
     if action_repeat > 1 and kind == "project":
         raise ConfigError("action_repeat > 1 needs vec_env = 'sb3' (a gym.Wrapper per env)")
-    if kind == "project" or (kind == "auto" and action_repeat == 1 and project_vec_env_available()):
-        if not project_vec_env_available():
-            raise ConfigError("vec_env = 'project' but ev_gym.make_vec / SB3VecEnvAdapter are not available")
-        from stable_baselines3.common.vec_env import VecMonitor
+    if kind == "project" or (kind == "auto" and action_repeat == 1):
+        from ev_gym import make_vec
 
-        from ev_gym.envs.vector_env import SB3VecEnvAdapter, make_vec
+        from .sb3_vec_env import SB3VecEnvAdapter
 
         venv = SB3VecEnvAdapter(make_vec(n_envs, **env_kwargs))
         venv.seed(seed)
-        return VecMonitor(venv), "project"
+        return venv, "project"
     vec_cls = SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv
     # make_vec_env asks for render_mode="rgb_array" unless told otherwise, and only falls back on TypeError;
     # EVColdCycle-v0 has no rendering and rejects it with a ConfigError, so say None explicitly.
     kwargs = {"render_mode": None, **env_kwargs}
     wrapper = None
     if action_repeat > 1:
-        from agents.wrappers import ActionRepeat
+        from .wrappers import ActionRepeat
 
         wrapper = ActionRepeat
     return make_vec_env(ENV_ID, n_envs=n_envs, seed=seed, env_kwargs=kwargs, vec_env_cls=vec_cls,

@@ -23,9 +23,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from agents.config import AgentConfig, algo_class, default_config_name, load
-from agents.envs import make_env
 from ev_gym.errors import ConfigError, EvGymError
+
+from .config import AgentConfig, algo_class, default_config_name, load
+from .envs import make_env
 
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
 
@@ -53,7 +54,7 @@ def make_validation_env(cfg: AgentConfig):
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from agents.envs import ENV_ID, _register
+    from .envs import ENV_ID, _register
 
     _register()
 

@@ -1,4 +1,9 @@
-"""Shipped trained agents (agents/trained/<name>_s<seed>.zip + .json): list and load them."""
+"""Shipped trained agents (agents/trained/<name>_s<seed>.zip + .json): list and load them, and offer them to the
+benchmark as a policy provider (`TrainedAgents`, entry point `ev_gym.policy_providers: trained`).
+
+Every file problem is a `ConfigError` naming the file: unreadable or incomplete metadata, a zip without its json
+or a json without its zip, a name that is not `<name>_s<seed>`, a zip SB3 cannot load. Never an empty result.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +17,7 @@ from ev_gym.errors import ConfigError
 
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
 _STEM = re.compile(r"^(?P<name>.+)_s(?P<seed>\d+)$")
+REQUIRED_META = ("task", "algo")
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,23 +38,61 @@ class TrainedAgent:
         return self.meta["algo"]
 
     def load(self):
-        """The SB3 model (CPU); has `predict(obs, state, episode_start, deterministic)`."""
-        from agents.config import algo_class
+        """The SB3 model (CPU); has `predict(obs, state, episode_start, deterministic)`.
 
-        return algo_class(self.algo).load(self.zip_path, device="cpu")
+        Raises:
+            ConfigError: naming the zip when SB3/torch are missing or the file cannot be loaded.
+        """
+        try:
+            from .config import algo_class
+
+            cls = algo_class(self.algo)
+        except ImportError as err:
+            raise ConfigError(f"{self.zip_path}: loading a trained agent needs stable-baselines3 and torch "
+                              f"(pip install 'ev_gym[rl]'): {err}") from err
+        try:
+            return cls.load(self.zip_path, device="cpu")
+        except Exception as err:  # any SB3/zip/pickle failure: re-raised naming the file
+            raise ConfigError(f"{self.zip_path}: cannot load the {self.algo} agent: {type(err).__name__}: {err}") \
+                from err
+
+
+def _read_meta(path: Path) -> dict[str, Any]:
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise ConfigError(f"{path}: cannot read the agent metadata: {err}") from err
+    if not isinstance(meta, dict):
+        raise ConfigError(f"{path}: agent metadata must be a JSON object")
+    missing = [k for k in REQUIRED_META if not isinstance(meta.get(k), str)]
+    if missing:
+        raise ConfigError(f"{path}: agent metadata lacks {missing} (written by agents.train)")
+    return meta
 
 
 def find(directory: Path = TRAINED_DIR) -> dict[str, list[TrainedAgent]]:
-    """Saved agents grouped by name, each list sorted by seed."""
+    """Saved agents grouped by name, each list sorted by seed. ConfigError naming the file for any incomplete or
+    misnamed pair (see the module docstring), or the directory when it does not exist."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise ConfigError(f"trained-agent directory not found: {directory}")
     agents: dict[str, list[TrainedAgent]] = {}
-    for meta_path in sorted(Path(directory).glob("*.json")):
+    for zip_path in sorted(directory.glob("*.zip")):
+        if not zip_path.with_suffix(".json").exists():
+            raise ConfigError(f"{zip_path}: trained agent without its metadata {zip_path.with_suffix('.json').name}")
+    for meta_path in sorted(directory.glob("*.json")):
         match = _STEM.match(meta_path.stem)
+        if not match:
+            raise ConfigError(f"{meta_path}: not a trained-agent file name; expected <name>_s<seed>.json")
         zip_path = meta_path.with_suffix(".zip")
-        if not match or not zip_path.exists():
-            continue
-        meta = json.loads(meta_path.read_text())
-        agent = TrainedAgent(name=match["name"], seed=int(match["seed"]), zip_path=zip_path, meta=meta)
+        if not zip_path.exists():
+            raise ConfigError(f"{meta_path}: trained-agent metadata without its model {zip_path.name}")
+        agent = TrainedAgent(name=match["name"], seed=int(match["seed"]), zip_path=zip_path, meta=_read_meta(meta_path))
         agents.setdefault(agent.name, []).append(agent)
+    for name, group in agents.items():
+        if len({a.task for a in group}) > 1:
+            raise ConfigError(f"{directory}: agent {name!r} has seeds trained for different tasks "
+                              f"{sorted({a.task for a in group})}")
     return {k: sorted(v, key=lambda a: a.seed) for k, v in sorted(agents.items())}
 
 
@@ -58,3 +102,29 @@ def get(name: str, directory: Path = TRAINED_DIR) -> list[TrainedAgent]:
     if name not in agents:
         raise ConfigError(f"no trained agent {name!r} in {directory}; available: {sorted(agents)}")
     return agents[name]
+
+
+@dataclass(frozen=True, slots=True)
+class TrainedAgents:
+    """Benchmark policy provider (`ev_gym.benchmark.policies.PolicyProvider`): the agents saved in `directory`
+    (None: the shipped agents/trained). Benchmark seed i uses the i-th training seed, cycling when fewer were
+    shipped. Picklable (a path), so benchmark worker processes rebuild it."""
+
+    directory: Path | None = None
+
+    @property
+    def path(self) -> Path:
+        return TRAINED_DIR if self.directory is None else Path(self.directory)
+
+    def describe(self) -> str:
+        return f"trained SB3 agents in {self.path}"
+
+    def tasks(self) -> dict[str, str]:
+        """Policy name -> the task it was trained for."""
+        return {name: group[0].task for name, group in find(self.path).items()}
+
+    def load(self, name: str, seed_index: int) -> tuple[Any, int]:
+        """(SB3 model, its training seed) for benchmark seed `seed_index`."""
+        group = get(name, self.path)
+        agent = group[seed_index % len(group)]
+        return agent.load(), agent.seed

@@ -14,9 +14,10 @@ from ev_gym.simulate import SimResult, simulate
 __version__ = "0.1.0"
 __all__ = ["SimResult", "cycles", "load_config", "make_vec", "simulate", "__version__"]
 
-# Gymnasium registration (plain data; the env module is imported only by gym.make).
+# Gymnasium registration (plain data; the env modules are imported only by gym.make / gym.make_vec).
 if "EVColdCycle-v0" not in _gymnasium.registry:
-    _gymnasium.register(id="EVColdCycle-v0", entry_point="ev_gym.envs.env:EVColdCycleEnv")
+    _gymnasium.register(id="EVColdCycle-v0", entry_point="ev_gym.envs.env:EVColdCycleEnv",
+                        vector_entry_point="ev_gym.envs.vector_env:make_vec")
 
 
 def make_vec(num_envs: int, **kwargs):

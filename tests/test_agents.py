@@ -1,4 +1,5 @@
-"""Agents: config files, smoke training per task and algorithm, determinism, shipped agents."""
+"""Agents (installed as ev_gym_agents): config files and the shared protocol, smoke training per task and
+algorithm, determinism, shipped agents, loading errors, packaging."""
 
 from __future__ import annotations
 
@@ -11,11 +12,11 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from agents import config as agent_config  # noqa: E402
-from agents.train import main as train_main  # noqa: E402
-from agents.train import train  # noqa: E402
-from agents.trained import find  # noqa: E402
 from ev_gym.errors import ConfigError  # noqa: E402
+from ev_gym_agents import config as agent_config  # noqa: E402
+from ev_gym_agents.train import main as train_main  # noqa: E402
+from ev_gym_agents.train import train  # noqa: E402
+from ev_gym_agents.trained import find  # noqa: E402
 
 TASKS = ("preheat", "regen_blend", "both")
 ALGOS = ("ppo", "sac")
@@ -99,7 +100,7 @@ def test_cli_overrides_and_task_mismatch(tmp_path):
     cfg_path = tmp_path / "tiny.toml"
     cfg_path.write_text(
         'name = "tiny-ppo"\ntask = "regen_blend"\nalgo = "ppo"\n[train]\nn_envs = 1\neval_freq = 0\n'
-        'n_eval_episodes = 1\n[env]\ncycle = "us06"\n[eval_env]\ncycle = "cadc_urban"\n'
+        'n_eval_episodes = 1\n[env]\ncycle = "us06"\n'
         '[ppo]\nn_steps = 64\nbatch_size = 32\nn_epochs = 1\n[ppo.policy_kwargs]\nnet_arch = [8]\n')
     rc = train_main(["--task", "regen_blend", "--algo", "ppo", "--config", str(cfg_path), "--timesteps", "128",
                      "--seed", "3", "--out", str(tmp_path), "--no-progress"])
@@ -116,7 +117,7 @@ SHIPPED = [a for agents in find().values() for a in agents]
 @pytest.mark.parametrize("agent", SHIPPED, ids=lambda a: f"{a.name}_s{a.seed}")
 def test_shipped_agent_loads_and_runs_one_cycle(agent):
     from ev_gym.benchmark.loop import make_env, run_episode
-    from ev_gym.benchmark.run import task_env_kwargs
+    from ev_gym.benchmark.protocol import task_env_kwargs
 
     meta = agent.meta
     for key in ("versions", "seed", "timesteps", "wall_time_s", "config", "command"):
@@ -130,8 +131,8 @@ def test_shipped_agent_loads_and_runs_one_cycle(agent):
 
 
 def test_action_repeat_sums_rewards_and_keeps_episode_metrics():
-    from agents.wrappers import ActionRepeat
     from ev_gym.benchmark.loop import make_env
+    from ev_gym_agents.wrappers import ActionRepeat
 
     kwargs = {"task": "regen_blend", "cycle": "us06", "ambient_temp_c": -10.0}
     plain, wrapped = make_env(kwargs), ActionRepeat(make_env(kwargs), repeat=3)
@@ -172,8 +173,8 @@ def test_reward_normalisation_is_training_only(tmp_path):
 def test_best_checkpoint_selection_on_training_cycles_only(tmp_path):
     """val_freq: EvalCallback on fixed validation episodes from the TRAINING cycles; the shipped zip is the
     candidate (checkpoints + final model) with the best validation reward, and scores that reward again."""
-    from agents.train import validation_episodes
     from ev_gym.benchmark.loop import make_env, run_episode
+    from ev_gym_agents.train import validation_episodes
 
     cfg = tiny("preheat", "ppo")
     env = {**cfg.env, "cycle": "udds"}

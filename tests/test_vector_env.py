@@ -1,4 +1,5 @@
-"""Batched EVColdCycle-v0: same trajectories as the single env, autoreset, determinism, fuzz, SB3 adapter."""
+"""Batched EVColdCycle-v0: same trajectories as the single env, autoreset, determinism, fuzz (the SB3 adapter:
+test_clients.py)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,6 @@ import pytest
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 import ev_gym
-from ev_gym.envs.vector_env import EVColdCycleVectorEnv
 from ev_gym.errors import ConfigError
 from ev_gym.simulate import simulate
 
@@ -120,24 +120,3 @@ def test_bad_actions_and_arguments():
         ev_gym.make_vec(2, colour="red")
     assert venv.bytes_per_env > 0
 
-
-def test_sb3_adapter_runs_ppo_and_reports_terminal_observation():
-    pytest.importorskip("stable_baselines3")
-    from stable_baselines3 import PPO
-
-    from ev_gym.envs.vector_env import SB3VecEnvAdapter
-
-    adapter = SB3VecEnvAdapter(EVColdCycleVectorEnv(8, task="preheat", cycle="us06", preconditioning_s=0.0))
-    adapter.seed(0)
-    obs = adapter.reset()
-    assert obs.shape == (8, 19)
-    for _ in range(599):
-        obs, rewards, dones, infos = adapter.step(np.zeros((8, 1), dtype=np.float32))
-    obs, rewards, dones, infos = adapter.step(np.zeros((8, 1), dtype=np.float32))
-    assert dones.all() and infos[0]["TimeLimit.truncated"] and infos[0]["terminal_observation"].shape == (19,)
-    assert "battery_wh_per_km" in infos[0]["episode_metrics"] and rewards.dtype == np.float32
-    model = PPO("MlpPolicy", adapter, n_steps=32, batch_size=64, n_epochs=1, policy_kwargs={"net_arch": [16]},
-                seed=0, device="cpu")
-    model.learn(256)
-    action, _ = model.predict(obs, deterministic=True)
-    assert action.shape == (8, 1)

@@ -9,20 +9,41 @@ Built-in names (run on every benchmarked task):
 | `tuned-heuristic` | reference heuristic with its parameter tuned on the TRAINING split (references.py) |
 | `open-loop-bound` | best open-loop schedule on a coarse grid, searched per episode (references.py) |
 
-Any other name is a trained agent in agents/trained/ (e.g. `preheat-ppo`); its task comes from its metadata,
-and benchmark seed i uses its i-th training seed (cycling when fewer were shipped).
+Any other name comes from a policy provider (`PolicyProvider`): the benchmark's `providers` argument, or
+else every provider installed under the entry point group `ev_gym.policy_providers` (pyproject.toml), each
+called as `factory(directory=...)` with `--agents-dir` (None: its default). ev_gym ships one, `trained`
+(`ev_gym_agents.trained:TrainedAgents`: the SB3 agents in agents/trained). This package imports neither
+the providers nor SB3 itself: a provider that fails to load, or a policy that fails to load, is a
+`ConfigError` naming it, never a silently empty list.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
+from typing import Any, Protocol
 
-from ev_gym.errors import ConfigError
+from ev_gym.errors import ConfigError, EvGymError
 
 BUILTIN = ("baseline", "thermostat", "tuned-heuristic", "open-loop-bound")
 HEURISTIC = "tuned-heuristic"
 BOUND = "open-loop-bound"
+PROVIDER_GROUP = "ev_gym.policy_providers"
+
+
+class PolicyProvider(Protocol):
+    """Named learned policies for the benchmark. Must be picklable and hashable (a frozen dataclass): the
+    benchmark ships it to its worker processes."""
+
+    def describe(self) -> str:
+        """One line for the report, e.g. "trained SB3 agents in agents/trained"."""
+
+    def tasks(self) -> dict[str, str]:
+        """Policy name -> the task it is for ("preheat", "regen_blend", "both")."""
+
+    def load(self, name: str, seed_index: int) -> tuple[Any, int]:
+        """(object with SB3-style `predict`, the seed it was trained with) for benchmark seed `seed_index`."""
 
 
 def builtin_policy(name: str, task: str, tuned: dict | None = None):
@@ -42,31 +63,75 @@ def builtin_policy(name: str, task: str, tuned: dict | None = None):
     raise ConfigError(f"no built-in policy {name!r}; built-ins: {BUILTIN}")
 
 
-def learned_agents(directory: str | None = None) -> dict:
-    """Trained agents on disk (default agents/trained), by name; empty when agents/ is not importable."""
-    try:
-        from agents.trained import TRAINED_DIR, find
-    except ImportError:
-        return {}
-    return find(Path(directory) if directory else TRAINED_DIR)
+def installed_providers(directory: str | None = None) -> dict[str, PolicyProvider]:
+    """The providers of the entry point group `ev_gym.policy_providers`, built with `directory`.
+
+    Raises:
+        ConfigError: naming the entry point when it cannot be imported or built.
+    """
+    from importlib.metadata import entry_points
+
+    providers = {}
+    for ep in entry_points(group=PROVIDER_GROUP):
+        try:
+            providers[ep.name] = ep.load()(directory=directory)
+        except EvGymError:
+            raise
+        except (ImportError, AttributeError, TypeError) as err:
+            raise ConfigError(f"policy provider {ep.name!r} (entry point {ep.value} in group {PROVIDER_GROUP}) "
+                              f"failed to load: {type(err).__name__}: {err}") from err
+    return providers
 
 
-def learned_task(name: str, directory: str | None = None) -> str:
-    """The task a trained agent was trained for."""
-    agents = learned_agents(directory)
-    if name not in agents:
-        raise ConfigError(f"unknown policy {name!r}: not a built-in {BUILTIN} and no trained agent of that name "
-                          f"in {directory or 'agents/trained'} (found {sorted(agents)})")
-    return agents[name][0].task
+@dataclass(frozen=True, slots=True)
+class Catalog:
+    """Learned policies by name: name -> (provider name, provider, task)."""
+
+    entries: dict[str, tuple[str, Any, str]]
+    providers: dict[str, Any]
+
+    @classmethod
+    def build(cls, providers: Mapping[str, PolicyProvider] | None = None, directory: str | None = None) -> Catalog:
+        """From `providers` (name -> provider), or the installed ones when None. ConfigError when two providers
+        (or a provider and a built-in) offer the same name."""
+        providers = dict(installed_providers(directory) if providers is None else providers)
+        entries: dict[str, tuple[str, Any, str]] = {}
+        for pname, provider in providers.items():
+            for name, task in provider.tasks().items():
+                if name in BUILTIN:
+                    raise ConfigError(f"policy provider {pname!r} offers {name!r}, the name of a built-in policy")
+                if name in entries:
+                    raise ConfigError(f"policy {name!r} is offered by two providers: {entries[name][0]!r} and "
+                                      f"{pname!r}")
+                entries[name] = (pname, provider, task)
+        return cls(entries, providers)
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.entries)
+
+    def task(self, name: str) -> str:
+        """The task of a learned policy; ConfigError listing what exists for an unknown name."""
+        if name not in self.entries:
+            found = {p: sorted(n for n, e in self.entries.items() if e[0] == p) for p in self.providers}
+            raise ConfigError(f"unknown policy {name!r}: not a built-in {BUILTIN} and offered by no policy provider "
+                              f"(providers: {found or 'none installed; pip install -e . registers them'})")
+        return self.entries[name][2]
+
+    def provider(self, name: str) -> PolicyProvider:
+        self.task(name)
+        return self.entries[name][1]
+
+    def describe(self) -> str:
+        """One line per provider for the report."""
+        if not self.providers:
+            return "Learned-policy providers: none."
+        return "Learned-policy providers: " + "; ".join(
+            f"{p} ({prov.describe()}: {', '.join(n for n, e in self.entries.items() if e[0] == p) or 'none'})"
+            for p, prov in self.providers.items()) + "."
 
 
 @lru_cache(maxsize=32)
-def learned_policy(name: str, seed_index: int, directory: str | None = None):
-    """The SB3 model for benchmark seed `seed_index` (training seed cycles through the shipped ones)."""
-    agents = learned_agents(directory)[name]
-    return agents[seed_index % len(agents)].load()
-
-
-def learned_seed(name: str, seed_index: int, directory: str | None = None) -> int:
-    agents = learned_agents(directory)[name]
-    return agents[seed_index % len(agents)].seed
+def learned_policy(provider: PolicyProvider, name: str, seed_index: int) -> tuple[Any, int]:
+    """(policy, training seed) of `name` for benchmark seed `seed_index`, loaded once per process."""
+    return provider.load(name, seed_index)

@@ -1,10 +1,12 @@
 """The benchmark grid: every (task, policy, cycle, temperature, seed) through `loop.run_episode`, in parallel
 local processes, then tables and plots.
 
-Env settings per task (reward weights, initial-SOC range, pre-conditioning) come from the shipped agent
-config `configs/agents/<task>_ppo.toml` [eval_env], so every policy of a task is scored on the objective the
-learned agent was trained for; only `cycle` and `ambient_temp_c` are set by the grid. Env seed for benchmark
-seed i is `SEED_BASE + i` (it draws the initial SOC), the same for every policy: differences are paired.
+The evaluation protocol (held-out cycles, temperatures, seeds, env settings per task: reward weights,
+initial-SOC range) comes from configs/benchmark.toml (`protocol.py`), which `agents.train` reads too, so every
+policy of a task is scored on the objective the learned agents were trained for; only `cycle` and
+`ambient_temp_c` are set by the grid. Learned policies come from policy providers (`policies.py`). Env seed
+for benchmark seed i is `SEED_BASE + i` (it draws the initial SOC), the same for every policy: differences are
+paired.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import pandas as pd
 
 from ev_gym.benchmark import policies as pol
 from ev_gym.benchmark.loop import make_env, run_episode
+from ev_gym.benchmark.protocol import task_env_kwargs  # noqa: F401  (re-exported: tune.py, benchmarks/)
 from ev_gym.errors import ConfigError
 
 SEED_BASE = 1000
@@ -46,21 +49,7 @@ class Job:
     env_kwargs: dict = field(default_factory=dict, hash=False)
     tuned: dict = field(default_factory=dict, hash=False)
     trace: bool = False
-    agents_dir: str | None = None
-
-
-def task_env_kwargs(task: str) -> dict[str, Any]:
-    """Benchmark env settings of a task: the [eval_env] of its shipped PPO config, without cycle/temperature."""
-    from agents.config import load
-
-    kwargs = load(f"{task}_ppo").env_kwargs(held_out=True)
-    return {k: v for k, v in kwargs.items() if k not in ("cycle", "ambient_temp_c")}
-
-
-def _policy_for(job: Job):
-    if job.policy in pol.BUILTIN:
-        return pol.builtin_policy(job.policy, job.task, job.tuned)
-    return pol.learned_policy(job.policy, job.seed, job.agents_dir)
+    provider: Any = field(default=None, hash=False)  # a learned policy's PolicyProvider (None: built-in)
 
 
 def run_job(job: Job) -> tuple[dict[str, Any], pd.DataFrame | None]:
@@ -88,10 +77,12 @@ def run_job(job: Job) -> tuple[dict[str, Any], pd.DataFrame | None]:
             if greedy["episode_reward"] > metrics["episode_reward"]:
                 metrics, rows = greedy, greedy_rows
                 extra["bound_choice"] = "one-step lookahead"
+    elif job.policy in pol.BUILTIN:
+        metrics, rows = run_episode(pol.builtin_policy(job.policy, job.task, job.tuned), env, seed=env_seed,
+                                    trace=job.trace)
     else:
-        metrics, rows = run_episode(_policy_for(job), env, seed=env_seed, trace=job.trace)
-        if job.policy not in pol.BUILTIN:
-            extra["agent_seed"] = pol.learned_seed(job.policy, job.seed, job.agents_dir)
+        policy, extra["agent_seed"] = pol.learned_policy(job.provider, job.policy, job.seed)
+        metrics, rows = run_episode(policy, env, seed=env_seed, trace=job.trace)
     env.close()
     row = {"task": job.task, "policy": job.policy, "cycle": job.cycle, "ambient_temp_c": float(job.ambient_temp_c),
            "seed": job.seed, **{k: v for k, v in metrics.items() if k not in ("cycle", "ambient_temp_c", "task")},
@@ -101,9 +92,9 @@ def run_job(job: Job) -> tuple[dict[str, Any], pd.DataFrame | None]:
 
 
 def _init_worker() -> None:
-    import torch
-
-    torch.set_num_threads(1)
+    """One thread per worker process for whatever a learned policy runs on (torch reads OMP_NUM_THREADS when a
+    provider first imports it); the core does not import torch itself."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 def run_jobs(jobs: list[Job], *, workers: int = 0, progress: bool = True) -> tuple[pd.DataFrame, dict]:
@@ -137,13 +128,19 @@ def _progress(total: int, enabled: bool):
 
 def build_jobs(*, tasks: list[str], policies: list[str], cycles: list[str], temps: list[float], seeds: int,
                trace_cycle: str | None, trace_temp: float | None, tuned: dict,
-               agents_dir: str | None = None) -> list[Job]:
-    """The grid: learned agents only on their own task, built-ins on every task."""
+               catalog: pol.Catalog | None = None, protocol=None) -> list[Job]:
+    """The grid: learned agents (from `catalog`) only on their own task, built-ins on every task; env settings
+    per task from `protocol` (default: configs/benchmark.toml)."""
+    from ev_gym.benchmark.protocol import load as load_protocol
+
+    protocol = protocol or load_protocol()
+    catalog = catalog or pol.Catalog({}, {})
     jobs = []
     for task in tasks:
-        env_kwargs = task_env_kwargs(task)
+        env_kwargs = protocol.env_kwargs(task)
         for policy in policies:
-            if policy not in pol.BUILTIN and pol.learned_task(policy, agents_dir) != task:
+            learned = policy not in pol.BUILTIN
+            if learned and catalog.task(policy) != task:
                 continue
             if policy == "thermostat" and task == "regen_blend":  # a heater controller: no heater there
                 continue
@@ -151,7 +148,8 @@ def build_jobs(*, tasks: list[str], policies: list[str], cycles: list[str], temp
                 for temp in temps:
                     for seed in range(seeds):
                         trace = cycle == trace_cycle and temp == trace_temp and seed == 0
-                        jobs.append(Job(task, policy, cycle, float(temp), seed, env_kwargs, tuned, trace, agents_dir))
+                        jobs.append(Job(task, policy, cycle, float(temp), seed, env_kwargs, tuned, trace,
+                                        catalog.provider(policy) if learned else None))
     return jobs
 
 
@@ -167,30 +165,39 @@ class BenchmarkResult:
     markdown: str
 
 
-def default_policies(agents_dir: str | None = None) -> list[str]:
-    """Built-ins plus every shipped trained agent."""
-    return [*pol.BUILTIN, *pol.learned_agents(agents_dir)]
-
-
 def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None = None,
-                  cycles: list[str] | None = None, temps: list[float] = (-20, -10, 0, 10, 25), seeds: int = 5,
+                  cycles: list[str] | None = None, temps: list[float] | None = None, seeds: int | None = None,
                   out: Path | None = None, workers: int = 0, progress: bool = True, plots: bool = True,
-                  tuned: dict | None = None, agents_dir: str | None = None) -> BenchmarkResult:
-    """Run the grid and write rows.csv, summary.{csv,md}, diff.{csv,md}, position.md, report.md and plots."""
+                  tuned: dict | None = None, agents_dir: str | None = None, providers: dict | None = None,
+                  protocol: str | Path | None = None) -> BenchmarkResult:
+    """Run the grid and write rows.csv, summary.{csv,md}, diff.{csv,md}, position.md, report.md and plots.
+
+    Args:
+        policies: built-in and learned policy names (default: built-ins + every provider's policies).
+        cycles, temps, seeds: the grid (default: the protocol's held-out cycles, temps_c, seeds).
+        agents_dir: passed to every installed provider as `directory` (its default when None).
+        providers: name -> PolicyProvider used instead of the installed entry points.
+        protocol: benchmark config path (default configs/benchmark.toml).
+    """
     from ev_gym.benchmark import plots as plot_mod
     from ev_gym.benchmark import table
+    from ev_gym.benchmark.protocol import load as load_protocol
     from ev_gym.benchmark.references import load_tuned
     from ev_gym.envs.env import CYCLE_SPLITS
 
     start = time.perf_counter()
-    agents_dir = str(agents_dir) if agents_dir else None
-    policies = list(policies or default_policies(agents_dir))
+    proto = load_protocol(protocol)
+    temps = list(proto.temps_c if temps is None else temps)
+    seeds = proto.seeds if seeds is None else seeds
+    catalog = pol.Catalog.build(providers, str(agents_dir) if agents_dir else None)
+    policies = list(policies or [*pol.BUILTIN, *catalog.names])
     if "baseline" not in policies:
         policies.insert(0, "baseline")
     learned = [p for p in policies if p not in pol.BUILTIN]
     if tasks is None:
-        tasks = sorted({pol.learned_task(p, agents_dir) for p in learned}) or ["preheat", "regen_blend"]
-    cycles = list(cycles or CYCLE_SPLITS["test"])
+        tasks = sorted({catalog.task(p) for p in learned}) or ["preheat", "regen_blend"]
+    held_out = proto.held_out_cycles
+    cycles = list(cycles or ([held_out] if isinstance(held_out, str) else held_out))
     expanded = []
     for c in cycles:
         expanded.extend(CYCLE_SPLITS[c] if c in CYCLE_SPLITS else [c])
@@ -201,7 +208,7 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     trace_cycle = max(cycles, key=_cycle_duration)
     trace_temp = min(temps)
     jobs = build_jobs(tasks=tasks, policies=policies, cycles=cycles, temps=list(temps), seeds=seeds,
-                      trace_cycle=trace_cycle, trace_temp=trace_temp, tuned=tuned, agents_dir=agents_dir)
+                      trace_cycle=trace_cycle, trace_temp=trace_temp, tuned=tuned, catalog=catalog, protocol=proto)
     rows, traces = run_jobs(jobs, workers=workers, progress=progress)
     summary = table.summary_table(rows)
     diff = table.diff_table(rows)
@@ -210,7 +217,7 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     equal = table.equal_energy_table(rows)
     wall = time.perf_counter() - start
     md = _report(summary, diff, position, equal, tasks=tasks, cycles=cycles, temps=temps, seeds=seeds, wall_s=wall,
-                 tuned=tuned, rows=rows)
+                 tuned=tuned, rows=rows, sources=f"Protocol: {proto.source}. {catalog.describe()}")
     files: dict[str, Path] = {}
     if out is not None:
         out = Path(out)
@@ -240,12 +247,12 @@ def _cycle_duration(name: str) -> float:
     return load(name).duration_s
 
 
-def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall_s, tuned, rows) -> str:
+def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall_s, tuned, rows, sources="") -> str:
     from ev_gym.benchmark import table
 
     parts = [f"# ev-gym benchmark\n\ntasks {', '.join(tasks)}; held-out cycles {', '.join(cycles)}; ambient "
              f"{', '.join(f'{t:g}' for t in temps)} degC; {seeds} seed(s); {len(rows)} episodes in {wall_s:.0f} s.",
-             f"Tuned heuristic parameters: {tuned or 'defaults (not tuned)'}.",
+             f"Tuned heuristic parameters: {tuned or 'defaults (not tuned)'}.", sources,
              "\n## Per policy: mean ± std over seeds\n", table.summary_markdown(summary),
              "\n## Policy minus baseline (paired by seed): mean [95 % CI], verdict\n",
              "'better'/'worse': the CI excludes 0; 'n.s.': it does not (no significant difference).\n",

@@ -6,8 +6,9 @@ the baseline with a paired 95 % confidence interval; where the learned agents si
 heuristic and the open-loop bound; and plots (energy vs temperature, SOC/battery temperature traces).
 The grid runs in parallel local processes (--workers, default: all cores).
 
-Defaults (a few minutes on 2 cores): built-ins + every shipped agent in agents/trained, the held-out split
-(us06, cadc_urban, munich_urban), -20,-10,0,10,25 degC, 5 seeds.
+Defaults (a few minutes on 2 cores): built-ins + every policy of the installed policy providers (the shipped
+agents in agents/trained), and the protocol of configs/benchmark.toml: the held-out split (us06, cadc_urban,
+munich_urban), -20,-10,0,10,25 degC, 5 seeds, the env settings per task.
 """
 
 from __future__ import annotations
@@ -41,12 +42,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="tasks to benchmark (default: those of the learned policies)")
     parser.add_argument("--cycles", type=_csv, default=None,
                         help="cycle names or a split (default: the held-out split 'test')")
-    parser.add_argument("--temps", type=_temps, default=[-20.0, -10.0, 0.0, 10.0, 25.0],
-                        help="ambient temperatures (degC), comma-separated; default -20,-10,0,10,25")
-    parser.add_argument("--seeds", type=int, default=5, help="env seeds (and training seeds of learned agents)")
+    parser.add_argument("--temps", type=_temps, default=None,
+                        help="ambient temperatures (degC), comma-separated; default: the protocol's temps_c")
+    parser.add_argument("--seeds", type=int, default=None,
+                        help="env seeds (and training seeds of learned agents); default: the protocol's seeds")
+    parser.add_argument("--protocol", type=Path, default=None,
+                        help="benchmark config: held-out cycles, temperatures, seeds, env settings per task "
+                             "(default configs/benchmark.toml)")
     parser.add_argument("--out", type=Path, default=Path("benchmark_results"), help="output directory")
     parser.add_argument("--workers", type=int, default=0, help="local processes (0 = all cores, 1 = serial)")
-    parser.add_argument("--agents-dir", type=Path, default=None, help="trained agents (default agents/trained)")
+    parser.add_argument("--agents-dir", type=Path, default=None,
+                        help="directory given to the policy providers (trained agents; default agents/trained)")
     parser.add_argument("--no-plots", action="store_true")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--brief", action="store_true",
@@ -56,11 +62,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ev_gym.benchmark import run_benchmark
 
-    if args.seeds < 1:
+    if args.seeds is not None and args.seeds < 1:
         raise ConfigError(f"--seeds {args.seeds}: must be >= 1")
     result = run_benchmark(policies=args.policies, tasks=args.tasks, cycles=args.cycles, temps=args.temps,
                            seeds=args.seeds, out=args.out, workers=args.workers, progress=not args.no_progress,
-                           plots=not args.no_plots, agents_dir=args.agents_dir)
+                           plots=not args.no_plots, agents_dir=args.agents_dir, protocol=args.protocol)
     print(_short(result.markdown) if args.brief else result.markdown)
     print(f"\nwrote {', '.join(sorted(str(p) for p in result.files.values()))}")
     return 0

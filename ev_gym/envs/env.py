@@ -85,6 +85,7 @@ class EnvOptions:
     reward_weights: RewardWeights | dict | None = None
     config: ModelConfig | str | None = None
     thermal_mode: str | None = None
+    step_info: bool = True
     _resolved: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -96,6 +97,8 @@ class EnvOptions:
             raise ConfigError(f"soc_floor = {self.soc_floor!r}: must be within [0, 1)")
         if self.thermal_mode not in (None, "isothermal", "lumped"):
             raise ConfigError(f"thermal_mode = {self.thermal_mode!r}: allowed values (None, 'isothermal', 'lumped')")
+        if not isinstance(self.step_info, bool):
+            raise ConfigError(f"step_info = {self.step_info!r}: allowed values (True, False)")
         soc = _range("initial_soc", self.initial_soc, 0.0, 1.0)
         if soc[0] <= self.soc_floor:
             raise ConfigError(f"initial_soc = {self.initial_soc!r}: must be above soc_floor = {self.soc_floor}")
@@ -341,7 +344,8 @@ class EVColdCycleEnv(gym.Env):
     | soc_floor       | -    | -1 on the step SOC falls below `soc_floor`            | soc_floor = 100        |
 
     `info["step"]` carries the physical step breakdown (powers in W, current in A, ...) plus the applied
-    `regen_frac` and `heater_w`.
+    `regen_frac` and `heater_w`. With `step_info=False` neither `info["step"]` nor `info["reward_terms"]` is
+    built (the per-step info is then empty; `info["episode_metrics"]` still comes at the end).
 
     ## Starting State
 
@@ -382,6 +386,7 @@ class EVColdCycleEnv(gym.Env):
     | config                 | None          | ModelConfig, or a config name/path (default "i3_stock")   |
     | thermal_mode           | None          | None = lumped for preheat/both, the config's mode for     |
     |                        |               | regen_blend; or "isothermal" / "lumped"                   |
+    | step_info              | True          | False: no per-step `info["step"]` / `info["reward_terms"]`|
 
     Unknown arguments and bad values raise `ev_gym.errors.ConfigError` (a ValueError) naming the argument
     and the allowed values.
@@ -443,14 +448,20 @@ class EVColdCycleEnv(gym.Env):
             self._terms)
         if not ok:
             raise ValueError(f"EVColdCycle-v0: action contains NaN or inf: {action!r}")
-        step_info = dict(zip(_STEP_INFO, self._o[_STEP_INFO_IDX].tolist(), strict=True))
-        step_info["regen_frac"], step_info["heater_w"] = regen, heater
-        step_info["plugged"] = bool(self._ep[EP["k"]] <= self._ep[EP["n_pre"]])
-        info = {"reward_terms": dict(zip(REWARD_TERMS, self._terms.tolist(), strict=True)), "step": step_info}
+        info = {}
+        if self.options.step_info:
+            step_info = dict(zip(_STEP_INFO, self._o[_STEP_INFO_IDX].tolist(), strict=True))
+            step_info["regen_frac"], step_info["heater_w"] = regen, heater
+            step_info["plugged"] = bool(self._ep[EP["k"]] <= self._ep[EP["n_pre"]])
+            info = {"reward_terms": dict(zip(REWARD_TERMS, self._terms.tolist(), strict=True)), "step": step_info}
         if terminated or truncated:
             self._done = True
             info["episode_metrics"] = run.episode_metrics(self._ep, self._s, terminated)
         return self._obs.copy(), reward, terminated, truncated, info
+
+    def render(self) -> None:
+        """None: EVColdCycle-v0 has no rendering (render_mode must be None; Gymnasium's convention)."""
+        return None
 
     def decode_observation(self, obs) -> dict[str, float]:
         """Physical values of an observation (same as the module-level `decode_observation`)."""

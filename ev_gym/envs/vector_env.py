@@ -153,7 +153,8 @@ class EVColdCycleVectorEnv(VectorEnv):
                           self._soc_lo, self._soc_hi, self._tb_fixed, run.n_pre, self._obs, self._rewards,
                           self._terminated, self._truncated, self._terms, self._final_obs, self._final_E,
                           self._final_S)
-        info = {"reward_terms": {name: self._terms[:, j].copy() for j, name in enumerate(REWARD_TERMS)}}
+        info = {"reward_terms": {name: self._terms[:, j].copy() for j, name in enumerate(REWARD_TERMS)}} \
+            if self.options.step_info else {}
         mask = self._terminated | self._truncated
         if mask.any():
             final_obs = np.full(self.num_envs, None, dtype=object)
@@ -168,70 +169,60 @@ class EVColdCycleVectorEnv(VectorEnv):
         """Steps taken in each sub-env's current episode."""
         return self._E[:, EP["k"]].astype(np.int64)
 
+    # Gymnasium VectorEnv calls that clients make (skrl, wrappers). There are no per-sub-env objects: an
+    # attribute or method is one of the batch, so `call`/`get_attr` evaluate it once and return that value for
+    # every sub-env, and `set_attr` needs one value for all of them.
+    def render(self) -> None:
+        """None: EVColdCycle-v0 has no rendering (render_mode None, Gymnasium's convention)."""
+        return None
 
-def make_vec(num_envs: int, **kwargs) -> EVColdCycleVectorEnv:
-    """`EVColdCycleVectorEnv(num_envs, **kwargs)`: kwargs as gym.make("EVColdCycle-v0", ...) plus `parallel`."""
+    def call(self, name: str, *args, **kwargs) -> tuple:
+        """`getattr(self, name)(*args, **kwargs)` (or the attribute itself if not callable), evaluated once,
+        as a tuple of num_envs references to that one result (SyncVectorEnv's return shape)."""
+        value = getattr(self, name)
+        result = value(*args, **kwargs) if callable(value) else value
+        return tuple(result for _ in range(self.num_envs))
+
+    def get_attr(self, name: str) -> tuple:
+        """The attribute `name` of the batch, once per sub-env (see `call`)."""
+        return self.call(name)
+
+    def set_attr(self, name: str, values) -> None:
+        """Set the attribute `name`: one value, or a list/tuple of num_envs equal values (Gymnasium's form).
+
+        Raises:
+            ValueError: wrong number of values, or different values for different sub-envs (they share one
+                batch object).
+        """
+        if isinstance(values, list | tuple):
+            if len(values) != self.num_envs:
+                raise ValueError(f"EVColdCycleVectorEnv.set_attr({name!r}): {len(values)} values for "
+                                 f"{self.num_envs} sub-envs")
+            if any(not _same_value(v, values[0]) for v in values[1:]):
+                raise ValueError(f"EVColdCycleVectorEnv.set_attr({name!r}): sub-envs share one batch object, "
+                                 f"so every sub-env needs the same value; got {list(values)!r}")
+            values = values[0]
+        setattr(self, name, values)
+
+
+def _same_value(a, b) -> bool:
+    """a == b, elementwise for arrays; False where the values cannot be compared."""
+    if a is b:
+        return True
+    try:
+        return bool(np.all(np.asarray(a == b)))
+    except (TypeError, ValueError):
+        return False
+
+
+def make_vec(num_envs: int, *, render_mode: str | None = None, **kwargs) -> EVColdCycleVectorEnv:
+    """`EVColdCycleVectorEnv(num_envs, **kwargs)`: kwargs as gym.make("EVColdCycle-v0", ...) plus `parallel`.
+    Also the `vector_entry_point` of EVColdCycle-v0 (`gym.make_vec(..., vectorization_mode="vector_entry_point")`);
+    `render_mode` must be None (no rendering)."""
+    if render_mode is not None:
+        from ev_gym.errors import UnsupportedRenderModeError
+
+        raise UnsupportedRenderModeError(f"render_mode = {render_mode!r}: EVColdCycle-v0 has no rendering; "
+                                         "allowed None")
     return EVColdCycleVectorEnv(num_envs, **kwargs)
 
-
-def _sb3_adapter_class():
-    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
-
-    class SB3VecEnvAdapter(VecEnv):
-        """Present an EVColdCycleVectorEnv to Stable-Baselines3 as a `VecEnv`.
-
-        `model = PPO("MlpPolicy", SB3VecEnvAdapter(ev_gym.make_vec(64, task="preheat")))`. On an episode end the
-        returned observation is the next episode's first; `infos[i]["terminal_observation"]` holds the last,
-        `infos[i]["TimeLimit.truncated"]` tells truncation from termination, `infos[i]["episode_metrics"]` the
-        metrics. Seeding: `seed(s)` applies at the next reset (one generator for the batch).
-        """
-
-        def __init__(self, venv: EVColdCycleVectorEnv):
-            self.venv = venv
-            super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
-            self._actions = None
-
-        def reset(self):
-            seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else None
-            obs, _ = self.venv.reset(seed=seed)
-            self._reset_seeds()
-            return obs
-
-        def step_async(self, actions) -> None:
-            self._actions = actions
-
-        def step_wait(self):
-            obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
-            dones = terminated | truncated
-            infos = [{} for _ in range(self.num_envs)]
-            if dones.any():
-                for i in np.flatnonzero(dones):
-                    infos[i] = {"terminal_observation": info["final_obs"][i],
-                                "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
-                                "episode_metrics": info["episode_metrics"][i]}
-            return obs, rewards.astype(np.float32), dones, infos
-
-        def close(self) -> None:
-            self.venv.close()
-
-        def get_attr(self, attr_name, indices=None):
-            return [getattr(self.venv, attr_name) for _ in self._get_indices(indices)]
-
-        def set_attr(self, attr_name, value, indices=None) -> None:
-            raise AttributeError("SB3VecEnvAdapter: sub-envs share one batched object; set_attr is not supported")
-
-        def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
-            raise AttributeError("SB3VecEnvAdapter: env_method is not supported (no per-sub-env objects)")
-
-        def env_is_wrapped(self, wrapper_class, indices=None):
-            return [False for _ in self._get_indices(indices)]
-
-    return SB3VecEnvAdapter
-
-
-def __getattr__(name: str):
-    if name == "SB3VecEnvAdapter":  # built lazily so that importing the vector env does not import SB3/torch
-        cls = _sb3_adapter_class()
-        globals()[name] = cls
-        return cls
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

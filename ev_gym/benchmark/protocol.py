@@ -1,0 +1,121 @@
+"""The evaluation protocol (configs/benchmark.toml): held-out cycles, ambient temperatures, seeds and the env
+settings of every task. `ev-gym benchmark` scores every policy with it, and `agents.train` builds its held-out
+evaluation env (and the base of its training env) from it, so both read ONE file.
+
+```toml
+held_out_cycles = "test"                    # split name or list of cycle names
+temps_c = [-20.0, -10.0, 0.0, 10.0, 25.0]   # degC
+seeds = 5
+[tasks.preheat]                             # gym.make kwargs except task, cycle, ambient_temp_c
+initial_soc = [0.5, 0.95]
+reward_weights = { battery_per_wh = 0.01, grid_per_wh = 0.002, ... }
+```
+
+Unknown keys, bad values and unknown env arguments are a `ConfigError` naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from ev_gym.config import CONFIG_DIR
+from ev_gym.errors import ConfigError
+
+PROTOCOL_PATH = CONFIG_DIR / "benchmark.toml"
+TOP_LEVEL = ("held_out_cycles", "temps_c", "seeds", "tasks")
+GRID_KEYS = ("task", "cycle", "ambient_temp_c")  # set per episode by the grid, never in [tasks.<task>]
+
+
+@dataclass(frozen=True, slots=True)
+class Protocol:
+    """A parsed benchmark config. `task_env[task]`: gym.make kwargs of the task (without the GRID_KEYS)."""
+
+    held_out_cycles: str | tuple[str, ...]
+    temps_c: tuple[float, ...]
+    seeds: int
+    task_env: dict[str, dict[str, Any]]
+    source: str
+
+    def env_kwargs(self, task: str) -> dict[str, Any]:
+        """gym.make kwargs of every benchmark episode of `task` (with `task`; the grid adds cycle and
+        ambient_temp_c). ConfigError when the file has no [tasks.<task>] table."""
+        if task not in self.task_env:
+            raise ConfigError(f"{self.source}: no [tasks.{task}] table; tasks: {sorted(self.task_env)}")
+        return {**copy.deepcopy(self.task_env[task]), "task": task}
+
+    def held_out_env_kwargs(self, task: str) -> dict[str, Any]:
+        """gym.make kwargs of a held-out evaluation during training: the task's settings on the held-out
+        cycles, ambient drawn uniformly over [min(temps_c), max(temps_c)] on each reset."""
+        cycles = self.held_out_cycles if isinstance(self.held_out_cycles, str) else list(self.held_out_cycles)
+        return {**self.env_kwargs(task), "cycle": cycles, "ambient_temp_c": [min(self.temps_c), max(self.temps_c)]}
+
+
+def load(path: str | Path | None = None) -> Protocol:
+    """Read and validate a benchmark config (default configs/benchmark.toml)."""
+    path = Path(path) if path is not None else PROTOCOL_PATH
+    if not path.is_file():
+        raise ConfigError(f"benchmark config file not found: {path}")
+    return _load_file(str(path.resolve()), path.stat().st_mtime_ns)
+
+
+def task_env_kwargs(task: str) -> dict[str, Any]:
+    """Benchmark env settings of a task in the shipped protocol, without cycle/temperature."""
+    return load().env_kwargs(task)
+
+
+@lru_cache(maxsize=8)
+def _load_file(path_str: str, mtime_ns: int) -> Protocol:
+    try:
+        data = tomllib.loads(Path(path_str).read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path_str}: cannot parse: {err}") from None
+    return protocol_from_dict(data, origin=path_str)
+
+
+def protocol_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> Protocol:
+    """Validate a parsed benchmark config; every task table is checked by building its env options."""
+    from ev_gym.envs.env import TASKS, EnvOptions
+
+    for key in data:
+        if key not in TOP_LEVEL:
+            raise ConfigError(f"{origin}: unknown top-level key {key!r}; allowed: {list(TOP_LEVEL)}")
+    for key in TOP_LEVEL:
+        if key not in data:
+            raise ConfigError(f"{origin}: missing top-level key {key!r}")
+    cycles = data["held_out_cycles"]
+    if isinstance(cycles, list) and cycles and all(isinstance(c, str) for c in cycles):
+        cycles = tuple(cycles)
+    elif not isinstance(cycles, str):
+        raise ConfigError(f"{origin}: held_out_cycles = {cycles!r}: expected a split name or a list of cycle names")
+    temps = data["temps_c"]
+    if not (isinstance(temps, list) and temps and all(isinstance(t, int | float) and not isinstance(t, bool)
+                                                      for t in temps)):
+        raise ConfigError(f"{origin}: temps_c = {temps!r}: expected a non-empty list of numbers (degC)")
+    seeds = data["seeds"]
+    if not (isinstance(seeds, int) and not isinstance(seeds, bool) and seeds >= 1):
+        raise ConfigError(f"{origin}: seeds = {seeds!r}: expected an integer >= 1")
+    tasks = data["tasks"]
+    if not isinstance(tasks, dict) or not tasks:
+        raise ConfigError(f"{origin}: [tasks] must hold one table per task, e.g. [tasks.preheat]")
+    temps = tuple(float(t) for t in temps)
+    for task, kwargs in tasks.items():
+        where = f"{origin}: [tasks.{task}]"
+        if task not in TASKS:
+            raise ConfigError(f"{where}: unknown task {task!r}; allowed {TASKS}")
+        if not isinstance(kwargs, dict):
+            raise ConfigError(f"{where} must be a table of gym.make keyword arguments")
+        for key in GRID_KEYS:
+            if key in kwargs:
+                raise ConfigError(f"{where}.{key}: set by the benchmark grid, not in the protocol")
+        try:  # the same validation gym.make applies, on the held-out episodes of the protocol
+            EnvOptions.from_kwargs({**kwargs, "task": task, "cycle": list(cycles) if isinstance(cycles, tuple)
+                                    else cycles, "ambient_temp_c": (min(temps), max(temps))})
+        except ConfigError as err:
+            raise ConfigError(f"{where}: {err}") from None
+    return Protocol(held_out_cycles=cycles, temps_c=temps, seeds=int(seeds),
+                    task_env={task: dict(kwargs) for task, kwargs in tasks.items()}, source=origin)

@@ -1,0 +1,239 @@
+"""Third-party RL clients run EVColdCycle-v0 through their own calls: Gymnasium's make/make_vec and vector
+wrappers (a CleanRL-style stack), skrl's wrapper and trainer, SB3 through the batched adapter, RL Zoo's CLI."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ev_gym
+from ev_gym.envs.vector_env import EVColdCycleVectorEnv
+from ev_gym.errors import ConfigError, UnsupportedRenderModeError
+
+ENV_ID = "EVColdCycle-v0"
+SHORT = {"task": "regen_blend", "cycle": "us06", "ambient_temp_c": -10.0}  # us06: a 600-step episode
+US06_STEPS = 600
+
+
+def _single():
+    return gym.make(ENV_ID, **SHORT)
+
+
+def _sync(n: int = 2, **kwargs):
+    return gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", **SHORT, **kwargs)
+
+
+def _native(n: int = 2, **kwargs):
+    return gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **SHORT, **kwargs)
+
+
+def test_render_with_render_mode_none_returns_none_on_every_construction():
+    single, sync, native, direct = _single(), _sync(2), _native(2), ev_gym.make_vec(2, **SHORT)
+    for env in (single, sync, native, direct):
+        env.reset(seed=0)  # gym.make's OrderEnforcing refuses render() before reset()
+    assert single.render() is None
+    assert sync.render() == (None, None)  # SyncVectorEnv: one render() result per sub-env
+    assert native.render() is None and direct.render() is None
+    for make in (lambda: gym.make(ENV_ID, render_mode="human"), lambda: _native(2, render_mode="rgb_array")):
+        with pytest.raises(UnsupportedRenderModeError, match="no rendering"):
+            make()
+
+
+def test_vector_entry_point_gives_the_native_vector_env_with_the_same_trajectories():
+    native = _native(3, initial_soc=(0.5, 0.9))
+    assert isinstance(native, EVColdCycleVectorEnv) and native.num_envs == 3
+    assert native.spec.id == ENV_ID and native.spec.kwargs["vectorization_mode"] == "vector_entry_point"
+    assert isinstance(gym.make_vec(ENV_ID, num_envs=2), EVColdCycleVectorEnv)  # Gymnasium's default when registered
+    direct = ev_gym.make_vec(3, **SHORT, initial_soc=(0.5, 0.9))
+    a, _ = native.reset(seed=4)
+    b, _ = direct.reset(seed=4)
+    actions = np.random.default_rng(0).uniform(-1, 1, size=(50, 3, 1)).astype(np.float32)
+    for act in actions:
+        a, ra, *_ = native.step(act)
+        b, rb, *_ = direct.step(act)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(ra, rb)
+
+
+def test_call_get_attr_set_attr_follow_gymnasium_shapes_on_the_batch():
+    venv = _native(3)
+    assert venv.get_attr("render_mode") == (None, None, None)
+    assert venv.call("render") == (None, None, None)
+    venv.reset(seed=0)
+    venv.step(np.zeros((3, 1), dtype=np.float32))
+    steps = venv.call("episode_steps")
+    assert len(steps) == 3 and all(s is steps[0] for s in steps) and steps[0].tolist() == [1, 1, 1]
+    venv.set_attr("curriculum_level", 2)
+    venv.set_attr("curriculum_level", [3, 3, 3])
+    assert venv.get_attr("curriculum_level") == (3, 3, 3)
+    with pytest.raises(ValueError, match="same value"):
+        venv.set_attr("curriculum_level", [1, 2, 3])
+    with pytest.raises(ValueError, match="2 values for 3 sub-envs"):
+        venv.set_attr("curriculum_level", [1, 1])
+    assert gym.wrappers.vector.RecordEpisodeStatistics(venv).render() is None  # forwarded by Gymnasium's wrapper
+
+
+def _reference_returns(actions: np.ndarray, seeds: list[int]) -> list[float]:
+    """Episode returns of plain single envs (reset with `seeds`) under the clipped actions."""
+    out = []
+    for i, seed in enumerate(seeds):
+        env = gym.make(ENV_ID, **SHORT)
+        env.reset(seed=seed)
+        total = 0.0
+        for k in range(US06_STEPS):
+            _, r, terminated, truncated, _ = env.step(np.clip(actions[k, i], -1.0, 1.0))
+            total += r
+        assert truncated and not terminated
+        out.append(total)
+    return out
+
+
+def test_cleanrl_wrapper_stack_over_sync_envs_records_the_raw_episode_return():
+    wrappers = [gym.wrappers.RecordEpisodeStatistics, gym.wrappers.ClipAction, gym.wrappers.NormalizeObservation,
+                lambda env: gym.wrappers.NormalizeReward(env, gamma=0.99)]
+    envs = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="sync", wrappers=wrappers, **SHORT)
+    actions = np.random.default_rng(1).uniform(-2.0, 2.0, size=(US06_STEPS, 2, 1)).astype(np.float32)
+    obs, _ = envs.reset(seed=0)  # sub-env i seeded 0 + i
+    scaled = []
+    for k in range(US06_STEPS):
+        obs, reward, terminated, truncated, info = envs.step(actions[k])
+        scaled.append(reward)
+    assert truncated.all() and not terminated.any() and info["_episode"].all()
+    assert info["episode"]["l"].tolist() == [US06_STEPS, US06_STEPS]
+    np.testing.assert_allclose(info["episode"]["r"], _reference_returns(actions, [0, 1]), rtol=1e-6)
+    assert np.isfinite(obs).all() and np.abs(obs).max() > 1.0  # normalised: no longer inside the Box [-1, 1]
+    assert not np.allclose(np.sum(scaled, axis=0), info["episode"]["r"])  # NormalizeReward rescaled the rewards
+
+
+def test_vector_wrapper_stack_over_the_native_env_records_the_raw_episode_return():
+    """Gymnasium's vector RecordEpisodeStatistics, ClipAction and NormalizeReward run on the native (same-step
+    autoreset) env; its vector observation wrappers refuse same-step autoreset envs by design (the final
+    observation in info would escape the transform), so NormalizeObservation needs the sync stack above."""
+    from gymnasium.wrappers import vector as vw
+
+    with pytest.raises(ValueError, match="SAME_STEP"):
+        vw.NormalizeObservation(_native(2))
+    envs = vw.NormalizeReward(vw.ClipAction(vw.RecordEpisodeStatistics(_native(2))), gamma=0.99)
+    plain = ev_gym.make_vec(2, **SHORT)
+    actions = np.random.default_rng(2).uniform(-2.0, 2.0, size=(US06_STEPS, 2, 1)).astype(np.float32)
+    envs.reset(seed=5)
+    plain.reset(seed=5)
+    expected = np.zeros(2)
+    for k in range(US06_STEPS):
+        obs, _, _, truncated, info = envs.step(actions[k])
+        expected += plain.step(np.clip(actions[k], -1.0, 1.0))[1]
+    assert truncated.all() and info["_episode"].all() and info["episode"]["l"].tolist() == [US06_STEPS] * 2
+    np.testing.assert_allclose(info["episode"]["r"], expected, rtol=1e-6)
+    assert np.isfinite(obs).all()
+
+
+def test_step_info_false_drops_the_step_breakdown_but_not_the_trajectory_or_episode_metrics():
+    full, lean = gym.make(ENV_ID, **SHORT), gym.make(ENV_ID, **SHORT, step_info=False)
+    full.reset(seed=3)
+    lean.reset(seed=3)
+    action = np.array([0.4], dtype=np.float32)
+    for _ in range(US06_STEPS):
+        a, ra, _, _, info_a = full.step(action)
+        b, rb, _, truncated, info_b = lean.step(action)
+        assert ra == rb
+        if not truncated:
+            assert info_b == {} and set(info_a) == {"reward_terms", "step"} and len(info_a["step"]) == 19
+    np.testing.assert_array_equal(a, b)
+    assert set(info_b) == {"episode_metrics"} and info_b["episode_metrics"] == info_a["episode_metrics"]
+    sync_info = _sync(2, step_info=False)
+    sync_info.reset(seed=0)
+    assert sync_info.step(np.zeros((2, 1), dtype=np.float32))[4] == {}
+    native = _native(2, step_info=False)
+    native.reset(seed=0)
+    assert native.step(np.zeros((2, 1), dtype=np.float32))[4] == {}
+    with pytest.raises(ConfigError, match="step_info"):
+        gym.make(ENV_ID, step_info="no")
+
+
+def test_sb3_adapter_fills_episode_info_like_vec_monitor_and_ppo_logs_it():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+
+    from ev_gym_agents.sb3_vec_env import SB3VecEnvAdapter
+
+    # dt_s = 10 s: us06 (600 s) is a 60-step episode
+    adapter = SB3VecEnvAdapter(ev_gym.make_vec(8, task="preheat", cycle="us06", preconditioning_s=0.0, dt_s=10.0))
+    adapter.seed(0)
+    obs = adapter.reset()
+    assert obs.shape == (8, 19)
+    returns = np.zeros(8)
+    for _ in range(60):
+        obs, rewards, dones, infos = adapter.step(np.zeros((8, 1), dtype=np.float32))
+        returns += rewards
+    assert dones.all() and infos[0]["TimeLimit.truncated"] and infos[0]["terminal_observation"].shape == (19,)
+    assert "battery_wh_per_km" in infos[0]["episode_metrics"] and rewards.dtype == np.float32
+    assert [i["episode"]["l"] for i in infos] == [60] * 8
+    np.testing.assert_allclose([i["episode"]["r"] for i in infos], returns, rtol=1e-5)
+    assert adapter.get_attr("render_mode") == [None] * 8 and adapter.env_method("render", indices=[1]) == [None]
+    model = PPO("MlpPolicy", adapter, n_steps=64, batch_size=64, n_epochs=1, policy_kwargs={"net_arch": [16]},
+                seed=0, device="cpu")
+    model.learn(512)  # 64 steps x 8 envs, no VecMonitor: each sub-env finishes one 60-step episode
+    assert len(model.ep_info_buffer) == 8 and {e["l"] for e in model.ep_info_buffer} == {60}
+    action, _ = model.predict(obs, deterministic=True)
+    assert action.shape == (8, 1)
+
+
+@pytest.mark.parametrize("construction", ["single", "sync", "native"])
+def test_skrl_ppo_trainer_renders_and_trains(construction, tmp_path):
+    pytest.importorskip("skrl", reason="skrl not installed (pip install 'ev_gym[clients]')")
+    import torch
+    from skrl.agents.torch.ppo import PPO
+    from skrl.envs.wrappers.torch import wrap_env
+    from skrl.memories.torch import RandomMemory
+    from skrl.trainers.torch import SequentialTrainer
+    from skrl.utils.model_instantiators.torch import deterministic_model, gaussian_model
+
+    raw = {"single": _single, "sync": _sync, "native": _native}[construction]()
+    env = wrap_env(raw, wrapper="gymnasium")
+    net = [{"name": "net", "input": "OBSERVATIONS", "layers": [16], "activations": "tanh"}]
+    spaces = {"observation_space": env.observation_space, "action_space": env.action_space, "device": "cpu"}
+    models = {"policy": gaussian_model(**spaces, network=net, output="ACTIONS"),
+              "value": deterministic_model(**spaces, network=net, output="ONE")}
+    memory = RandomMemory(memory_size=16, num_envs=env.num_envs, device="cpu")
+    agent = PPO(models=models, memory=memory, observation_space=env.observation_space,
+                action_space=env.action_space, device="cpu",
+                cfg={"rollouts": 16, "learning_epochs": 1, "mini_batches": 1,
+                     "experiment": {"directory": str(tmp_path), "write_interval": 0, "checkpoint_interval": 0}})
+    # headless=False: skrl's trainer calls env.render() every step, which used to raise NotImplementedError
+    trainer = SequentialTrainer(env=env, agents=agent, cfg={"timesteps": 32, "headless": False,
+                                                            "disable_progressbar": True,
+                                                            "close_environment_at_exit": False})
+    trainer.train()
+    env.close()
+    losses = agent.tracking_data["Loss / Value loss"]
+    assert len(losses) == 2 and all(np.isfinite(losses))  # one PPO update per 16-step rollout
+    assert torch.isfinite(memory.get_tensor_by_name("rewards")).all()
+
+
+def test_rl_zoo_trains_ppo_with_gym_packages(tmp_path):
+    pytest.importorskip("rl_zoo3", reason="rl_zoo3 not installed (pip install 'ev_gym[clients]')")
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", ENV_ID, "--gym-packages", "ev_gym",
+           "--conf-file", "ev_gym_agents.rl_zoo", "-n", "2048", "-f", str(tmp_path), "--seed", "0",
+           "--eval-freq", "-1", "--device", "cpu", "--vec-env", "dummy"]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-3000:]
+    run_dir = tmp_path / "ppo" / f"{ENV_ID}_1"
+    assert "'task': 'regen_blend'" in done.stdout and "rollout/" in done.stdout
+    assert "ep_rew_mean" in done.stdout  # episodes finished within the first rollout and were logged
+    monitors = sorted(run_dir.glob("*.monitor.csv"))
+    assert len(monitors) == 4  # the shipped recipe's n_envs
+    from stable_baselines3 import PPO
+
+    model = PPO.load(run_dir / f"{ENV_ID}.zip", device="cpu")
+    assert model.predict(np.zeros(19, dtype=np.float32), deterministic=True)[0].shape == (1,)
+
+
+def test_readme_client_paragraph_commands_are_the_tested_ones():
+    text = (Path(__file__).resolve().parents[1] / "docs" / "env.md").read_text()
+    assert "--gym-packages ev_gym --conf-file ev_gym_agents.rl_zoo" in text
+    assert 'vectorization_mode="vector_entry_point"' in text and "step_info=False" in text
