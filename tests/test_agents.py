@@ -194,3 +194,120 @@ def test_best_checkpoint_selection_on_training_cycles_only(tmp_path):
     assert {e["cycle"] for e in validation_episodes(held_out)} == {"udds", "hwfet", "wltc3b", "nedc"}
     with pytest.raises(ConfigError, match="held-out"):
         validation_episodes(replace(cfg, env={**cfg.env, "cycle": "us06"}))
+
+
+def test_agent_configs_take_the_held_out_env_from_the_benchmark_protocol(tmp_path):
+    from ev_gym.benchmark.protocol import load as load_protocol
+
+    protocol = load_protocol()
+    for name in agent_config.available():
+        cfg = agent_config.load(name)
+        held_out = protocol.held_out_env_kwargs(cfg.task)
+        assert {**cfg.eval_env, "task": cfg.task} == held_out
+        assert cfg.env["reward_weights"] == held_out["reward_weights"]  # trained on the scored objective
+        assert cfg.env_kwargs(held_out=True)["cycle"] == "test" and cfg.env_kwargs()["cycle"] == "train"
+    base = 'name = "x"\ntask = "regen_blend"\nalgo = "ppo"\n'
+    path = tmp_path / "own.toml"
+    path.write_text(base + '[env]\ncycle = "udds"\nreward_weights = { plating_per_as = 0.05 }\n')
+    cfg = agent_config.load(path)
+    assert cfg.env["reward_weights"] == {"plating_per_as": 0.05} and cfg.env["cycle"] == "udds"  # training only
+    assert cfg.eval_env["reward_weights"] == protocol.env_kwargs("regen_blend")["reward_weights"]
+    path.write_text(base + '[eval_env]\ncycle = "udds"\n')
+    with pytest.raises(ConfigError, match=r"own.toml: \[eval_env\].*benchmark.toml"):
+        agent_config.load(path)
+
+
+def _copy_agent(src_dir, dst_dir, stem: str = "regen_blend-ppo_s0"):
+    import shutil
+
+    dst_dir.mkdir(exist_ok=True)
+    for suffix in (".zip", ".json"):
+        shutil.copy(src_dir / f"{stem}{suffix}", dst_dir / f"{stem}{suffix}")
+    return dst_dir / f"{stem}.zip", dst_dir / f"{stem}.json"
+
+
+@pytest.mark.skipif(not SHIPPED, reason="no shipped agents in agents/trained")
+@pytest.mark.parametrize("damage, names", [
+    ("no zip", "regen_blend-ppo_s0.json"),
+    ("no json", "regen_blend-ppo_s0.zip"),
+    ("json not json", "regen_blend-ppo_s0.json"),
+    ("json without task", "regen_blend-ppo_s0.json"),
+    ("misnamed pair", "regen_blend-ppo.json"),
+])
+def test_trained_agent_file_problems_are_errors_naming_the_file(tmp_path, damage, names):
+    from ev_gym_agents.trained import TRAINED_DIR
+
+    zip_path, json_path = _copy_agent(TRAINED_DIR, tmp_path)
+    if damage == "no zip":
+        zip_path.unlink()
+    elif damage == "no json":
+        json_path.unlink()
+    elif damage == "json not json":
+        json_path.write_text("{not json")
+    elif damage == "json without task":
+        meta = json.loads(json_path.read_text())
+        del meta["task"]
+        json_path.write_text(json.dumps(meta))
+    else:
+        zip_path.rename(tmp_path / "regen_blend-ppo.zip")
+        json_path.rename(tmp_path / "regen_blend-ppo.json")
+    with pytest.raises(ConfigError, match=str(tmp_path / names)):
+        find(tmp_path)
+
+
+@pytest.mark.skipif(not SHIPPED, reason="no shipped agents in agents/trained")
+def test_a_corrupt_agent_zip_is_an_error_naming_it_in_the_benchmark(tmp_path):
+    from ev_gym.benchmark import run_benchmark
+    from ev_gym_agents.trained import TRAINED_DIR
+
+    zip_path, _ = _copy_agent(TRAINED_DIR, tmp_path)
+    zip_path.write_bytes(b"not a zip file")
+    with pytest.raises(ConfigError, match=f"{zip_path}: cannot load the ppo agent"):
+        run_benchmark(policies=["regen_blend-ppo"], cycles=["us06"], temps=[-10.0], seeds=1, workers=1,
+                      progress=False, plots=False, agents_dir=tmp_path)
+    with pytest.raises(ConfigError, match="trained-agent directory not found"):
+        run_benchmark(policies=["baseline"], seeds=1, agents_dir=tmp_path / "missing")
+
+
+@pytest.mark.skipif(not SHIPPED, reason="no shipped agents in agents/trained")
+def test_the_trained_provider_is_installed_and_serves_every_seed():
+    from ev_gym.benchmark.policies import installed_providers
+    from ev_gym_agents.trained import TrainedAgents
+
+    provider = installed_providers()["trained"]
+    assert isinstance(provider, TrainedAgents)
+    assert provider.tasks() == {name: group[0].task for name, group in find().items()}
+    seeds = [a.seed for a in find()["regen_blend-ppo"]]
+    model, seed = provider.load("regen_blend-ppo", len(seeds) + 1)  # cycles through the shipped seeds
+    assert seed == seeds[1] and model.predict(np.zeros(19, dtype=np.float32), deterministic=True)[0].shape == (1,)
+
+
+def _pyproject() -> dict:
+    import tomllib
+    from pathlib import Path
+
+    return tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+
+
+def test_every_package_folder_is_listed_for_installation():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    folders = {".".join(p.parent.relative_to(root).parts) for p in (root / "ev_gym").rglob("__init__.py")}
+    listed = set(_pyproject()["tool"]["setuptools"]["packages"])
+    assert folders | {"ev_gym_agents"} == listed
+    assert _pyproject()["tool"]["setuptools"]["package-dir"]["ev_gym_agents"] == "agents"
+
+
+def test_agents_install_as_ev_gym_agents_and_still_run_as_agents_from_the_repo(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    probe = ("import importlib.util, ev_gym_agents.train, ev_gym_agents.trained as t; "
+             "print(importlib.util.find_spec('agents') is None, t.TRAINED_DIR.is_dir())")
+    done = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path, capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["True", "True"]  # no generic top-level `agents` outside the repository
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, "-m", "agents.train", "--help"], cwd=root, capture_output=True, text=True)
+    assert done.returncode == 0 and "python -m agents.train" in done.stdout

@@ -1,8 +1,12 @@
-"""Benchmark: tables and CI arithmetic, references, and a tiny grid end to end (table with every column)."""
+"""Benchmark: tables and CI arithmetic, references, a tiny grid end to end (table with every column), the shared
+protocol file, policy providers, and a core that imports neither agents/ nor SB3/torch."""
 
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -13,6 +17,7 @@ from ev_gym.benchmark.loop import METRICS, make_env, run_episode
 from ev_gym.benchmark.references import OpenLoopSchedule, open_loop_candidates, tuned_heuristic
 from ev_gym.benchmark.run import Job, run_benchmark, run_job, task_env_kwargs
 from ev_gym.cli import main as cli_main
+from ev_gym.errors import ConfigError
 
 
 def _rows(policy_values: dict[str, list[float]]) -> pd.DataFrame:
@@ -113,3 +118,102 @@ def test_cli_parses_negative_temperature_lists(tmp_path, capsys):
     equal = pd.read_csv(tmp_path / "equal_energy.csv")  # stock = the blend-1 point of the curve: no difference
     assert (equal["policy"] == "baseline").all()
     np.testing.assert_allclose(equal["plating_vs_blend_diff"], 0.0, atol=1e-6)
+
+
+def test_core_and_benchmark_import_neither_agents_nor_sb3_nor_torch():
+    code = """
+import sys
+import gymnasium as gym
+import ev_gym, ev_gym.benchmark
+from ev_gym.benchmark import loop, plots, policies, protocol, references, run, table, tune
+from ev_gym.commands import benchmark
+gym.make("EVColdCycle-v0").reset(seed=0)
+ev_gym.make_vec(2).reset(seed=0)
+gym.make_vec("EVColdCycle-v0", num_envs=2, vectorization_mode="vector_entry_point")
+banned = ("agents", "ev_gym_agents", "stable_baselines3", "torch")
+print(sorted(m for m in sys.modules if m.split(".")[0] in banned))
+run.run_benchmark(policies=["baseline"], tasks=["regen_blend"], cycles=["us06"], temps=[-10.0], seeds=1, workers=1,
+                  progress=False, plots=False)  # asks the installed providers for their names only
+print(sorted(m for m in sys.modules if m.split(".")[0] in banned[2:]))
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split("\n")[:2] == ["[]", "[]"]
+
+
+def test_the_benchmark_protocol_file_is_validated_naming_file_and_key(tmp_path):
+    from ev_gym.benchmark.protocol import PROTOCOL_PATH, load
+
+    proto = load()
+    assert proto.source == str(PROTOCOL_PATH.resolve()) and proto.seeds == 5 and proto.held_out_cycles == "test"
+    assert proto.temps_c == (-20.0, -10.0, 0.0, 10.0, 25.0)
+    assert task_env_kwargs("preheat") == {**proto.task_env["preheat"], "task": "preheat"}
+    good = PROTOCOL_PATH.read_text()
+    cases = [("extra = 1\n" + good, "unknown top-level key 'extra'"),
+             (good.replace("seeds = 5", "seeds = 0"), "seeds = 0"),
+             (good.replace("temps_c = [", "temps_c = [true, "), "temps_c"),
+             (good + "\n[tasks.heat]\n", r"\[tasks.heat\]: unknown task"),
+             (good.replace("[tasks.both]", "[tasks.both]\ncycle = 'udds'"),
+              r"\[tasks.both\].cycle: set by the benchmark grid"),
+             (good.replace("[tasks.both]", "[tasks.both]\ncolour = 'red'"), r"\[tasks.both\]: .*colour"),
+             (good.replace("temps_c = [-20.0", "temps_c = [-60.0"), "ambient_temp_c"),
+             (good.replace('held_out_cycles = "test"', 'held_out_cycles = "mars"'), "mars")]
+    for i, (text, match) in enumerate(cases):
+        path = tmp_path / f"p{i}.toml"
+        path.write_text(text)
+        with pytest.raises(ConfigError, match=f"{path}.*{match}|{match}.*{path}"):
+            load(path)
+    with pytest.raises(ConfigError, match="benchmark config file not found"):
+        load(tmp_path / "missing.toml")
+
+
+@dataclass(frozen=True)
+class ThermostatVariants:
+    """A real provider (not a mock): thermostat policies with a chosen switch-on threshold."""
+
+    on_below_c: float = 15.0
+
+    def describe(self) -> str:
+        return f"thermostats switching on below {self.on_below_c} degC"
+
+    def tasks(self) -> dict[str, str]:
+        return {"warm-thermostat": "preheat"}
+
+    def load(self, name: str, seed_index: int):
+        from ev_gym.envs.policies import ThermostatPolicy
+
+        return ThermostatPolicy("preheat", on_below_c=self.on_below_c, off_above_c=self.on_below_c + 5.0), \
+            100 + seed_index
+
+
+def test_policies_from_a_provider_argument_run_on_their_task_with_their_seed(tmp_path):
+    from ev_gym.envs.policies import ThermostatPolicy
+
+    result = run_benchmark(policies=["baseline", "warm-thermostat"], tasks=None, cycles=["us06"], temps=[-10.0],
+                           seeds=2, workers=1, progress=False, plots=False,
+                           providers={"variants": ThermostatVariants()})
+    rows = result.rows[result.rows["policy"] == "warm-thermostat"]
+    assert set(result.rows["task"]) == {"preheat"} and rows["agent_seed"].tolist() == [100, 101]
+    assert "variants (thermostats switching on below 15.0 degC: warm-thermostat)" in result.markdown
+    env = make_env({**task_env_kwargs("preheat"), "cycle": "us06", "ambient_temp_c": -10.0})
+    direct, _ = run_episode(ThermostatPolicy("preheat", on_below_c=15.0, off_above_c=20.0), env, seed=1001)
+    assert rows["episode_reward"].iloc[1] == pytest.approx(direct["episode_reward"], rel=1e-12)
+    with pytest.raises(ConfigError, match=r"unknown policy 'cold-thermostat'.*variants.*warm-thermostat"):
+        run_benchmark(policies=["cold-thermostat"], seeds=1, providers={"variants": ThermostatVariants()})
+    with pytest.raises(ConfigError, match="offered by two providers"):
+        run_benchmark(policies=["baseline"], seeds=1, providers={"a": ThermostatVariants(), "b": ThermostatVariants()})
+
+
+def test_a_provider_entry_point_that_fails_to_import_is_a_one_line_cli_error(tmp_path):
+    dist = tmp_path / "broken_provider-0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-provider\nVersion: 0\n")
+    (dist / "entry_points.txt").write_text("[ev_gym.policy_providers]\nbroken = no_such_module_xyz:Provider\n")
+    env = {**__import__("os").environ, "PYTHONPATH": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-m", "ev_gym.cli", "benchmark", "--policies", "baseline", "--tasks",
+                           "regen_blend", "--cycles", "us06", "--temps", "-10", "--seeds", "1", "--workers", "1",
+                           "--out", str(tmp_path / "out"), "--no-plots", "--no-progress"],
+                          capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "policy provider 'broken' (entry point no_such_module_xyz:Provider" in done.stderr
+    assert "ModuleNotFoundError" in done.stderr
