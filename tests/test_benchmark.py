@@ -149,7 +149,8 @@ def test_the_benchmark_protocol_file_is_validated_naming_file_and_key(tmp_path):
     assert proto.temps_c == (-20.0, -10.0, 0.0, 10.0, 25.0)
     assert task_env_kwargs("preheat") == {**proto.task_env["preheat"], "task": "preheat"}
     good = PROTOCOL_PATH.read_text()
-    cases = [("extra = 1\n" + good, "unknown top-level key 'extra'"),
+    cases = [("extra = 1\n" + good, r"unknown top-level key\(s\) \['extra'\], missing \[\]"),
+             (good.replace("seeds = 5", ""), r"missing \['seeds'\]"),
              (good.replace("seeds = 5", "seeds = 0"), "seeds = 0"),
              (good.replace("temps_c = [", "temps_c = [true, "), "temps_c"),
              (good + "\n[tasks.heat]\n", r"\[tasks.heat\]: unknown task"),

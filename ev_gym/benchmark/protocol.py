@@ -81,12 +81,11 @@ def protocol_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> Proto
     """Validate a parsed benchmark config; every task table is checked by building its env options."""
     from ev_gym.envs.env import TASKS, EnvOptions
 
-    for key in data:
-        if key not in TOP_LEVEL:
-            raise ConfigError(f"{origin}: unknown top-level key {key!r}; allowed: {list(TOP_LEVEL)}")
-    for key in TOP_LEVEL:
-        if key not in data:
-            raise ConfigError(f"{origin}: missing top-level key {key!r}")
+    unknown = [key for key in data if key not in TOP_LEVEL]
+    missing = [key for key in TOP_LEVEL if key not in data]
+    if unknown or missing:
+        raise ConfigError(f"{origin}: unknown top-level key(s) {unknown}, missing {missing}; a benchmark config has "
+                          f"exactly {list(TOP_LEVEL)}")
     cycles = data["held_out_cycles"]
     if isinstance(cycles, list) and cycles and all(isinstance(c, str) for c in cycles):
         cycles = tuple(cycles)
