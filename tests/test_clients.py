@@ -39,9 +39,11 @@ def test_render_with_render_mode_none_returns_none_on_every_construction():
     assert single.render() is None
     assert sync.render() == (None, None)  # SyncVectorEnv: one render() result per sub-env
     assert native.render() is None and direct.render() is None
-    for make in (lambda: gym.make(ENV_ID, render_mode="human"), lambda: _native(2, render_mode="rgb_array")):
+    with pytest.warns(UserWarning, match="not in the possible render_modes"):  # Gymnasium's own warning first
         with pytest.raises(UnsupportedRenderModeError, match="no rendering"):
-            make()
+            gym.make(ENV_ID, render_mode="human")
+    with pytest.raises(UnsupportedRenderModeError, match="no rendering"):
+        _native(2, render_mode="rgb_array")
 
 
 def test_vector_entry_point_gives_the_native_vector_env_with_the_same_trajectories():
