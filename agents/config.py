@@ -107,6 +107,7 @@ class AgentConfig:
     eval_env: dict[str, Any] = field(default_factory=dict)
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
     source: str = "<dict>"
+    protocol_source: str = ""           # the benchmark config the env tables came from
 
     def env_kwargs(self, *, held_out: bool = False) -> dict[str, Any]:
         """gym.make keyword arguments (training or held-out), with the task filled in."""
@@ -179,7 +180,7 @@ def config_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> AgentCo
     eval_env = {k: v for k, v in protocol.held_out_env_kwargs(task).items() if k != "task"}
     return AgentConfig(name=str(data["name"]), task=task, algo=algo, train=TrainParams(**train_data),
                        env={**env, **data.get("env", {})}, eval_env=eval_env, algo_kwargs=algo_kwargs,
-                       source=origin)
+                       source=origin, protocol_source=protocol.source)
 
 
 def available() -> list[str]:

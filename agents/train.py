@@ -1,11 +1,13 @@
 """Train an SB3 agent on EVColdCycle-v0 and save it with its config and training metadata.
 
-    python -m agents.train --task preheat --algo ppo [--timesteps N] [--seed S]
+    python -m agents.train --task preheat --algo ppo [--timesteps N] [--seed S]     # from the repository root
+    python -m ev_gym_agents.train ...                                                # the same, from anywhere
                            [--config configs/agents/preheat_ppo.toml] [--out agents/trained]
                            [--tensorboard DIR] [--no-progress]
 
 Trains on the cycles/temperatures of the config's [env] table, evaluates every `eval_freq` steps on the
-held-out [eval_env] table (EvalCallback, logged only: never used to pick a model), checkpoints every
+held-out env of the benchmark protocol, configs/benchmark.toml (EvalCallback, logged only: never used to
+pick a model; `ev-gym benchmark` scores the same objective), checkpoints every
 `checkpoint_freq` steps, and writes `<out>/<name>_s<seed>.zip` + `<name>_s<seed>.json` (config, versions,
 seed, timesteps, wall time, final held-out evaluation). With `[train].val_freq` > 0 a second EvalCallback
 scores fixed validation episodes drawn from the TRAINING cycles (`validation_episodes`) and the better of
@@ -165,7 +167,8 @@ def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str
         "timesteps": int(model.num_timesteps), "env_steps": int(model.num_timesteps) * tp.action_repeat,
         "wall_time_s": round(wall_s, 1),
         "vec_env": vec_kind, "n_envs": tp.n_envs, "torch_threads": tp.torch_threads, "versions": versions(),
-        "command": command, "config_source": cfg.source, "config": cfg.to_dict(),
+        "command": command, "config_source": cfg.source, "protocol_source": cfg.protocol_source,
+        "config": cfg.to_dict(),
         "held_out_eval": {"n_episodes": tp.n_eval_episodes, "mean_reward": float(mean_r),
                           "std_reward": float(std_r)},
         "validation_selection": selection,

@@ -71,6 +71,7 @@ def test_smoke_training(tmp_path, task, algo):
     saved = json.loads((tmp_path / f"{stem}.json").read_text())
     for key in ("versions", "seed", "timesteps", "wall_time_s", "config", "held_out_eval", "vec_env"):
         assert key in saved
+    assert saved["protocol_source"].endswith("configs/benchmark.toml")
     assert saved["timesteps"] >= 256 and saved["versions"]["stable_baselines3"]
     assert math.isfinite(saved["held_out_eval"]["mean_reward"])
     assert list((tmp_path / f"{stem}_work" / "checkpoints").glob("*.zip"))  # CheckpointCallback ran
