@@ -51,6 +51,32 @@ def vector_throughput(n: int, parallel: bool, seconds: float) -> tuple[float, in
     return n * calls / (time.perf_counter() - t0), venv.bytes_per_env
 
 
+def kernel_step_ns(temp_c: float, repeats: int) -> float:
+    """Best wall time per `kernel.step` (ns) over the train-split cycles at `temp_c`: the floor of an env step."""
+    from ev_gym import cycles
+    from ev_gym.model.kernel import run_cycle
+    from ev_gym.model.layout import N_OUT
+    from ev_gym.model.pack import initial_state
+    from ev_gym.model.params import ModelConfig, ThermalParams
+    from ev_gym.simulate import packed_model
+
+    model = packed_model(ModelConfig(thermal=ThermalParams(mode="lumped")))
+    best, steps = 0.0, 0
+    for name in ("udds", "hwfet", "wltc3b", "nedc"):
+        cyc = cycles.load(name)
+        n = cyc.speed_mps.size - 1
+        zeros, ones, trace = np.zeros(n), np.ones(n), np.empty((n, N_OUT))
+        times = []
+        for _ in range(repeats):
+            s = initial_state(speed_mps=float(cyc.speed_mps[0]), soc=0.9, battery_temp_c=temp_c)
+            t0 = time.perf_counter()
+            run_cycle(model.p, model.tab, s, cyc.speed_mps, zeros, temp_c, zeros, zeros, ones, 1.0, trace)
+            times.append(time.perf_counter() - t0)
+        best += min(times)
+        steps += n
+    return best / steps * 1e9
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="fewer steps, shorter timing windows")
@@ -71,11 +97,18 @@ def main() -> None:
     print(f"  ratio EV / CartPole = {ev_us / cart_us:.2f}")
 
     print(f"\nvector env (ev_gym.make_vec, task 'both', train split, -25..10 degC), {seconds:g} s per point:")
-    print(f"  {'n':>5} {'serial steps/s':>16} {'parallel steps/s':>17} {'bytes/sub-env':>14}")
+    print(f"  {'n':>5} {'serial steps/s':>16} {'parallel steps/s':>17} {'bytes/sub-env':>14} "
+          f"{'serial env-step / CartPole step':>32}")
     for n in (1, 16, 256, 1024, 4096):
         serial, nbytes = vector_throughput(n, False, seconds)
         par, _ = vector_throughput(n, True, seconds)
-        print(f"  {n:>5} {serial:>16,.0f} {par:>17,.0f} {nbytes:>14,}")
+        print(f"  {n:>5} {serial:>16,.0f} {par:>17,.0f} {nbytes:>14,} {1e6 / serial / cart_us:>32.3f}")
+    cart_again_us = median_step_us(cart, lambda: 1, n_steps)
+    print(f"  CartPole-v1 step measured again after the vector runs: {cart_again_us:.2f} us")
+
+    print("\nfloor: one kernel.step alone (run_cycle over the train split, lumped thermal, best of repeats):")
+    for temp_c in (10.0, -7.0, -25.0):
+        print(f"  {temp_c:+5.0f} degC: {kernel_step_ns(temp_c, 5 if args.quick else 30):6.0f} ns per step")
 
 
 if __name__ == "__main__":

@@ -12,7 +12,8 @@ from ev_gym.config import load_config
 from ev_gym.cycles import Cycle, load
 from ev_gym.errors import ConfigError, TableRangeError
 from ev_gym.model.kernel import run_cycle
-from ev_gym.model.layout import N_OUT, OUT, STATE, Packed, initial_state, pack
+from ev_gym.model.layout import N_OUT, OUT, S
+from ev_gym.model.pack import Packed, initial_state, pack
 from ev_gym.model.params import ModelConfig
 from ev_gym.model.vehicle import STANDARD_PRESSURE_PA
 from ev_gym.summary import summarise
@@ -72,14 +73,29 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
              initial_soc: float, initial_battery_temp_c: float | None = None, aux_power_w=0.0,
              heater_power_w=0.0, regen_frac=1.0, pressure_pa: float = STANDARD_PRESSURE_PA,
              wind_speed_mps: float = 0.0, trace: bool = True, out_of_range: str = "raise") -> SimResult:
-    """Drive `cycle` at `ambient_temp_c` (degC) from `initial_soc` (0..1) with the stock controls.
+    """Drive `cycle` through the kernel with the stock driver and summarise it as the study does.
 
-    aux_power_w: electrical load beyond config.aux (W), scalar or per step/sample (e.g. cabin heater).
-    heater_power_w: battery heater power from the battery (W), scalar or per step/sample.
-    regen_frac: share (0..1) of the available regen used (1 = stock); scalar or per step/sample.
-    initial_battery_temp_c: battery temperature at start (default: soaked at ambient).
-    out_of_range: 'raise' (default) or 'clamp' — what happens when SOC or battery temperature leaves the
-    battery tables; clamped steps are counted in the summary (`clamped_steps_*`).
+    Args:
+        cycle: a `Cycle` or the name of a shipped cycle (`ev_gym.cycles.available()`).
+        config: a `ModelConfig`, a config name or path (default "i3_stock").
+        ambient_temp_c: ambient temperature (degC), within the battery tables.
+        initial_soc: state of charge at the start (0..1).
+        initial_battery_temp_c: battery temperature at the start (degC; default: soaked at ambient).
+        aux_power_w: electrical load beyond config.aux (W), scalar or per step/sample (e.g. cabin heater).
+        heater_power_w: battery heater power from the battery (W), scalar or per step/sample.
+        regen_frac: share (0..1) of the available regen used (1 = stock); scalar or per step/sample.
+        pressure_pa: ambient pressure (Pa); wind_speed_mps: headwind (m/s, positive against the car).
+        trace: also return the per-step pandas trace (columns: `ev_gym.model.layout.OUT_NAMES`).
+        out_of_range: 'raise' (default) or 'clamp': what happens when SOC or battery temperature leaves the
+            battery tables; clamped steps are counted in the summary (`clamped_steps_*`).
+
+    Returns:
+        A `SimResult`: `summary` (dict, see `ev_gym.summary`), `trace` (DataFrame or None), `matrix` (the raw
+        step records, columns as `layout.OUT`), `time_s` (end time of each step), `config`.
+
+    Raises:
+        ConfigError: a bad argument, naming it. TableRangeError: the run left the battery tables
+        (out_of_range='raise'), naming the step, the value and the table.
     """
     if out_of_range not in OUT_OF_RANGE_POLICIES:
         raise ConfigError(f"out_of_range = {out_of_range!r}: allowed {OUT_OF_RANGE_POLICIES}")
@@ -109,7 +125,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     run_cycle(model.p, model.tab, state, np.ascontiguousarray(cyc.speed_mps, dtype=np.float64), grade,
               float(ambient_temp_c), extra, heater, regen, float(cyc.dt_s), matrix)
 
-    clamped_temp, clamped_soc = int(state[STATE["n_clamp_temp"]]), int(state[STATE["n_clamp_soc"]])
+    clamped_temp, clamped_soc = int(state[S.n_clamp_temp]), int(state[S.n_clamp_soc])
     if out_of_range == "raise" and (clamped_temp or clamped_soc):
         flags = matrix[:, OUT["clamp_flags"]]
         first = int(np.flatnonzero(flags > 0)[0])
@@ -122,7 +138,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     time_s = np.ascontiguousarray(cyc.time_s[1:])
     summary = summarise(matrix, time_s, cyc, cfg, initial_soc=initial_soc, ambient_temp_c=ambient_temp_c)
     summary.update(clamped_steps_temperature=clamped_temp, clamped_steps_soc=clamped_soc,
-                   unmet_power_steps=int(state[STATE["n_unmet"]]), notes=notes)
+                   unmet_power_steps=int(state[S.n_unmet]), notes=notes)
     frame = None
     if trace:
         frame = pd.DataFrame(matrix, columns=list(OUT))

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from ev_gym.model.battery import current_for_power_a, power_limit_w, rc_mean_coeffs, rc_step_v, terminal_voltage_v
-from ev_gym.model.kernel import motor_elec_power_w
-from ev_gym.model.layout import pack
-from ev_gym.model.motor import build_loss_map, efficiency_frac, loss_w, max_torque_nm
+from ev_gym.model.motor import build_loss_map, efficiency_frac, loss_w, max_torque_nm, motor_elec_power_w
+from ev_gym.model.pack import pack
 from ev_gym.model.params import GRAVITY_MPS2, ModelConfig, MotorParams, VehicleParams
 from ev_gym.model.vehicle import aero_force_n, air_density_kgpm3, grade_force_n, rolling_force_n
 

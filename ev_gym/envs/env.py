@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -18,9 +18,19 @@ from ev_gym import cycles as cycles_mod
 from ev_gym.config import load_config
 from ev_gym.cycles import Cycle
 from ev_gym.envs import observation as env_obs
-from ev_gym.envs.observation import EP, N_EP, N_G, N_OBS, OBS_HIGH, OBS_LOW, REWARD_TERMS, decode_observation
+from ev_gym.envs.observation import (
+    EP,
+    N_EP,
+    N_G,
+    N_OBS,
+    OBS_HIGH,
+    OBS_LOW,
+    REWARD_TERMS,
+    RunArrays,
+    decode_observation,
+)
 from ev_gym.errors import ConfigError, UnsupportedRenderModeError
-from ev_gym.model.layout import N_OUT, N_STATE, OUT, STATE
+from ev_gym.model.layout import N_OUT, N_STATE, OUT, S
 from ev_gym.model.params import ModelConfig
 from ev_gym.model.plating import load_derating
 from ev_gym.simulate import packed_model
@@ -72,7 +82,8 @@ def _range(name: str, value, lo: float, hi: float) -> tuple[float, float]:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class EnvOptions:
-    """Validated keyword arguments of EVColdCycle-v0 (see `EVColdCycleEnv` for their meaning)."""
+    """Keyword arguments of EVColdCycle-v0 as given (see `EVColdCycleEnv` for their meaning), checked on their
+    own; `ResolvedOptions.build` checks the rest against the model and resolves them."""
 
     task: str = "regen_blend"
     cycle: str | Cycle | tuple = "udds"
@@ -85,7 +96,6 @@ class EnvOptions:
     reward_weights: RewardWeights | dict | None = None
     config: ModelConfig | str | None = None
     thermal_mode: str | None = None
-    _resolved: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -96,53 +106,73 @@ class EnvOptions:
             raise ConfigError(f"soc_floor = {self.soc_floor!r}: must be within [0, 1)")
         if self.thermal_mode not in (None, "isothermal", "lumped"):
             raise ConfigError(f"thermal_mode = {self.thermal_mode!r}: allowed values (None, 'isothermal', 'lumped')")
-        soc = _range("initial_soc", self.initial_soc, 0.0, 1.0)
-        if soc[0] <= self.soc_floor:
-            raise ConfigError(f"initial_soc = {self.initial_soc!r}: must be above soc_floor = {self.soc_floor}")
-        pre = self.preconditioning_s
-        if pre is None:
-            pre = 0.0 if self.task == "regen_blend" else DEFAULT_PRECONDITIONING_S
-        if not (isinstance(pre, int | float) and math.isfinite(pre) and 0.0 <= pre <= 86400.0):
-            raise ConfigError(f"preconditioning_s = {self.preconditioning_s!r}: must be within [0, 86400] s")
-        if pre > 0 and self.task == "regen_blend":
-            raise ConfigError("preconditioning_s > 0 needs a heater action: task must be 'preheat' or 'both', "
-                              f"got task = {self.task!r}")
-        try:
-            cfg = load_config(self.config)
-        except ConfigError as err:
-            raise ConfigError(f"config = {self.config!r}: {err}") from None
-        mode = self.thermal_mode or ("lumped" if self.task != "regen_blend" else cfg.thermal.mode)
-        if mode != cfg.thermal.mode:
-            cfg = dataclasses.replace(cfg, thermal=dataclasses.replace(cfg.thermal, mode=mode))
-        weights = self.reward_weights
-        if weights is None:
-            weights = RewardWeights()
-        elif isinstance(weights, dict):
-            allowed = [f.name for f in dataclasses.fields(RewardWeights)]
-            unknown = [key for key in weights if key not in allowed]
-            if unknown:
-                raise ConfigError(f"reward_weights: unknown key(s) {unknown}; allowed keys {allowed}")
-            weights = RewardWeights(**weights)
-        elif not isinstance(weights, RewardWeights):
-            raise ConfigError(f"reward_weights = {weights!r}: expected a RewardWeights, a dict or None")
-        model = packed_model(cfg)
-        t_lo, t_hi = model.cell_tables.temp_range_c
-        amb = _range("ambient_temp_c", self.ambient_temp_c, t_lo, t_hi)
-        if self.initial_battery_temp_c is not None:
-            _range("initial_battery_temp_c", self.initial_battery_temp_c, t_lo, t_hi)
-            if isinstance(self.initial_battery_temp_c, tuple | list):
-                raise ConfigError("initial_battery_temp_c: expected a number or None (soaked at ambient)")
-        self._resolved.update(config=cfg, weights=weights, ambient=amb, soc=soc, preconditioning_s=float(pre),
-                              cycles=_resolve_cycles(self.cycle, float(self.dt_s)))
 
     @classmethod
     def from_kwargs(cls, kwargs: dict) -> EnvOptions:
         """Build from gym.make keyword arguments; an unknown name is a ConfigError listing the allowed ones."""
-        allowed = [f.name for f in dataclasses.fields(cls) if not f.name.startswith("_")]
+        allowed = [f.name for f in dataclasses.fields(cls)]
         unknown = [key for key in kwargs if key not in allowed]
         if unknown:
             raise ConfigError(f"EVColdCycle-v0: unknown argument(s) {unknown}; allowed arguments: {allowed}")
         return cls(**kwargs)
+
+
+def _reward_weights(weights) -> RewardWeights:
+    if weights is None:
+        return RewardWeights()
+    if isinstance(weights, dict):
+        allowed = [f.name for f in dataclasses.fields(RewardWeights)]
+        unknown = [key for key in weights if key not in allowed]
+        if unknown:
+            raise ConfigError(f"reward_weights: unknown key(s) {unknown}; allowed keys {allowed}")
+        return RewardWeights(**weights)
+    if not isinstance(weights, RewardWeights):
+        raise ConfigError(f"reward_weights = {weights!r}: expected a RewardWeights, a dict or None")
+    return weights
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ResolvedOptions:
+    """EnvOptions resolved against the model: what `Run` builds the compiled step from."""
+
+    config: ModelConfig                      # with the task's thermal mode
+    weights: RewardWeights
+    ambient_range_c: tuple[float, float]     # (low, high) drawn uniformly on reset, degC
+    soc_range: tuple[float, float]           # (low, high) drawn uniformly on reset
+    preconditioning_s: float                 # plugged window (s)
+    cycles: tuple[Cycle, ...]                # on the env's step dt_s
+
+    @classmethod
+    def build(cls, options: EnvOptions) -> ResolvedOptions:
+        """Check `options` against each other and the model; ConfigError naming the argument otherwise."""
+        o = options
+        soc = _range("initial_soc", o.initial_soc, 0.0, 1.0)
+        if soc[0] <= o.soc_floor:
+            raise ConfigError(f"initial_soc = {o.initial_soc!r}: must be above soc_floor = {o.soc_floor}")
+        pre = o.preconditioning_s
+        if pre is None:
+            pre = 0.0 if o.task == "regen_blend" else DEFAULT_PRECONDITIONING_S
+        if not (isinstance(pre, int | float) and math.isfinite(pre) and 0.0 <= pre <= 86400.0):
+            raise ConfigError(f"preconditioning_s = {o.preconditioning_s!r}: must be within [0, 86400] s")
+        if pre > 0 and o.task == "regen_blend":
+            raise ConfigError("preconditioning_s > 0 needs a heater action: task must be 'preheat' or 'both', "
+                              f"got task = {o.task!r}")
+        try:
+            cfg = load_config(o.config)
+        except ConfigError as err:
+            raise ConfigError(f"config = {o.config!r}: {err}") from None
+        mode = o.thermal_mode or ("lumped" if o.task != "regen_blend" else cfg.thermal.mode)
+        if mode != cfg.thermal.mode:
+            cfg = dataclasses.replace(cfg, thermal=dataclasses.replace(cfg.thermal, mode=mode))
+        weights = _reward_weights(o.reward_weights)
+        t_lo, t_hi = packed_model(cfg).cell_tables.temp_range_c
+        amb = _range("ambient_temp_c", o.ambient_temp_c, t_lo, t_hi)
+        if o.initial_battery_temp_c is not None:
+            _range("initial_battery_temp_c", o.initial_battery_temp_c, t_lo, t_hi)
+            if isinstance(o.initial_battery_temp_c, tuple | list):
+                raise ConfigError("initial_battery_temp_c: expected a number or None (soaked at ambient)")
+        return cls(config=cfg, weights=weights, ambient_range_c=amb, soc_range=soc, preconditioning_s=float(pre),
+                   cycles=tuple(_resolve_cycles(o.cycle, float(o.dt_s))))
 
 
 def _resolve_cycles(cycle, dt_s: float) -> list[Cycle]:
@@ -175,22 +205,10 @@ class Run:
     """Everything the compiled step needs, built once from EnvOptions (shared with the vector env)."""
 
     options: EnvOptions
+    resolved: ResolvedOptions
     config: ModelConfig
-    p: np.ndarray
-    tab: np.ndarray
-    g: np.ndarray                # env_obs.G vector
-    target_mps: np.ndarray       # all cycles' speed samples, concatenated
-    grade_rad: np.ndarray        # per-step grade at the same indices (mean of adjacent samples, as simulate)
-    offsets: np.ndarray          # int64, start of each cycle in target_mps
-    n_drive: np.ndarray          # int64, steps of each cycle (samples - 1)
+    arrays: RunArrays            # what the compiled step reads
     cycle_names: tuple[str, ...]
-    n_pre: int                   # plugged pre-conditioning steps
-    plating_temp_c: np.ndarray
-    plating_c_rate: np.ndarray
-    preview_steps: np.ndarray    # int64
-    regen_col: int
-    heater_col: int
-    heater_max_w: float
     weights: RewardWeights
 
     @property
@@ -199,10 +217,10 @@ class Run:
 
     @classmethod
     def build(cls, options: EnvOptions) -> Run:
-        r = options._resolved
-        cfg: ModelConfig = r["config"]
+        r = ResolvedOptions.build(options)
+        cfg = r.config
         model = packed_model(cfg)
-        cycs: list[Cycle] = r["cycles"]
+        cycs = r.cycles
         targets, grades, offsets, n_drive, at = [], [], [], [], 0
         for cyc in cycs:
             targets.append(np.asarray(cyc.speed_mps, dtype=np.float64))
@@ -212,20 +230,25 @@ class Run:
             at += cyc.speed_mps.size
         dt_s = float(options.dt_s)
         g = np.zeros(N_G)
-        g[env_obs.G_DT], g[env_obs.G_FLOOR] = dt_s, float(options.soc_floor)
-        g[env_obs.G_TOL], g[env_obs.G_CAP] = cfg.driver.missed_trace_tolerance_mps, cfg.battery.pack_capacity_ah
-        g[env_obs.G_W0:env_obs.G_W0 + 5] = r["weights"].as_array()
+        G = env_obs.G
+        g[G.dt_s], g[G.soc_floor] = dt_s, float(options.soc_floor)
+        g[G.tolerance_mps], g[G.capacity_ah] = cfg.driver.missed_trace_tolerance_mps, cfg.battery.pack_capacity_ah
+        g[G.w_battery_per_wh:G.w_battery_per_wh + len(REWARD_TERMS)] = r.weights.as_array()
         derating = load_derating()
         regen_col, heater_col = _ACTION_COLUMNS[options.task]
-        return cls(options=options, config=cfg, p=model.p, tab=model.tab, g=g,
-                   target_mps=np.ascontiguousarray(np.concatenate(targets)),
-                   grade_rad=np.ascontiguousarray(np.concatenate(grades)),
-                   offsets=np.array(offsets, dtype=np.int64), n_drive=np.array(n_drive, dtype=np.int64),
-                   cycle_names=tuple(c.name for c in cycs), n_pre=int(round(r["preconditioning_s"] / dt_s)),
-                   plating_temp_c=derating.temp_c, plating_c_rate=derating.c_rate_per_h,
-                   preview_steps=np.array([max(1, round(t / dt_s)) for t in env_obs.PREVIEW_S], dtype=np.int64),
-                   regen_col=regen_col, heater_col=heater_col, heater_max_w=cfg.thermal.heater_power_max_w,
-                   weights=r["weights"])
+        (amb_lo, amb_hi), (soc_lo, soc_hi) = r.ambient_range_c, r.soc_range
+        tb = options.initial_battery_temp_c
+        arrays = RunArrays(
+            p=model.p, tab=model.tab, g=g, target_mps=np.ascontiguousarray(np.concatenate(targets)),
+            grade_rad=np.ascontiguousarray(np.concatenate(grades)), offsets=np.array(offsets, dtype=np.int64),
+            n_drive=np.array(n_drive, dtype=np.int64), plating_temp_c=derating.temp_c,
+            plating_c_rate=derating.c_rate_per_h,
+            preview_steps=np.array([max(1, round(t / dt_s)) for t in env_obs.PREVIEW_S], dtype=np.int64),
+            regen_col=regen_col, heater_col=heater_col, heater_max_w=float(cfg.thermal.heater_power_max_w),
+            n_pre=int(round(r.preconditioning_s / dt_s)), ambient_lo_c=float(amb_lo), ambient_hi_c=float(amb_hi),
+            soc_lo=float(soc_lo), soc_hi=float(soc_hi), battery_temp_fixed_c=float("nan") if tb is None else float(tb))
+        return cls(options=options, resolved=r, config=cfg, arrays=arrays, cycle_names=tuple(c.name for c in cycs),
+                   weights=r.weights)
 
     def observation_space(self) -> spaces.Box:
         return spaces.Box(OBS_LOW.copy(), OBS_HIGH.copy(), shape=(N_OBS,), dtype=np.float32)
@@ -236,7 +259,7 @@ class Run:
     def episode_metrics(self, ep: np.ndarray, s: np.ndarray, terminated: bool) -> dict:
         """The `info["episode_metrics"]` dict of a finished episode (see EVColdCycleEnv)."""
         cfg = self.config
-        distance_km = float(s[STATE["distance_m"]]) / 1000.0
+        distance_km = float(s[S.distance_m]) / 1000.0
         battery_wh, grid_wh = float(ep[EP["battery_j"]]) / 3600.0, float(ep[EP["grid_j"]]) / 3600.0
         wh_per_km = battery_wh / distance_km if distance_km > 0 else float("nan")
         usable_wh = (float(ep[EP["initial_soc"]]) - self.options.soc_floor) * cfg.battery.pack_capacity_ah * \
@@ -245,12 +268,12 @@ class Run:
         return {
             "battery_wh_per_km": wh_per_km, "battery_energy_wh": battery_wh, "grid_energy_wh": grid_wh,
             "total_energy_wh": battery_wh + grid_wh, "plating_metric_as": float(ep[EP["plating_as"]]),
-            "final_soc": float(s[STATE["soc"]]), "estimated_range_km": range_km,
+            "final_soc": float(s[S.soc]), "estimated_range_km": range_km,
             "missed_trace_steps": int(ep[EP["missed"]]), "distance_km": distance_km,
             "cycle": self.cycle_names[int(ep[EP["cycle_index"]])], "ambient_temp_c": float(ep[EP["ambient_c"]]),
             "initial_soc": float(ep[EP["initial_soc"]]),
             "initial_battery_temp_c": float(ep[EP["initial_battery_temp_c"]]),
-            "final_battery_temp_c": float(s[STATE["battery_temp_c"]]),
+            "final_battery_temp_c": float(s[S.battery_temp_c]),
             "heater_energy_wh": float(ep[EP["heater_j"]]) / 3600.0,
             "regen_recovered_wh": float(ep[EP["regen_j"]]) / 3600.0,
             "trace_shortfall_m": float(ep[EP["shortfall_m"]]),
@@ -309,20 +332,7 @@ class EVColdCycleEnv(gym.Env):
     `Box(float32, shape=(19,))`; each entry is `clip((x - offset) / scale, low, high)` of the physical
     value x below (`ev_gym.envs.env.decode_observation(obs)` returns the physical values).
 
-    | idx | name                         | unit  | offset | scale  | low | high |
-    |-----|------------------------------|-------|--------|--------|-----|------|
-    | 0   | speed_mps                    | m/s   | 0      | 40     | 0   | 1    |
-    | 1   | requested_accel_mps2         | m/s^2 | 0      | 5      | -1  | 1    |
-    | 2-6 | target_speed_{1,2,3,5,10}s_mps | m/s | 0      | 40     | 0   | 1    |
-    | 7   | soc                          | -     | 0      | 1      | 0   | 1    |
-    | 8   | battery_temp_c               | degC  | 10     | 35     | -1  | 1    |
-    | 9   | ambient_temp_c               | degC  | 10     | 35     | -1  | 1    |
-    | 10  | v_rc_v (pack RC voltage)     | V     | 0      | 50     | -1  | 1    |
-    | 11  | r_int_ohm (R0 + R1, pack)    | Ohm   | 0      | 2      | 0   | 1    |
-    | 12  | discharge_power_available_w  | W     | 0      | 200e3  | 0   | 1    |
-    | 13  | charge_power_available_w     | W     | 0      | 200e3  | 0   | 1    |
-    | 14  | progress_frac                | -     | 0      | 1      | 0   | 1    |
-    | 15  | plugged (1 plugged, 0 driving) | -   | 0      | 1      | 0   | 1    |
+    {observation_table}
 
     `requested_accel_mps2` = (next target speed - speed) / dt_s; the preview holds the cycle's target
     speed 1, 2, 3, 5 and 10 s ahead (the last sample past the end). Resistance and available powers are
@@ -332,13 +342,7 @@ class EVColdCycleEnv(gym.Env):
 
     `reward = sum(weight * term)`; the unweighted terms are in `info["reward_terms"]`:
 
-    | term            | unit | value per step                                        | weight (default)       |
-    |-----------------|------|-------------------------------------------------------|------------------------|
-    | battery_energy  | Wh   | -(OCV x current) x dt (positive while regen recovers) | battery_per_wh = 0.01  |
-    | grid_energy     | Wh   | -grid power x dt (plugged window)                     | grid_per_wh = 0.01     |
-    | plating         | A s  | -max(0, charge current - allowed(T_battery)) x dt     | plating_per_as = 0.001 |
-    | trace_shortfall | m    | -max(0, target - speed - 0.894 m/s) x dt              | shortfall_per_m = 0.1  |
-    | soc_floor       | -    | -1 on the step SOC falls below `soc_floor`            | soc_floor = 100        |
+    {reward_table}
 
     `info["step"]` carries the physical step breakdown (powers in W, current in A, ...) plus the applied
     `regen_frac` and `heater_w`.
@@ -394,6 +398,15 @@ class EVColdCycleEnv(gym.Env):
     metadata = {"render_modes": [], "render_fps": 1}
 
     def __init__(self, render_mode: str | None = None, **kwargs):
+        """Build the env (usually through `gym.make("EVColdCycle-v0", **kwargs)`).
+
+        Args:
+            render_mode: must be None (no rendering).
+            **kwargs: the arguments in the table above (task, cycle, ambient_temp_c, ...).
+
+        Raises:
+            ConfigError: an unknown argument or a bad value, naming it and the allowed values.
+        """
         if render_mode is not None:
             raise UnsupportedRenderModeError(f"render_mode = {render_mode!r}: EVColdCycle-v0 has no rendering; "
                                              "allowed None")
@@ -405,6 +418,7 @@ class EVColdCycleEnv(gym.Env):
         self._n_actions = self.run.n_actions
         self._s = np.zeros(N_STATE)
         self._o = np.zeros(N_OUT)
+        self._probe_o = np.zeros(N_OUT)
         self._ep = np.zeros(N_EP)
         self._obs = np.zeros(N_OBS, dtype=np.float32)
         self._terms = np.zeros(len(REWARD_TERMS))
@@ -414,16 +428,15 @@ class EVColdCycleEnv(gym.Env):
         super().reset(seed=seed)
         if options:
             raise ConfigError(f"reset(options={options!r}): EVColdCycle-v0 takes no reset options")
-        run, o = self.run, self.options._resolved
+        run, r = self.run, self.run.arrays
         u = self.np_random.random(3)
-        (amb_lo, amb_hi), (soc_lo, soc_hi) = o["ambient"], o["soc"]
-        index, ambient_c, soc0 = env_obs.sample_episode(u[0], u[1], u[2], len(run.cycle_names), amb_lo, amb_hi,
-                                                        soc_lo, soc_hi)
+        index, ambient_c, soc0 = env_obs.sample_episode(u[0], u[1], u[2], len(run.cycle_names), r.ambient_lo_c,
+                                                        r.ambient_hi_c, r.soc_lo, r.soc_hi)
         tb0 = ambient_c if self.options.initial_battery_temp_c is None else float(self.options.initial_battery_temp_c)
-        env_obs.reset_episode(run.p, run.tab, self._s, self._o, self._ep, run.g, run.target_mps, index,
-                              int(run.offsets[index]), int(run.n_drive[index]), run.n_pre, ambient_c, soc0, tb0)
-        env_obs.encode(run.p, run.tab, self._s, self._o, self._ep, run.g, run.target_mps, run.grade_rad,
-                       run.plating_temp_c, run.plating_c_rate, run.preview_steps, self._obs)
+        env_obs.reset_episode(r.p, r.tab, self._s, self._o, self._ep, r.g, r.target_mps, index,
+                              int(r.offsets[index]), int(r.n_drive[index]), r.n_pre, ambient_c, soc0, tb0)
+        env_obs.encode(r.p, r.tab, self._s, self._o, self._probe_o, self._ep, r.g, r.target_mps, r.grade_rad,
+                       r.plating_temp_c, r.plating_c_rate, r.preview_steps, self._obs)
         self._done = False
         return self._obs.copy(), {"cycle": run.cycle_names[index], "ambient_temp_c": ambient_c, "initial_soc": soc0,
                                   "initial_battery_temp_c": tb0}
@@ -435,12 +448,11 @@ class EVColdCycleEnv(gym.Env):
         if a.shape != (self._n_actions,):
             raise ValueError(f"EVColdCycle-v0 (task {self.options.task!r}): action must have shape "
                              f"({self._n_actions},), got {a.shape}")
-        run = self.run
+        run, r = self.run, self.run.arrays
         # simulate -> observe -> reward terms -> terminated/truncated, in one compiled call (env_obs.env_step)
         ok, reward, terminated, truncated, regen, heater = env_obs.env_step(
-            run.p, run.tab, self._s, self._o, self._ep, run.g, run.target_mps, run.grade_rad, run.plating_temp_c,
-            run.plating_c_rate, run.preview_steps, a, run.regen_col, run.heater_col, run.heater_max_w, self._obs,
-            self._terms)
+            r.p, r.tab, self._s, self._o, self._probe_o, self._ep, r.g, r.target_mps, r.grade_rad, r.plating_temp_c,
+            r.plating_c_rate, r.preview_steps, a, r.regen_col, r.heater_col, r.heater_max_w, self._obs, self._terms)
         if not ok:
             raise ValueError(f"EVColdCycle-v0: action contains NaN or inf: {action!r}")
         step_info = dict(zip(_STEP_INFO, self._o[_STEP_INFO_IDX].tolist(), strict=True))
@@ -455,3 +467,19 @@ class EVColdCycleEnv(gym.Env):
     def decode_observation(self, obs) -> dict[str, float]:
         """Physical values of an observation (same as the module-level `decode_observation`)."""
         return decode_observation(obs)
+
+
+def _fill_doc(doc: str) -> str:
+    """The class docstring with the observation and reward tables generated from `ev_gym.envs.observation`."""
+    from textwrap import indent
+
+    if doc is None:  # python -OO
+        return doc
+    defaults = {f.name: f.default for f in dataclasses.fields(RewardWeights)}
+    for key, table in (("{observation_table}", env_obs.observation_table_md()),
+                       ("{reward_table}", env_obs.reward_table_md(defaults))):
+        doc = doc.replace("    " + key, indent(table, "    "))
+    return doc
+
+
+EVColdCycleEnv.__doc__ = _fill_doc(EVColdCycleEnv.__doc__)

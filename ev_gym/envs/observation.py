@@ -10,11 +10,15 @@ Per-episode scalars live in a float64 vector indexed by `EP` and run-wide settin
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
+from ev_gym.model.jit import NO_ALLOC
+from ev_gym.model.kernel import probe_charge_current_a, solve_step
 from ev_gym.model.kernel import step as kernel_step
-from ev_gym.model.layout import N_OUT, OUT, STATE
+from ev_gym.model.layout import O, S, namespace
 from ev_gym.model.plating import allowed_charge_current_a, excess_charge_current_a
 
 PREVIEW_S = (1.0, 2.0, 3.0, 5.0, 10.0)  # target-speed preview horizons (s ahead of the current sample)
@@ -38,159 +42,179 @@ OBS_TABLE: tuple[tuple[str, str, float, float, float, float, str], ...] = (
      "allowed (plating-free) charge current at the battery temperature: derating table x capacity"),
     ("full_regen_charge_current_a", "A", 0.0, 200.0, 0.0, 1.0,
      "battery charge current (magnitude, 0 if discharging) of the next step with full regen, heater off "
-     "(kernel probe on a copy of the state); 0 while plugged and at the episode end"),
+     "(kernel probe, the state not advanced); 0 while plugged and at the episode end"),
     ("plating_free_regen_share", "-", 0.0, 1.0, 0.0, 1.0,
      "min(1, plating_free_charge_current_a / full_regen_charge_current_a); 1 when no charge current"),
 )
 OBS_NAMES = tuple(row[0] for row in OBS_TABLE)
+OBS = namespace("OBS", OBS_NAMES)
 N_OBS = len(OBS_TABLE)
 OBS_OFFSET = np.array([row[2] for row in OBS_TABLE])
 OBS_SCALE = np.array([row[3] for row in OBS_TABLE])
 OBS_LOW = np.array([row[4] for row in OBS_TABLE], dtype=np.float32)
 OBS_HIGH = np.array([row[5] for row in OBS_TABLE], dtype=np.float32)
-_I_SOC = OBS_NAMES.index("soc")
 
-REWARD_TERMS = ("battery_energy", "grid_energy", "plating", "trace_shortfall", "soc_floor")
+# name, unit, value per step, weight field of RewardWeights (reward = sum of weight x term)
+REWARD_TABLE: tuple[tuple[str, str, str, str], ...] = (
+    ("battery_energy", "Wh", "-(OCV x current) x dt (positive while regen recovers)", "battery_per_wh"),
+    ("grid_energy", "Wh", "-grid power x dt (plugged window)", "grid_per_wh"),
+    ("plating", "A s", "-max(0, charge current - allowed(T_battery)) x dt", "plating_per_as"),
+    ("trace_shortfall", "m", "-max(0, target - speed - tolerance) x dt (tolerance: driver params, 0.894 m/s)",
+     "shortfall_per_m"),
+    ("soc_floor", "-", "-1 on the step SOC falls below `soc_floor`", "soc_floor"),
+)
+REWARD_TERMS = tuple(row[0] for row in REWARD_TABLE)
+N_TERMS = len(REWARD_TERMS)
+RT = namespace("RT", REWARD_TERMS)
 
-# Per-episode vector.
-EP = {name: i for i, name in enumerate(
-    "cycle_index offset n_drive n_pre k ambient_c initial_soc initial_battery_temp_c battery_j grid_j "
-    "heater_j regen_j plating_as missed shortfall_m".split())}
-N_EP = len(EP)
-# Run-wide settings vector; the five reward weights are contiguous from w_battery_per_wh.
-G = {name: i for i, name in enumerate(
-    "dt_s soc_floor tolerance_mps capacity_ah w_battery_per_wh w_grid_per_wh w_plating_per_as "
-    "w_shortfall_per_m w_soc_floor".split())}
-N_G = len(G)
-
-E_CYC, E_OFF, E_NDR, E_NPRE, E_K, E_AMB = EP["cycle_index"], EP["offset"], EP["n_drive"], EP["n_pre"], EP["k"], \
-    EP["ambient_c"]
-E_SOC0, E_TB0, E_BATT, E_GRID, E_HEAT, E_REGEN = EP["initial_soc"], EP["initial_battery_temp_c"], \
-    EP["battery_j"], EP["grid_j"], EP["heater_j"], EP["regen_j"]
-E_PLAT, E_MISS, E_SHORT = EP["plating_as"], EP["missed"], EP["shortfall_m"]
-G_DT, G_FLOOR, G_TOL, G_CAP, G_W0 = G["dt_s"], G["soc_floor"], G["tolerance_mps"], G["capacity_ah"], \
-    G["w_battery_per_wh"]
-S_V, S_SOC, S_VRC, S_TB = STATE["speed_mps"], STATE["soc"], STATE["v_rc_v"], STATE["battery_temp_c"]
-O_CHEM, O_GRID, O_I, O_ERR = OUT["battery_chem_power_w"], OUT["power_grid_w"], OUT["battery_current_a"], \
-    OUT["speed_error_mps"]
-O_HEAT, O_ELEC, O_RINT = OUT["power_heater_w"], OUT["power_motor_elec_w"], OUT["r_int_ohm"]
-O_LDIS, O_LCHG = OUT["limit_discharge_w"], OUT["limit_charge_w"]
+# Per-episode vector (one row per sub-env).
+EP_NAMES = ("cycle_index", "offset", "n_drive", "n_pre", "k", "ambient_c", "initial_soc", "initial_battery_temp_c",
+            "battery_j", "grid_j", "heater_j", "regen_j", "plating_as", "missed", "shortfall_m")
+E = namespace("E", EP_NAMES)
+EP = dict(E._asdict())
+N_EP = len(EP_NAMES)
+# Run-wide settings vector; the reward weights are contiguous from w_battery_per_wh, in REWARD_TERMS order.
+G_NAMES = ("dt_s", "soc_floor", "tolerance_mps", "capacity_ah", "w_battery_per_wh", "w_grid_per_wh",
+           "w_plating_per_as", "w_shortfall_per_m", "w_soc_floor")
+G = namespace("G", G_NAMES)
+N_G = len(G_NAMES)
 J_PER_WH = 3600.0
 
 
-@njit(cache=True)
+class RunArrays(NamedTuple):
+    """Run-wide, read-only inputs of the compiled env step, built once by `env.Run` (the vector env passes
+    the NamedTuple to numba as one argument)."""
+
+    p: np.ndarray
+    tab: np.ndarray
+    g: np.ndarray                 # env_obs.G vector
+    target_mps: np.ndarray        # all cycles' speed samples, concatenated
+    grade_rad: np.ndarray         # per-step grade at the same indices (mean of adjacent samples, as simulate)
+    offsets: np.ndarray           # int64, start of each cycle in target_mps
+    n_drive: np.ndarray           # int64, steps of each cycle (samples - 1)
+    plating_temp_c: np.ndarray
+    plating_c_rate: np.ndarray
+    preview_steps: np.ndarray     # int64
+    regen_col: int
+    heater_col: int
+    heater_max_w: float
+    n_pre: int                    # plugged pre-conditioning steps
+    ambient_lo_c: float           # reset draws: ambient and SOC ranges
+    ambient_hi_c: float
+    soc_lo: float
+    soc_hi: float
+    battery_temp_fixed_c: float   # NaN: soaked at ambient
+
+
+@njit(cache=True, inline="always")
 def _put(obs, i: int, x: float) -> None:
     obs[i] = min(max((x - OBS_OFFSET[i]) / OBS_SCALE[i], OBS_LOW[i]), OBS_HIGH[i])
 
 
-@njit(cache=True)
-def full_regen_charge_current_a(p, tab, s, ep, g, target, grade) -> float:
+@njit(cache=True, inline="always")
+def full_regen_charge_current_a(p, tab, s, probe_o, ep, g, target, grade) -> float:
     """Charge current (A, >= 0) the next driving step would draw with regen share 1 and the heater off.
 
-    A `kernel.step` on copies of the state and outputs (nothing advances): what the BMS/motor controller
-    knows before braking. 0 in the plugged window and once the cycle is over.
+    `kernel.probe_charge_current_a` into the scratch record `probe_o` (the state does not advance): what the
+    BMS/motor controller knows before braking. 0 in the plugged window and once the cycle is over.
     """
-    k, n_pre, n_drive, off = int(ep[E_K]), int(ep[E_NPRE]), int(ep[E_NDR]), int(ep[E_OFF])
+    k, n_pre, n_drive, off = int(ep[E.k]), int(ep[E.n_pre]), int(ep[E.n_drive]), int(ep[E.offset])
     if k < n_pre or k - n_pre >= n_drive:
         return 0.0
     j = off + k - n_pre
-    probe_s = s.copy()
-    probe_o = np.zeros(N_OUT)
-    kernel_step(p, tab, probe_s, probe_o, target[j], target[j + 1], grade[j], ep[E_AMB], 0.0, 0.0, 1.0, 0.0, g[G_DT])
-    return max(0.0, -probe_o[O_I])
+    return probe_charge_current_a(p, tab, s, probe_o, target[j], target[j + 1], grade[j], ep[E.ambient_c], 0.0, 0.0,
+                                  1.0, 0.0, g[G.dt_s])
 
 
-@njit(cache=True)
-def encode(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, preview_steps, obs) -> None:
-    """Write the normalised observation of the current state into `obs` (float32, N_OBS)."""
-    k, n_pre, n_drive, off = int(ep[E_K]), int(ep[E_NPRE]), int(ep[E_NDR]), int(ep[E_OFF])
+@njit(**NO_ALLOC)
+def encode(p, tab, s, o, probe_o, ep, g, target, grade, plating_temp_c, plating_c_rate, preview_steps, obs) -> None:
+    """Write the normalised observation of the current state into `obs` (float32, N_OBS); `probe_o` is scratch."""
+    k, n_pre, n_drive, off = int(ep[E.k]), int(ep[E.n_pre]), int(ep[E.n_drive]), int(ep[E.offset])
     j = min(max(k - n_pre, 0), n_drive)  # current cycle sample
-    v = s[S_V]
-    _put(obs, 0, v)
-    _put(obs, 1, (target[off + min(j + 1, n_drive)] - v) / g[G_DT])
+    v = s[S.speed_mps]
+    _put(obs, OBS.speed_mps, v)
+    _put(obs, OBS.requested_accel_mps2, (target[off + min(j + 1, n_drive)] - v) / g[G.dt_s])
     for i in range(preview_steps.size):
-        _put(obs, 2 + i, target[off + min(j + preview_steps[i], n_drive)])
-    b = 2 + preview_steps.size
-    _put(obs, b, s[S_SOC])
-    _put(obs, b + 1, s[S_TB])
-    _put(obs, b + 2, ep[E_AMB])
-    _put(obs, b + 3, s[S_VRC])
-    _put(obs, b + 4, o[O_RINT])
-    _put(obs, b + 5, o[O_LDIS])
-    _put(obs, b + 6, -o[O_LCHG])
-    _put(obs, b + 7, k / (n_pre + n_drive))
-    _put(obs, b + 8, 1.0 if k < n_pre else 0.0)
-    allowed_a = allowed_charge_current_a(plating_temp_c, plating_c_rate, s[S_TB], g[G_CAP])
-    full_a = full_regen_charge_current_a(p, tab, s, ep, g, target, grade)
-    _put(obs, b + 9, allowed_a)
-    _put(obs, b + 10, full_a)
-    _put(obs, b + 11, 1.0 if full_a <= allowed_a else allowed_a / full_a)
+        _put(obs, OBS.target_speed_1s_mps + i, target[off + min(j + preview_steps[i], n_drive)])
+    _put(obs, OBS.soc, s[S.soc])
+    _put(obs, OBS.battery_temp_c, s[S.battery_temp_c])
+    _put(obs, OBS.ambient_temp_c, ep[E.ambient_c])
+    _put(obs, OBS.v_rc_v, s[S.v_rc_v])
+    _put(obs, OBS.r_int_ohm, o[O.r_int_ohm])
+    _put(obs, OBS.discharge_power_available_w, o[O.limit_discharge_w])
+    _put(obs, OBS.charge_power_available_w, -o[O.limit_charge_w])
+    _put(obs, OBS.progress_frac, k / (n_pre + n_drive))
+    _put(obs, OBS.plugged, 1.0 if k < n_pre else 0.0)
+    allowed_a = allowed_charge_current_a(plating_temp_c, plating_c_rate, s[S.battery_temp_c], g[G.capacity_ah])
+    full_a = full_regen_charge_current_a(p, tab, s, probe_o, ep, g, target, grade)
+    _put(obs, OBS.plating_free_charge_current_a, allowed_a)
+    _put(obs, OBS.full_regen_charge_current_a, full_a)
+    _put(obs, OBS.plating_free_regen_share, 1.0 if full_a <= allowed_a else allowed_a / full_a)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sample_episode(u0: float, u1: float, u2: float, n_cycles: int, amb_lo: float, amb_hi: float, soc_lo: float,
                    soc_hi: float):
     """(cycle index, ambient degC, initial SOC) from three uniform [0, 1) draws."""
     return (min(int(u0 * n_cycles), n_cycles - 1), amb_lo + u1 * (amb_hi - amb_lo), soc_lo + u2 * (soc_hi - soc_lo))
 
 
-@njit(cache=True)
+@njit(**NO_ALLOC)
 def reset_episode(p, tab, s, o, ep, g, target, cycle_index: int, offset: int, n_drive: int, n_pre: int,
                   ambient_c: float, initial_soc: float, battery_temp_c: float) -> None:
-    """Start an episode: rest-equilibrium state (as layout.initial_state) and a kernel probe for `o`.
+    """Start an episode: rest-equilibrium state (as pack.initial_state) and a kernel probe for `o`.
 
-    The probe is one plugged, standing `kernel.step` on a copy of the state: it fills the outputs the
-    observation reads (resistance, power limits, evaluated at the initial state) without advancing it.
+    The probe is one plugged, standing `kernel.solve_step` (the state does not advance): it fills the outputs
+    the observation reads (resistance, power limits, evaluated at the initial state).
     """
     s[:] = 0.0
-    s[S_V], s[S_SOC], s[S_TB] = target[offset], initial_soc, battery_temp_c
+    s[S.speed_mps], s[S.soc], s[S.battery_temp_c] = target[offset], initial_soc, battery_temp_c
     ep[:] = 0.0
-    ep[E_CYC], ep[E_OFF], ep[E_NDR], ep[E_NPRE] = cycle_index, offset, n_drive, n_pre
-    ep[E_AMB], ep[E_SOC0], ep[E_TB0] = ambient_c, initial_soc, battery_temp_c
-    probe = s.copy()
-    kernel_step(p, tab, probe, o, 0.0, 0.0, 0.0, ambient_c, 0.0, 0.0, 1.0, 1.0, g[G_DT])
+    ep[E.cycle_index], ep[E.offset], ep[E.n_drive], ep[E.n_pre] = cycle_index, offset, n_drive, n_pre
+    ep[E.ambient_c], ep[E.initial_soc], ep[E.initial_battery_temp_c] = ambient_c, initial_soc, battery_temp_c
+    solve_step(p, tab, s, o, 0.0, 0.0, 0.0, ambient_c, 0.0, 0.0, 1.0, 1.0, g[G.dt_s])
 
 
-@njit(cache=True)
+@njit(**NO_ALLOC)
 def advance(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, regen_frac: float,
             heater_w: float, terms):
     """One env step through `kernel.step`; accumulates episode totals, writes the unweighted reward
     terms into `terms` and returns (reward, terminated, truncated)."""
-    k, n_pre, n_drive, off = int(ep[E_K]), int(ep[E_NPRE]), int(ep[E_NDR]), int(ep[E_OFF])
-    dt, amb, tb_start = g[G_DT], ep[E_AMB], s[S_TB]
+    k, n_pre, n_drive, off = int(ep[E.k]), int(ep[E.n_pre]), int(ep[E.n_drive]), int(ep[E.offset])
+    dt, amb, tb_start = g[G.dt_s], ep[E.ambient_c], s[S.battery_temp_c]
     plugged = k < n_pre
     if plugged:  # standing, heater and aux from the grid
         kernel_step(p, tab, s, o, 0.0, 0.0, 0.0, amb, 0.0, heater_w, regen_frac, 1.0, dt)
     else:
         j = off + k - n_pre
         kernel_step(p, tab, s, o, target[j], target[j + 1], grade[j], amb, 0.0, heater_w, regen_frac, 0.0, dt)
-    allowed_a = allowed_charge_current_a(plating_temp_c, plating_c_rate, tb_start, g[G_CAP])
-    excess_a = excess_charge_current_a(o[O_I], allowed_a)
-    err, tol = o[O_ERR], g[G_TOL]
+    allowed_a = allowed_charge_current_a(plating_temp_c, plating_c_rate, tb_start, g[G.capacity_ah])
+    excess_a = excess_charge_current_a(o[O.battery_current_a], allowed_a)
+    err, tol = o[O.speed_error_mps], g[G.tolerance_mps]
     lag_mps = 0.0 if plugged else max(0.0, err - tol)
-    ep[E_BATT] += o[O_CHEM] * dt
-    ep[E_GRID] += o[O_GRID] * dt
-    ep[E_HEAT] += o[O_HEAT] * dt
-    ep[E_REGEN] += max(0.0, -o[O_ELEC]) * dt
-    ep[E_PLAT] += excess_a * dt
-    ep[E_SHORT] += lag_mps * dt
+    ep[E.battery_j] += o[O.battery_chem_power_w] * dt
+    ep[E.grid_j] += o[O.power_grid_w] * dt
+    ep[E.heater_j] += o[O.power_heater_w] * dt
+    ep[E.regen_j] += max(0.0, -o[O.power_motor_elec_w]) * dt
+    ep[E.plating_as] += excess_a * dt
+    ep[E.shortfall_m] += lag_mps * dt
     if (not plugged) and abs(err) > tol:
-        ep[E_MISS] += 1.0
-    ep[E_K] = k + 1
-    terminated = s[S_SOC] < g[G_FLOOR]
+        ep[E.missed] += 1.0
+    ep[E.k] = k + 1
+    terminated = s[S.soc] < g[G.soc_floor]
     truncated = (not terminated) and k + 1 >= n_pre + n_drive
-    terms[0] = -o[O_CHEM] * dt / J_PER_WH
-    terms[1] = -o[O_GRID] * dt / J_PER_WH
-    terms[2] = -excess_a * dt
-    terms[3] = -lag_mps * dt
-    terms[4] = -1.0 if terminated else 0.0
+    terms[RT.battery_energy] = -o[O.battery_chem_power_w] * dt / J_PER_WH
+    terms[RT.grid_energy] = -o[O.power_grid_w] * dt / J_PER_WH
+    terms[RT.plating] = -excess_a * dt
+    terms[RT.trace_shortfall] = -lag_mps * dt
+    terms[RT.soc_floor] = -1.0 if terminated else 0.0
     reward = 0.0
-    for i in range(5):
-        reward += g[G_W0 + i] * terms[i]
+    for i in range(N_TERMS):
+        reward += g[G.w_battery_per_wh + i] * terms[i]
     return reward, terminated, truncated
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def action_to_controls(action, regen_col: int, heater_col: int, heater_max_w: float):
     """(regen_frac, heater_w) from an action in [-1, 1] (clipped): x -> (x + 1) / 2 of the range.
 
@@ -204,18 +228,21 @@ def action_to_controls(action, regen_col: int, heater_col: int, heater_max_w: fl
     return regen, heater
 
 
-@njit(cache=True)
-def env_step(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, preview_steps, action,
+@njit(**NO_ALLOC)
+def env_step(p, tab, s, o, probe_o, ep, g, target, grade, plating_temp_c, plating_c_rate, preview_steps, action,
              regen_col: int, heater_col: int, heater_max_w: float, obs, terms):
     """Single-env step in one compiled call. Returns (ok, reward, terminated, truncated, regen, heater);
-    ok is False (and nothing advanced) when the action holds NaN or inf."""
+    ok is False (and nothing advanced) when the action holds NaN or inf.
+
+    Arrays are passed flat, not as a NamedTuple: unboxing a NamedTuple of arrays costs ~1.4 us more per call
+    (measured), which a single env pays every step (the vector env pays it once per batch)."""
     for i in range(action.size):
         if not np.isfinite(action[i]):
             return False, 0.0, False, False, 0.0, 0.0
     regen, heater = action_to_controls(action, regen_col, heater_col, heater_max_w)
     reward, terminated, truncated = advance(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate,
                                             regen, heater, terms)
-    encode(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, preview_steps, obs)
+    encode(p, tab, s, o, probe_o, ep, g, target, grade, plating_temp_c, plating_c_rate, preview_steps, obs)
     return True, reward, terminated, truncated, regen, heater
 
 
@@ -226,3 +253,23 @@ def decode_observation(obs) -> dict[str, float]:
         raise ValueError(f"decode_observation: expected shape ({N_OBS},), got {x.shape}")
     values = x * OBS_SCALE + OBS_OFFSET
     return dict(zip(OBS_NAMES, values.tolist(), strict=True))
+
+
+def _num(x: float) -> str:
+    return f"{x:g}"
+
+
+def observation_table_md() -> str:
+    """The observation table (markdown) from OBS_TABLE: the one source of the docstring and docs tables."""
+    rows = ["| idx | name | unit | offset | scale | low | high | meaning |", "|---|---|---|---|---|---|---|---|"]
+    for i, (name, unit, offset, scale, low, high, text) in enumerate(OBS_TABLE):
+        rows.append(f"| {i} | {name} | {unit} | {_num(offset)} | {_num(scale)} | {_num(low)} | {_num(high)} | {text} |")
+    return "\n".join(rows)
+
+
+def reward_table_md(default_weights: dict[str, float]) -> str:
+    """The reward table (markdown) from REWARD_TABLE and the default weights (RewardWeights field -> value)."""
+    rows = ["| term | unit | value per step | weight (default) |", "|---|---|---|---|"]
+    for name, unit, text, weight in REWARD_TABLE:
+        rows.append(f"| {name} | {unit} | {text} | {weight} = {_num(default_weights[weight])} |")
+    return "\n".join(rows)

@@ -16,6 +16,8 @@ SB3: `SB3VecEnvAdapter(vec_env)` is a `stable_baselines3.common.vec_env.VecEnv` 
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -23,60 +25,108 @@ from numba import njit, prange
 
 from ev_gym.envs import observation as env_obs
 from ev_gym.envs.env import EnvOptions, Run
-from ev_gym.envs.observation import EP, N_EP, N_OBS, REWARD_TERMS
+from ev_gym.envs.observation import EP, N_EP, N_OBS, N_TERMS, REWARD_TERMS, RunArrays
 from ev_gym.errors import ConfigError
+from ev_gym.model.jit import NO_ALLOC
 from ev_gym.model.layout import N_OUT, N_STATE
 
-_N_TERMS = len(REWARD_TERMS)
+
+class BatchArrays(NamedTuple):
+    """Per-sub-env arrays, one row per sub-env (written by the batched step)."""
+
+    s: np.ndarray                 # kernel state (N_STATE)
+    o: np.ndarray                 # last step record (N_OUT)
+    probe_o: np.ndarray           # scratch step record of the observation's probe (N_OUT)
+    ep: np.ndarray                # episode vector (N_EP)
+    obs: np.ndarray               # float32 observations (N_OBS)
+    rewards: np.ndarray
+    terminated: np.ndarray        # bool
+    truncated: np.ndarray         # bool
+    terms: np.ndarray             # unweighted reward terms (N_TERMS)
+    final_obs: np.ndarray         # last observation, episode vector and state of an episode that just ended
+    final_ep: np.ndarray
+    final_s: np.ndarray
+
+    @classmethod
+    def zeros(cls, n: int) -> BatchArrays:
+        f = np.zeros
+        return cls(s=f((n, N_STATE)), o=f((n, N_OUT)), probe_o=f((n, N_OUT)), ep=f((n, N_EP)),
+                   obs=f((n, N_OBS), dtype=np.float32), rewards=f(n), terminated=f(n, dtype=np.bool_),
+                   truncated=f(n, dtype=np.bool_), terms=f((n, N_TERMS)), final_obs=f((n, N_OBS), dtype=np.float32),
+                   final_ep=f((n, N_EP)), final_s=f((n, N_STATE)))
 
 
-@njit(cache=True)
-def _step_one(i, p, tab, S, O, E, g, target, grade, offsets, n_drive, plat_t, plat_c, preview, actions, regen_col,
-              heater_col, heater_max_w, u, amb_lo, amb_hi, soc_lo, soc_hi, tb_fixed, n_pre, obs, rewards, terminated,
-              truncated, terms, final_obs, final_e, final_s) -> None:
+@njit(cache=True, inline="always")
+def _encode(r, b, i: int, obs) -> None:
+    env_obs.encode(r.p, r.tab, b.s[i], b.o[i], b.probe_o[i], b.ep[i], r.g, r.target_mps, r.grade_rad,
+                   r.plating_temp_c, r.plating_c_rate, r.preview_steps, obs)
+
+
+@njit(cache=True, inline="always")
+def _reset_one(r, b, i: int, u0: float, u1: float, u2: float) -> None:
+    """Sub-env i: draw a start from three uniforms and reset it in place (the single env's reset)."""
+    c, amb, soc0 = env_obs.sample_episode(u0, u1, u2, r.offsets.size, r.ambient_lo_c, r.ambient_hi_c, r.soc_lo,
+                                          r.soc_hi)
+    tb0 = amb if np.isnan(r.battery_temp_fixed_c) else r.battery_temp_fixed_c
+    env_obs.reset_episode(r.p, r.tab, b.s[i], b.o[i], b.ep[i], r.g, r.target_mps, c, r.offsets[c], r.n_drive[c],
+                          r.n_pre, amb, soc0, tb0)
+
+
+@njit(cache=True, inline="always")
+def _step_one(r, b, i: int, actions, u) -> None:
     """Sub-env i: step (same compiled functions as the single env), and on episode end keep its last
     observation/episode/state rows and reset it in place."""
-    regen, heater = env_obs.action_to_controls(actions[i], regen_col, heater_col, heater_max_w)
-    r, te, tr = env_obs.advance(p, tab, S[i], O[i], E[i], g, target, grade, plat_t, plat_c, regen, heater, terms[i])
-    rewards[i], terminated[i], truncated[i] = r, te, tr
+    regen, heater = env_obs.action_to_controls(actions[i], r.regen_col, r.heater_col, r.heater_max_w)
+    rew, te, tr = env_obs.advance(r.p, r.tab, b.s[i], b.o[i], b.ep[i], r.g, r.target_mps, r.grade_rad,
+                                  r.plating_temp_c, r.plating_c_rate, regen, heater, b.terms[i])
+    b.rewards[i], b.terminated[i], b.truncated[i] = rew, te, tr
     if te or tr:
-        env_obs.encode(p, tab, S[i], O[i], E[i], g, target, grade, plat_t, plat_c, preview, final_obs[i])
-        final_e[i, :] = E[i]
-        final_s[i, :] = S[i]
-        c, amb, soc0 = env_obs.sample_episode(u[i, 0], u[i, 1], u[i, 2], offsets.size, amb_lo, amb_hi, soc_lo,
-                                              soc_hi)
-        tb0 = amb if np.isnan(tb_fixed) else tb_fixed
-        env_obs.reset_episode(p, tab, S[i], O[i], E[i], g, target, c, offsets[c], n_drive[c], n_pre, amb, soc0, tb0)
-    env_obs.encode(p, tab, S[i], O[i], E[i], g, target, grade, plat_t, plat_c, preview, obs[i])
+        _encode(r, b, i, b.final_obs[i])
+        for j in range(b.ep.shape[1]):
+            b.final_ep[i, j] = b.ep[i, j]
+        for j in range(b.s.shape[1]):
+            b.final_s[i, j] = b.s[i, j]
+        _reset_one(r, b, i, u[i, 0], u[i, 1], u[i, 2])
+    _encode(r, b, i, b.obs[i])
 
 
-@njit(cache=True)
-def _loop_serial(p, tab, S, O, E, g, target, grade, offsets, n_drive, plat_t, plat_c, preview, actions, regen_col,
-                 heater_col, heater_max_w, u, amb_lo, amb_hi, soc_lo, soc_hi, tb_fixed, n_pre, obs, rewards,
-                 terminated, truncated, terms, final_obs, final_e, final_s) -> None:
-    for i in range(S.shape[0]):
-        _step_one(i, p, tab, S, O, E, g, target, grade, offsets, n_drive, plat_t, plat_c, preview, actions,
-                  regen_col, heater_col, heater_max_w, u, amb_lo, amb_hi, soc_lo, soc_hi, tb_fixed, n_pre, obs,
-                  rewards, terminated, truncated, terms, final_obs, final_e, final_s)
+@njit(**NO_ALLOC)
+def _loop_serial(r, b, actions, u) -> None:
+    for i in range(b.s.shape[0]):
+        _step_one(r, b, i, actions, u)
+
+
+@njit(**NO_ALLOC)
+def _step_one_called(r, b, i: int, actions, u) -> None:
+    """`_step_one` as a called function for the parallel loop: inlined into the prange loop, the sub-envs'
+    rewards came out 0 (tests/test_vector_env.py::test_sub_envs_follow_the_single_env_exactly[True])."""
+    _step_one(r, b, i, actions, u)
 
 
 @njit(cache=True, parallel=True)
-def _loop_parallel(p, tab, S, O, E, g, target, grade, offsets, n_drive, plat_t, plat_c, preview, actions, regen_col,
-                   heater_col, heater_max_w, u, amb_lo, amb_hi, soc_lo, soc_hi, tb_fixed, n_pre, obs, rewards,
-                   terminated, truncated, terms, final_obs, final_e, final_s) -> None:
-    for i in prange(S.shape[0]):
-        _step_one(i, p, tab, S, O, E, g, target, grade, offsets, n_drive, plat_t, plat_c, preview, actions,
-                  regen_col, heater_col, heater_max_w, u, amb_lo, amb_hi, soc_lo, soc_hi, tb_fixed, n_pre, obs,
-                  rewards, terminated, truncated, terms, final_obs, final_e, final_s)
+def _loop_parallel(r, b, actions, u) -> None:
+    for i in prange(b.s.shape[0]):
+        _step_one_called(r, b, i, actions, u)
+
+
+@njit(**NO_ALLOC)
+def _reset_all(r, b, u) -> None:
+    for i in range(b.s.shape[0]):
+        _reset_one(r, b, i, u[i, 0], u[i, 1], u[i, 2])
+        _encode(r, b, i, b.obs[i])
 
 
 class EVColdCycleVectorEnv(VectorEnv):
     """`num_envs` copies of EVColdCycle-v0 stepped together (see module docstring).
 
-    Arguments: `num_envs`, `parallel` (False, default: one thread; True: numba `prange` over sub-envs,
-    which only pays off on an otherwise idle multi-core machine, see docs/env.md), and the
-    keyword arguments of EVColdCycle-v0 (same validation). Actions: (num_envs, n) in [-1, 1] (clipped);
-    wrong shape or NaN raises ValueError. Observations: (num_envs, 19) float32.
+    Args:
+        num_envs: number of sub-envs (int >= 1).
+        parallel: False (default): one thread; True: numba `prange` over sub-envs, which only pays off on an
+            otherwise idle multi-core machine (see docs/env.md).
+        **kwargs: the keyword arguments of EVColdCycle-v0 (same validation).
+
+    Actions: (num_envs, n) in [-1, 1] (clipped); wrong shape or NaN raises ValueError. Observations:
+    (num_envs, 19) float32.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
@@ -88,33 +138,21 @@ class EVColdCycleVectorEnv(VectorEnv):
             raise ConfigError(f"parallel = {parallel!r}: allowed values (False, True)")
         self.num_envs = int(num_envs)
         self.options = EnvOptions.from_kwargs(kwargs)
-        self.run = Run.build(self.options)
+        self.run = run = Run.build(self.options)
         self.render_mode = None
-        self.single_observation_space = self.run.observation_space()
-        self.single_action_space = self.run.action_space()
+        self.single_observation_space = run.observation_space()
+        self.single_action_space = run.action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._loop = _loop_parallel if parallel else _loop_serial
-        n, r = self.num_envs, self.options._resolved
-        (self._amb_lo, self._amb_hi), (self._soc_lo, self._soc_hi) = r["ambient"], r["soc"]
-        tb = self.options.initial_battery_temp_c
-        self._tb_fixed = float("nan") if tb is None else float(tb)
-        self._S, self._O, self._E = np.zeros((n, N_STATE)), np.zeros((n, N_OUT)), np.zeros((n, N_EP))
-        self._final_S, self._final_E = np.zeros((n, N_STATE)), np.zeros((n, N_EP))
-        self._obs = np.zeros((n, N_OBS), dtype=np.float32)
-        self._final_obs = np.zeros((n, N_OBS), dtype=np.float32)
-        self._rewards = np.zeros(n)
-        self._terminated = np.zeros(n, dtype=np.bool_)
-        self._truncated = np.zeros(n, dtype=np.bool_)
-        self._terms = np.zeros((n, _N_TERMS))
+        self._r: RunArrays = run.arrays
+        self._b = BatchArrays.zeros(self.num_envs)
         self._needs_reset = True
 
     @property
     def bytes_per_env(self) -> int:
-        """Memory of the per-sub-env arrays (state, outputs, episode, observations, terms, finals), bytes."""
-        arrays = (self._S, self._O, self._E, self._final_S, self._final_E, self._obs, self._final_obs,
-                  self._rewards, self._terminated, self._truncated, self._terms)
-        return sum(a.nbytes for a in arrays) // self.num_envs + 3 * 8  # + the per-step uniforms
+        """Memory of the per-sub-env arrays (state, records, episode, observations, terms, finals), bytes."""
+        return sum(a.nbytes for a in self._b) // self.num_envs + 3 * 8  # + the per-step uniforms
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if isinstance(seed, list):
@@ -122,17 +160,9 @@ class EVColdCycleVectorEnv(VectorEnv):
         super().reset(seed=seed)
         if options:
             raise ConfigError(f"reset(options={options!r}): EVColdCycleVectorEnv takes no reset options")
-        run, u = self.run, self.np_random.random((self.num_envs, 3))
-        for i in range(self.num_envs):
-            c, amb, soc0 = env_obs.sample_episode(u[i, 0], u[i, 1], u[i, 2], len(run.cycle_names), self._amb_lo,
-                                                  self._amb_hi, self._soc_lo, self._soc_hi)
-            tb0 = amb if np.isnan(self._tb_fixed) else self._tb_fixed
-            env_obs.reset_episode(run.p, run.tab, self._S[i], self._O[i], self._E[i], run.g, run.target_mps, c,
-                                  int(run.offsets[c]), int(run.n_drive[c]), run.n_pre, amb, soc0, tb0)
-            env_obs.encode(run.p, run.tab, self._S[i], self._O[i], self._E[i], run.g, run.target_mps, run.grade_rad,
-                           run.plating_temp_c, run.plating_c_rate, run.preview_steps, self._obs[i])
+        _reset_all(self._r, self._b, self.np_random.random((self.num_envs, 3)))
         self._needs_reset = False
-        return self._obs.copy(), {}
+        return self._b.obs.copy(), {}
 
     def step(self, actions):
         if self._needs_reset:
@@ -145,32 +175,34 @@ class EVColdCycleVectorEnv(VectorEnv):
         if not np.isfinite(a).all():
             bad = tuple(int(j) for j in np.argwhere(~np.isfinite(a))[0])
             raise ValueError(f"EVColdCycleVectorEnv: actions contain NaN or inf (first at {bad})")
-        run = self.run
-        u = self.np_random.random((self.num_envs, 3))
-        self._loop(run.p, run.tab, self._S, self._O, self._E, run.g, run.target_mps, run.grade_rad,
-                          run.offsets, run.n_drive, run.plating_temp_c, run.plating_c_rate, run.preview_steps, a,
-                          run.regen_col, run.heater_col, run.heater_max_w, u, self._amb_lo, self._amb_hi,
-                          self._soc_lo, self._soc_hi, self._tb_fixed, run.n_pre, self._obs, self._rewards,
-                          self._terminated, self._truncated, self._terms, self._final_obs, self._final_E,
-                          self._final_S)
-        info = {"reward_terms": {name: self._terms[:, j].copy() for j, name in enumerate(REWARD_TERMS)}}
-        mask = self._terminated | self._truncated
+        b = self._b
+        self._loop(self._r, b, a, self.np_random.random((self.num_envs, 3)))
+        info = {"reward_terms": {name: b.terms[:, j].copy() for j, name in enumerate(REWARD_TERMS)}}
+        mask = b.terminated | b.truncated
         if mask.any():
             final_obs = np.full(self.num_envs, None, dtype=object)
             metrics = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(mask):
-                final_obs[i] = self._final_obs[i].copy()
-                metrics[i] = run.episode_metrics(self._final_E[i], self._final_S[i], bool(self._terminated[i]))
+                final_obs[i] = b.final_obs[i].copy()
+                metrics[i] = self.run.episode_metrics(b.final_ep[i], b.final_s[i], bool(b.terminated[i]))
             info.update(final_obs=final_obs, _final_obs=mask, episode_metrics=metrics, _episode_metrics=mask)
-        return self._obs.copy(), self._rewards.copy(), self._terminated.copy(), self._truncated.copy(), info
+        return b.obs.copy(), b.rewards.copy(), b.terminated.copy(), b.truncated.copy(), info
 
     def episode_steps(self) -> np.ndarray:
         """Steps taken in each sub-env's current episode."""
-        return self._E[:, EP["k"]].astype(np.int64)
+        return self._b.ep[:, EP["k"]].astype(np.int64)
 
 
 def make_vec(num_envs: int, **kwargs) -> EVColdCycleVectorEnv:
-    """`EVColdCycleVectorEnv(num_envs, **kwargs)`: kwargs as gym.make("EVColdCycle-v0", ...) plus `parallel`."""
+    """A batched EVColdCycle-v0.
+
+    Args:
+        num_envs: number of sub-envs (int >= 1).
+        **kwargs: as `gym.make("EVColdCycle-v0", ...)`, plus `parallel` (bool, default False).
+
+    Returns:
+        An `EVColdCycleVectorEnv`.
+    """
     return EVColdCycleVectorEnv(num_envs, **kwargs)
 
 

@@ -4,6 +4,10 @@ Current i > 0 on DISCHARGE. Terminal voltage v = OCV - v_rc - R0 i. The RC branc
 exactly under a zero-order hold of i over the step: v_rc' = v_rc e^(-dt/tau) + R1 i (1 - e^(-dt/tau)).
 Over a step the MEAN of v_rc is affine in i: mean = offset + slope * i, which gives an exact
 quadratic for the current that delivers a requested mean terminal power.
+
+Kernel stages: `battery_source` (tables at the state: OCV, R0, R1, C1; the step's effective source voltage and
+resistance), `battery_current` (current for the mean terminal power, voltage, losses, end-of-step v_rc and SOC),
+`battery_advance` (state and counters).
 """
 
 from __future__ import annotations
@@ -13,7 +17,10 @@ import math
 import numpy as np
 from numba import njit
 
+from ev_gym.model.layout import BATTERY_SLICE, CELL_TABLES, O, P, S
 from ev_gym.model.lookup import interp2, interp2_three
+
+_TABLES_START, _TABLES_STOP = BATTERY_SLICE.start, BATTERY_SLICE.stop  # ints: numba folds them
 
 
 @njit(cache=True)
@@ -67,14 +74,62 @@ def power_limit_w(source_v: float, r_ohm: float, voltage_limit_v: float, current
     return current * source_v - current * current * r_ohm
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cell_parameters(tab, p_off, temp_c: float, soc: float):
-    """(ocv_v, r0_ohm, r1_ohm, c1_f, clamp_flags) from packed tables; see layout.PARAM for p_off."""
-    ocv, f1 = interp2(tab, int(p_off[0]), temp_c, p_off[1], p_off[2], int(p_off[3]), soc, p_off[4],
-                      p_off[5], int(p_off[6]))
-    r0, r1, c1, f2 = interp2_three(tab, int(p_off[7]), int(p_off[8]), int(p_off[9]), temp_c, p_off[10],
-                                   p_off[11], int(p_off[12]), soc, p_off[13], p_off[14], int(p_off[15]))
+    """(ocv_v, r0_ohm, r1_ohm, c1_f, clamp_flags) from packed tables; `p_off` = p[layout.BATTERY_SLICE]."""
+    c = CELL_TABLES
+    ocv, f1 = interp2(tab, int(p_off[c.ocv_offset]), temp_c, p_off[c.ocv_temp0_c], p_off[c.ocv_temp_step_c],
+                      int(p_off[c.ocv_n_temp]), soc, p_off[c.ocv_soc0], p_off[c.ocv_soc_step], int(p_off[c.ocv_n_soc]))
+    r0, r1, c1, f2 = interp2_three(tab, int(p_off[c.r0_offset]), int(p_off[c.r1_offset]), int(p_off[c.c1_offset]),
+                                   temp_c, p_off[c.rc_temp0_c], p_off[c.rc_temp_step_c], int(p_off[c.rc_n_temp]), soc,
+                                   p_off[c.rc_soc0], p_off[c.rc_soc_step], int(p_off[c.rc_n_soc]))
     return ocv, r0, r1, c1, f1 | f2
+
+
+@njit(cache=True, inline="always")
+def battery_source(p, tab, s, o) -> None:
+    """Stage: cell tables at the state (temperature, SOC; clamp flags), the exact RC mean over the step and the
+    effective source: mean terminal voltage = source_voltage_v - r_eff_ohm x current."""
+    ocv, r0, r1, c1, clamp = cell_parameters(tab, p[_TABLES_START:_TABLES_STOP], s[S.battery_temp_c], s[S.soc])
+    vrc_off, r_rc, decay = rc_mean_coeffs(s[S.v_rc_v], r1, c1, o[O.dt_s])
+    o[O.ocv_v], o[O.r0_ohm], o[O.r1_ohm], o[O.c1_f], o[O.r_int_ohm] = ocv, r0, r1, c1, r0 + r1
+    o[O.clamp_flags] = float(clamp)
+    o[O.rc_mean_offset_v], o[O.rc_mean_slope_ohm], o[O.rc_decay_frac] = vrc_off, r_rc, decay
+    o[O.source_voltage_v], o[O.r_eff_ohm] = ocv - vrc_off, r0 + r_rc
+
+
+@njit(cache=True, inline="always")
+def battery_current(p, tab, s, o) -> None:
+    """Stage: current delivering the mean terminal power (motor + battery loads), terminal voltage and power,
+    losses, and the end-of-step v_rc and SOC (coulomb counting). Beyond the transferable power the current of
+    maximum power flows and the shortfall is `unmet_power_w`."""
+    p_term = o[O.power_motor_elec_w] + o[O.battery_loads_w]
+    source_v, r_eff, r0 = o[O.source_voltage_v], o[O.r_eff_ohm], o[O.r0_ohm]
+    current, feasible = current_for_power_a(p_term, source_v, r_eff)
+    o[O.unmet_power_w] = 0.0 if feasible else p_term - current * (source_v - r_eff * current)
+    o[O.battery_power_infeasible] = 0.0 if feasible else 1.0
+    vrc_mean = o[O.rc_mean_offset_v] + o[O.rc_mean_slope_ohm] * current
+    v_term = o[O.ocv_v] - vrc_mean - r0 * current
+    decay, dt_s = o[O.rc_decay_frac], o[O.dt_s]
+    o[O.battery_current_a], o[O.battery_voltage_v], o[O.v_rc_mean_v] = current, v_term, vrc_mean
+    o[O.battery_power_w] = v_term * current
+    o[O.battery_chem_power_w] = o[O.ocv_v] * current
+    o[O.battery_loss_w] = r0 * current * current + vrc_mean * current
+    o[O.v_rc_v] = s[S.v_rc_v] * decay + o[O.r1_ohm] * current * (1.0 - decay)
+    o[O.soc] = s[S.soc] - current * dt_s / p[P.battery.pack_capacity_as]
+
+
+@njit(cache=True, inline="always")
+def battery_advance(p, s, o) -> None:
+    """State: end-of-step v_rc and SOC; counts table clamps (temperature, SOC) and infeasible power steps."""
+    s[S.v_rc_v], s[S.soc] = o[O.v_rc_v], o[O.soc]
+    clamp = int(o[O.clamp_flags])
+    if clamp & 1:
+        s[S.n_clamp_temp] += 1.0
+    if clamp & 2:
+        s[S.n_clamp_soc] += 1.0
+    if o[O.battery_power_infeasible] > 0.5:
+        s[S.n_unmet] += 1.0
 
 
 @njit(cache=True)
@@ -97,7 +152,7 @@ def simulate_current_profile(tables, current_a, dt_s: float, soc0: float, temp_c
     Voltage at sample k is evaluated with the state at the start of that sample (V, at table level).
     Returns arrays `voltage_v`, `soc`, `v_rc_v`, `ocv_v`.
     """
-    from ev_gym.model.layout import battery_lookup_offsets, pack_cell_tables
+    from ev_gym.model.pack import battery_lookup_offsets, pack_cell_tables
 
     tab, p_all = pack_cell_tables(tables)
     current = np.ascontiguousarray(current_a, dtype=np.float64)

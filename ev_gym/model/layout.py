@@ -1,163 +1,132 @@
-"""Flat layouts of the kernel's parameter vector, tables, state and per-step outputs.
+"""Names of the kernel's flat arrays: one declared list per layout, one name per quantity.
 
-The kernel takes plain float64 arrays (fast to pass from Python and to batch); this module is the
-one place that maps the parameter dataclasses onto them. Tables are packed at PACK level:
-OCV x Ns, R x Ns/Np x resistance_factor, C x Np/Ns / resistance_factor (the study's scaling
-rules; the calibration factor keeps the RC time constant).
+The kernel takes plain float64 arrays (fast to pass from Python and to batch): parameters `p`, state `s`
+and the step record `o`. Their index constants are GENERATED here, never retyped:
+
+* `P.<section>.<field>`: every numeric field of every `ModelConfig` section (params.py), under the same
+  name as the dataclass field and the config key, plus the section's named derived quantities
+  (`PARAM_DERIVED`, properties of the dataclass) and the packing's own entries (`SITE`, loss-map and
+  cell-table descriptors). `p[P.vehicle.mass_kg]` is `config.vehicle.mass_kg`.
+* `S.<name>`: the state, `STATE_NAMES`.
+* `O.<name>`: the step record, `OUT_NAMES` (inputs, every stage's named quantities, end-of-step state);
+  one row of `simulate`'s trace.
+
+Adding a parameter = one dataclass field + its config key; it appears here by itself. Adding a stage =
+its quantities in `OUT_NAMES` (and `STATE_NAMES` if it has state); see docs/architecture.md.
+The namespaces are NamedTuples of ints: numba reads them as compile-time constants (`p[P.vehicle.mass_kg]`
+compiles to a fixed offset), so named access costs nothing.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from collections import namedtuple
 
-import numpy as np
+from ev_gym.model.params import SECTION_CLASSES
 
-from ev_gym.model.motor import build_loss_map
-from ev_gym.model.params import ModelConfig
-from ev_gym.model.tables import OCV_COLS, RC_COLS, CellTables, Grid2D, load_cell_tables
-from ev_gym.model.vehicle import STANDARD_PRESSURE_PA
+NUMERIC_TYPES = ("float", "int", "bool", float, int, bool)
 
 
-def _index(names: str) -> dict[str, int]:
-    return {name: i for i, name in enumerate(names.split())}
+def namespace(typename: str, names, start: int = 0):
+    """A NamedTuple `typename` with fields `names` holding the indices start, start + 1, ...
+
+    Raises ValueError naming the duplicates: every quantity needs one unique name."""
+    names = tuple(names)
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise ValueError(f"layout {typename}: duplicate names {duplicates}; give each quantity one unique name")
+    return namedtuple(typename, names)(*range(start, start + len(names)))
 
 
-PARAM = _index("""
-mass_kg inertia_factor drag_coeff frontal_area_m2 lift_coeff rolling_f k_s2pm2 ratio tyre_radius_m diff_eff_frac
-pressure_pa wind_mps torque_max_nm power_peak_w speed_max_radps regen_power_max_w regen_torque_max_nm
-loss_off loss_w0 loss_dw loss_nw loss_t0 loss_dt loss_nt
-capacity_as v_min_v v_max_v i_max_dis_a i_max_chg_a
-ocv_off ocv_t0 ocv_dt ocv_nt ocv_s0 ocv_ds ocv_ns
-r0_off r1_off c1_off rc_t0 rc_dt rc_nt rc_s0 rc_ds rc_ns
-thermal_lumped heat_cap_j_per_k ua_w_per_k heater_max_w heater_eff_frac
-kp_n_per_mps ki_n_per_m kd_ns2_per_m int_lim_m v_stand_mps
-regen_margin_nm lim_kp_w_per_v lim_ki_w_per_vs chg_max_w chg_zero_c chg_slope_w_per_k aux_w
-""")
-N_PARAM = len(PARAM)
-
-STATE = _index("""
-speed_mps soc v_rc_v battery_temp_c pid_int_m pid_prev_err_mps lim_dis_int_vs lim_dis_err_v
-lim_chg_int_vs lim_chg_err_v distance_m n_clamp_temp n_clamp_soc n_unmet
-""")
-N_STATE = len(STATE)
-
-# Per-step outputs: one row of the trace. Powers in W (mean over the step), battery current positive
-# on discharge, terminal power positive out of the battery, forces resist motion when positive.
-OUT = _index("""
-target_speed_mps speed_mps accel_mps2 speed_error_mps grade_rad
-force_aero_n force_rolling_n force_grade_n force_inertia_n force_motor_wheel_n force_friction_brake_n
-torque_demand_nm motor_torque_nm motor_speed_radps
-power_aero_w power_rolling_w power_grade_w power_inertia_w power_wheel_w power_friction_brake_w
-power_diff_loss_w power_motor_mech_w power_motor_loss_w power_motor_elec_w power_aux_w power_heater_w
-power_grid_w battery_power_w battery_chem_power_w battery_loss_w battery_heat_w
-battery_current_a battery_voltage_v ocv_v v_rc_v r0_ohm r1_ohm r_int_ohm soc battery_temp_c
-limit_discharge_w limit_charge_w limiter_state regen_available_nm clamp_flags unmet_power_w
-""")
-N_OUT = len(OUT)
+def numeric_fields(cls) -> tuple[str, ...]:
+    """Fields of a parameter dataclass that go into the parameter vector (numbers; strings stay out)."""
+    return tuple(f.name for f in dataclasses.fields(cls) if f.type in NUMERIC_TYPES)
 
 
-@dataclass(frozen=True, slots=True)
-class Packed:
-    """A model ready for the kernel: parameter vector `p` and flat table array `tab`."""
-
-    p: np.ndarray
-    tab: np.ndarray
-    cell_tables: CellTables
-
-
-def _axis_desc(axis: np.ndarray) -> tuple[float, float, int]:
-    step = float(axis[1] - axis[0]) if axis.size > 1 else 1.0
-    return float(axis[0]), step, int(axis.size)
-
-
-def _pad_single(grid: Grid2D) -> Grid2D:
-    """A grid with one temperature or SoC point is duplicated so that bilinear lookup works."""
-    soc, temp, values = grid.soc_grid, grid.temp_grid_c, dict(grid.values)
-    if soc.size == 1:
-        soc = np.array([soc[0], soc[0] + 1.0])
-        values = {k: np.repeat(v, 2, axis=1) for k, v in values.items()}
-    if temp.size == 1:
-        temp = np.array([temp[0], temp[0] + 1.0])
-        values = {k: np.repeat(v, 2, axis=0) for k, v in values.items()}
-    return Grid2D(soc_grid=soc, temp_grid_c=temp, values=values)
+# Derived quantities the kernel reads, per section: properties of the section's dataclass (params.py).
+PARAM_DERIVED: dict[str, tuple[str, ...]] = {
+    "vehicle": ("overall_ratio", "inertia_factor"),
+    "motor": ("speed_max_radps",),
+    "battery": ("pack_capacity_as", "pack_voltage_min_v", "pack_voltage_max_v", "pack_current_max_discharge_a",
+                "pack_current_max_charge_a"),
+    "thermal": ("is_lumped",),
+}
+# Entries the packing adds that are not config fields (pack.py fills them).
+PARAM_EXTRA: dict[str, tuple[str, ...]] = {
+    "site": ("pressure_pa", "wind_speed_mps"),
+    "loss_map": ("offset", "speed0_radps", "speed_step_radps", "n_speed", "torque0_nm", "torque_step_nm",
+                 "n_torque"),
+    # contiguous, in the order `battery.cell_parameters` reads them (CELL_TABLES gives the relative indices)
+    "cell_tables": ("ocv_offset", "ocv_temp0_c", "ocv_temp_step_c", "ocv_n_temp", "ocv_soc0", "ocv_soc_step",
+                    "ocv_n_soc", "r0_offset", "r1_offset", "c1_offset", "rc_temp0_c", "rc_temp_step_c", "rc_n_temp",
+                    "rc_soc0", "rc_soc_step", "rc_n_soc"),
+}
 
 
-BATTERY_SLICE = slice(PARAM["ocv_off"], PARAM["rc_ns"] + 1)  # contiguous battery-table descriptors
+def param_sections(section_classes: dict[str, type] = SECTION_CLASSES) -> dict[str, tuple[str, ...]]:
+    """Section -> parameter names, in vector order: config sections (fields, then derived), then extras."""
+    sections = {name: numeric_fields(cls) + PARAM_DERIVED.get(name, ()) for name, cls in section_classes.items()}
+    return {**sections, **PARAM_EXTRA}
 
 
-def _battery_blocks(cells: CellTables, offset: int, *, ocv_scale: float, r_scale: float,
-                    c_scale: float) -> tuple[list[np.ndarray], dict[str, float]]:
-    """Flat battery tables (OCV, R0, R1, C1) scaled to pack level, and their descriptors."""
-    ocv_grid, rc_grid = _pad_single(cells.ocv), _pad_single(cells.rc)
-    blocks = [ocv_scale * ocv_grid.values[OCV_COLS[0]].ravel(), r_scale * rc_grid.values[RC_COLS[0]].ravel(),
-              r_scale * rc_grid.values[RC_COLS[1]].ravel(), c_scale * rc_grid.values[RC_COLS[2]].ravel()]
-    starts = offset + np.cumsum([0] + [b.size for b in blocks[:-1]])
-    values = dict(zip(("ocv_off", "r0_off", "r1_off", "c1_off"), (float(x) for x in starts), strict=True))
-    for prefix, grid in (("ocv", ocv_grid), ("rc", rc_grid)):
-        values[f"{prefix}_t0"], values[f"{prefix}_dt"], values[f"{prefix}_nt"] = _axis_desc(grid.temp_grid_c)
-        values[f"{prefix}_s0"], values[f"{prefix}_ds"], values[f"{prefix}_ns"] = _axis_desc(grid.soc_grid)
-    return blocks, values
+def param_namespace(section_classes: dict[str, type] = SECTION_CLASSES):
+    """`P`: one NamedTuple of absolute indices per section, and the vector length."""
+    at, spaces = 0, {}
+    for section, names in param_sections(section_classes).items():
+        spaces[section] = namespace(f"P_{section}", names, start=at)
+        at += len(names)
+    return namedtuple("P", spaces)(**spaces), at
 
 
-def battery_lookup_offsets(p: np.ndarray) -> np.ndarray:
-    """The battery-table descriptors of a parameter vector, as `battery.cell_parameters` takes them."""
-    return p[BATTERY_SLICE]
+P, N_PARAM = param_namespace()
+PARAM = {f"{section}.{name}": index for section, space in P._asdict().items()
+         for name, index in space._asdict().items()}
+CELL_TABLES = namespace("CELL_TABLES", PARAM_EXTRA["cell_tables"])  # relative to BATTERY_SLICE.start
+BATTERY_SLICE = slice(P.cell_tables[0], P.cell_tables[-1] + 1)
 
+STATE_NAMES = (
+    "speed_mps", "soc", "v_rc_v", "battery_temp_c",                    # vehicle, battery, thermal
+    "pid_int_m", "pid_prev_err_mps",                                   # driver PID memory
+    "lim_dis_int_vs", "lim_dis_err_v", "lim_chg_int_vs", "lim_chg_err_v",  # limiter PI memory
+    "distance_m", "n_clamp_temp", "n_clamp_soc", "n_unmet",            # odometer and counters
+)
+S = namespace("S", STATE_NAMES)
+STATE = dict(S._asdict())
+N_STATE = len(STATE_NAMES)
 
-def pack_cell_tables(cells: CellTables) -> tuple[np.ndarray, np.ndarray]:
-    """(tab, p) holding only one cell's tables, unscaled: for cell-level simulation and fitting."""
-    blocks, values = _battery_blocks(cells, 0, ocv_scale=1.0, r_scale=1.0, c_scale=1.0)
-    p = np.zeros(N_PARAM)
-    for key, value in values.items():
-        p[PARAM[key]] = value
-    return np.concatenate(blocks).astype(np.float64), p
-
-
-def pack(config: ModelConfig, cell_tables: CellTables | None = None, *,
-         pressure_pa: float = STANDARD_PRESSURE_PA, wind_speed_mps: float = 0.0) -> Packed:
-    """Map a `ModelConfig` (+ its cell tables) onto the kernel's flat arrays."""
-    veh, mot, bat, th, drv, lim = (config.vehicle, config.motor, config.battery, config.thermal,
-                                   config.driver, config.limiter)
-    cells = cell_tables if cell_tables is not None else load_cell_tables(bat.table_set)
-    loss_map = build_loss_map(mot)
-    loss_block = loss_map.loss_w.ravel()
-    r_scale = bat.resistance_scale * bat.resistance_factor
-    battery, battery_values = _battery_blocks(
-        cells, loss_block.size, ocv_scale=float(bat.n_series), r_scale=r_scale,
-        c_scale=bat.n_parallel / bat.n_series / bat.resistance_factor)
-    tab = np.concatenate([loss_block, *battery]).astype(np.float64)
-
-    p = np.zeros(N_PARAM)
-    values = {
-        "mass_kg": veh.mass_kg, "inertia_factor": veh.inertia_factor, "drag_coeff": veh.drag_coeff,
-        "frontal_area_m2": veh.frontal_area_m2, "lift_coeff": veh.lift_coeff, "rolling_f": veh.rolling_coeff_f,
-        "k_s2pm2": veh.rolling_coeff_k_s2pm2, "ratio": veh.overall_ratio, "tyre_radius_m": veh.tyre_radius_m,
-        "diff_eff_frac": veh.diff_efficiency_frac, "pressure_pa": pressure_pa, "wind_mps": wind_speed_mps,
-        "torque_max_nm": mot.torque_max_nm, "power_peak_w": mot.power_peak_w,
-        "speed_max_radps": mot.speed_max_radps, "regen_power_max_w": mot.regen_power_max_w,
-        "regen_torque_max_nm": mot.regen_torque_max_nm, "loss_off": 0.0,
-        "capacity_as": bat.pack_capacity_ah * 3600.0,
-        "v_min_v": bat.n_series * bat.cell_voltage_min_v, "v_max_v": bat.n_series * bat.cell_voltage_max_v,
-        "i_max_dis_a": bat.n_parallel * bat.cell_current_max_discharge_a,
-        "i_max_chg_a": bat.n_parallel * bat.cell_current_max_charge_a,
-        "thermal_lumped": 1.0 if th.mode == "lumped" else 0.0, "heat_cap_j_per_k": th.heat_capacity_j_per_k,
-        "ua_w_per_k": th.ua_ambient_w_per_k, "heater_max_w": th.heater_power_max_w,
-        "heater_eff_frac": th.heater_efficiency_frac, "kp_n_per_mps": drv.kp_n_per_mps, "ki_n_per_m": drv.ki_n_per_m,
-        "kd_ns2_per_m": drv.kd_ns2_per_m, "int_lim_m": drv.integral_limit_m, "v_stand_mps": drv.standstill_speed_mps,
-        "regen_margin_nm": config.regen.friction_assist_margin_nm, "lim_kp_w_per_v": lim.kp_w_per_v,
-        "lim_ki_w_per_vs": lim.ki_w_per_vs, "chg_max_w": lim.charge_power_max_w,
-        "chg_zero_c": lim.charge_derate_zero_temp_c, "chg_slope_w_per_k": lim.charge_derate_slope_w_per_k,
-        "aux_w": config.aux.power_w, **battery_values,
-    }
-    for key, value in values.items():
-        p[PARAM[key]] = value
-    p[PARAM["loss_w0"]], p[PARAM["loss_dw"]], p[PARAM["loss_nw"]] = _axis_desc(loss_map.speed_grid_radps)
-    p[PARAM["loss_t0"]], p[PARAM["loss_dt"]], p[PARAM["loss_nt"]] = _axis_desc(loss_map.torque_grid_nm)
-    return Packed(p=p, tab=tab, cell_tables=cells)
-
-
-def initial_state(*, speed_mps: float, soc: float, battery_temp_c: float) -> np.ndarray:
-    """Kernel state at rest-equilibrium (RC branch relaxed, controllers reset)."""
-    s = np.zeros(N_STATE)
-    s[STATE["speed_mps"]], s[STATE["soc"]], s[STATE["battery_temp_c"]] = speed_mps, soc, battery_temp_c
-    return s
+# The step record, grouped by the stage that writes it. Powers in W (mean over the step), battery current
+# positive on discharge, terminal power positive out of the battery, forces resist motion when positive.
+# Step means, except speed_mps, soc, v_rc_v, battery_temp_c: end-of-step values.
+OUT_NAMES = (
+    # the first 47 columns keep the order of the original trace
+    "target_speed_mps", "speed_mps", "accel_mps2", "speed_error_mps", "grade_rad",
+    "force_aero_n", "force_rolling_n", "force_grade_n", "force_inertia_n", "force_motor_wheel_n",
+    "force_friction_brake_n", "torque_demand_nm", "motor_torque_nm", "motor_speed_radps",
+    "power_aero_w", "power_rolling_w", "power_grade_w", "power_inertia_w", "power_wheel_w",
+    "power_friction_brake_w", "power_diff_loss_w", "power_motor_mech_w", "power_motor_loss_w",
+    "power_motor_elec_w", "power_aux_w", "power_heater_w", "power_grid_w", "battery_power_w",
+    "battery_chem_power_w", "battery_loss_w", "battery_heat_w", "battery_current_a", "battery_voltage_v",
+    "ocv_v", "v_rc_v", "r0_ohm", "r1_ohm", "r_int_ohm", "soc", "battery_temp_c",
+    "limit_discharge_w", "limit_charge_w", "limiter_state", "regen_available_nm", "clamp_flags",
+    "unmet_power_w",
+    # step inputs (kernel.record_inputs); target_speed_mps and grade_rad above
+    "target_now_mps", "ambient_temp_c", "extra_load_w", "heater_request_w", "regen_frac_request",
+    "grid_supply", "dt_s",
+    # vehicle.road_conditions
+    "air_density_kgpm3", "cos_grade", "sin_grade",
+    # driver.driver_demand
+    "driver_hold", "force_demand_n", "motor_speed_pred_radps", "pid_int_next_m", "pid_err_mps",
+    # loads.electrical_loads
+    "power_loads_w", "battery_loads_w",
+    # battery.battery_source
+    "c1_f", "rc_mean_offset_v", "rc_mean_slope_ohm", "rc_decay_frac", "source_voltage_v", "r_eff_ohm",
+    # limiter.limiter_torque
+    "torque_saturated",
+    # vehicle.vehicle_motion
+    "mean_speed_mps",
+    # battery.battery_current
+    "v_rc_mean_v", "battery_power_infeasible",
+)
+O = namespace("O", OUT_NAMES)
+OUT = dict(O._asdict())
+N_OUT = len(OUT_NAMES)

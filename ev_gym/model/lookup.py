@@ -25,11 +25,23 @@ def _axis(value: float, start: float, step: float, n: int):
     return i, pos - i, clamped
 
 
+@njit(cache=True, inline="always")
+def axis(value: float, start: float, step: float, n: int):
+    """(cell index, fraction within the cell, clamped 0/1) of `value` on a regular axis."""
+    return _axis(value, start, step, n)
+
+
 @njit(cache=True)
 def interp2(tab, offset: int, y: float, y0: float, dy: float, ny: int, x: float, x0: float, dx: float,
             nx: int):
     """Value at (y, x) of the ny x nx grid starting at tab[offset]; returns (value, clamp_flags)."""
     iy, fy, cy = _axis(y, y0, dy, ny)
+    return interp2_row(tab, offset, iy, fy, cy, x, x0, dx, nx)
+
+
+@njit(cache=True, inline="always")
+def interp2_row(tab, offset: int, iy: int, fy: float, cy: int, x: float, x0: float, dx: float, nx: int):
+    """`interp2` with the y axis already located (`axis`): for many x at one y (same arithmetic)."""
     ix, fx, cx = _axis(x, x0, dx, nx)
     return _blend(tab, offset + iy * nx + ix, nx, fx, fy), cy + 2 * cx
 

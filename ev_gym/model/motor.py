@@ -5,6 +5,8 @@ The map is built from a physical loss model (copper ~ T^2, iron ~ w^1.5, windage
 this is the same information as an efficiency map but stays finite at zero torque. Efficiency
 follows: motoring P_elec = P_mech / eta, generating P_elec = P_mech * eta (P_mech < 0),
 i.e. P_elec = P_mech + P_loss in both quadrants. Torque > 0 motoring, < 0 generating.
+
+Kernel stage: `motor_power` (motor speed, mechanical, loss and electrical power at the step's mean speed).
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ev_gym.model.layout import O, P
+from ev_gym.model.lookup import axis, interp2, interp2_row
 from ev_gym.model.params import MotorParams
 
 
@@ -73,3 +77,70 @@ def efficiency_frac(params: MotorParams, omega_radps, torque_nm):
     mech = np.asarray(torque_nm, dtype=float) * np.asarray(omega_radps, dtype=float)
     loss = loss_w(params, omega_radps, torque_nm)
     return np.where(mech >= 0, mech / (mech + loss), (-mech - loss) / -mech)
+
+
+@njit(cache=True, inline="always")
+def motor_loss_w(p, tab, omega_radps: float, torque_nm: float) -> float:
+    """Loss-map value (W) at (speed, torque); the map spans the whole envelope."""
+    m = P.loss_map
+    value, _ = interp2(tab, int(p[m.offset]), abs(omega_radps), p[m.speed0_radps], p[m.speed_step_radps],
+                       int(p[m.n_speed]), torque_nm, p[m.torque0_nm], p[m.torque_step_nm], int(p[m.n_torque]))
+    return value
+
+
+@njit(cache=True, inline="always")
+def motor_elec_power_w(p, tab, omega_radps: float, torque_nm: float) -> float:
+    """Electrical input power (W) = mechanical + losses; negative when generating net power."""
+    if torque_nm == 0.0 and omega_radps == 0.0:
+        return 0.0
+    return torque_nm * omega_radps + motor_loss_w(p, tab, omega_radps, torque_nm)
+
+
+@njit(cache=True, inline="always")
+def loss_map_speed_axis(p, omega_radps: float):
+    """The loss map's speed axis located at |omega| (for `motor_elec_power_on_axis_w`)."""
+    m = P.loss_map
+    return axis(abs(omega_radps), p[m.speed0_radps], p[m.speed_step_radps], int(p[m.n_speed]))
+
+
+@njit(cache=True, inline="always")
+def motor_elec_power_on_axis_w(p, tab, omega_radps: float, speed_axis, torque_nm: float) -> float:
+    """`motor_elec_power_w` with the speed axis located once (`loss_map_speed_axis`): the same arithmetic."""
+    if torque_nm == 0.0 and omega_radps == 0.0:
+        return 0.0
+    m = P.loss_map
+    iy, fy, cy = speed_axis
+    value, _ = interp2_row(tab, int(p[m.offset]), iy, fy, cy, torque_nm, p[m.torque0_nm], p[m.torque_step_nm],
+                           int(p[m.n_torque]))
+    return torque_nm * omega_radps + value
+
+
+@njit(cache=True, inline="always")
+def wheel_force_from_motor_n(p, torque_nm: float) -> float:
+    """Force at the tyres (N) of a motor torque: x eta when motoring, / eta when generating."""
+    v = P.vehicle
+    if torque_nm >= 0.0:
+        return torque_nm * p[v.overall_ratio] * p[v.diff_efficiency_frac] / p[v.tyre_radius_m]
+    return torque_nm * p[v.overall_ratio] / (p[v.diff_efficiency_frac] * p[v.tyre_radius_m])
+
+
+@njit(cache=True, inline="always")
+def motor_torque_for_wheel_force_nm(p, force_n: float) -> float:
+    """Inverse of `wheel_force_from_motor_n` (Nm)."""
+    v = P.vehicle
+    if force_n >= 0.0:
+        return force_n * p[v.tyre_radius_m] / (p[v.overall_ratio] * p[v.diff_efficiency_frac])
+    return force_n * p[v.tyre_radius_m] * p[v.diff_efficiency_frac] / p[v.overall_ratio]
+
+
+@njit(cache=True, inline="always")
+def motor_power(p, tab, s, o) -> None:
+    """Stage: motor speed at the mean vehicle speed, mechanical, loss and electrical power, differential loss."""
+    v = P.vehicle
+    omega = o[O.mean_speed_mps] * p[v.overall_ratio] / p[v.tyre_radius_m]
+    t_m = o[O.motor_torque_nm]
+    p_mech = t_m * omega
+    p_loss = 0.0 if o[O.driver_hold] > 0.5 else motor_loss_w(p, tab, omega, t_m)
+    o[O.motor_speed_radps] = omega
+    o[O.power_motor_mech_w], o[O.power_motor_loss_w], o[O.power_motor_elec_w] = p_mech, p_loss, p_mech + p_loss
+    o[O.power_diff_loss_w] = p_mech - o[O.power_wheel_w]

@@ -168,6 +168,31 @@ class BatteryParams:
         """Cell -> pack resistance multiplier Ns/Np (-)."""
         return self.n_series / self.n_parallel
 
+    @property
+    def pack_capacity_as(self) -> float:
+        """Pack capacity in A s (what coulomb counting divides by)."""
+        return self.pack_capacity_ah * 3600.0
+
+    @property
+    def pack_voltage_min_v(self) -> float:
+        """Ns * cell_voltage_min_v (V): the limiter's discharge voltage bound."""
+        return self.n_series * self.cell_voltage_min_v
+
+    @property
+    def pack_voltage_max_v(self) -> float:
+        """Ns * cell_voltage_max_v (V): the limiter's charge voltage bound."""
+        return self.n_series * self.cell_voltage_max_v
+
+    @property
+    def pack_current_max_discharge_a(self) -> float:
+        """Np * cell_current_max_discharge_a (A)."""
+        return self.n_parallel * self.cell_current_max_discharge_a
+
+    @property
+    def pack_current_max_charge_a(self) -> float:
+        """Np * cell_current_max_charge_a (A, magnitude)."""
+        return self.n_parallel * self.cell_current_max_charge_a
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ThermalParams:
@@ -189,6 +214,11 @@ class ThermalParams:
         _fraction(self, "heater_efficiency_frac")
         _require(self.heater_power_max_w >= 0, "ThermalParams", "heater_power_max_w",
                  self.heater_power_max_w, ">= 0")
+
+    @property
+    def is_lumped(self) -> float:
+        """1.0 for mode 'lumped', 0.0 for 'isothermal' (a number, for the kernel's parameter vector)."""
+        return 1.0 if self.mode == "lumped" else 0.0
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -1,0 +1,142 @@
+"""One name per quantity: the kernel's layouts are generated from the parameter dataclasses and declared lists."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from numba import njit
+
+from ev_gym import config as config_mod
+from ev_gym.config import config_to_dict, load_config
+from ev_gym.cycles import load
+from ev_gym.envs.observation import OBS, OBS_NAMES
+from ev_gym.model import kernel
+from ev_gym.model.layout import (
+    N_OUT,
+    N_PARAM,
+    OUT_NAMES,
+    PARAM,
+    PARAM_DERIVED,
+    STATE_NAMES,
+    O,
+    P,
+    S,
+    namespace,
+    numeric_fields,
+    param_namespace,
+)
+from ev_gym.model.pack import config_values, initial_state, pack
+from ev_gym.model.params import SECTION_CLASSES, ModelConfig, VehicleParams
+
+
+@pytest.mark.parametrize("config_name", ["i3_stock", "study_96s2p"])
+def test_every_numeric_config_field_is_in_the_parameter_vector_under_its_own_name(config_name):
+    cfg = load_config(config_name)
+    p = pack(cfg).p
+    checked = 0
+    for section, cls in SECTION_CLASSES.items():
+        for name in numeric_fields(cls) + PARAM_DERIVED.get(section, ()):
+            index = getattr(getattr(P, section), name)
+            assert PARAM[f"{section}.{name}"] == index
+            assert p[index] == float(getattr(getattr(cfg, section), name)), f"{section}.{name}"
+            checked += 1
+    assert checked == len(config_values(cfg)) > 50
+
+
+def test_string_fields_stay_out_of_the_parameter_vector_and_every_other_field_is_in():
+    for section, cls in SECTION_CLASSES.items():
+        for f in dataclasses.fields(cls):
+            assert (f"{section}.{f.name}" in PARAM) == (f.type != "str"), f"{section}.{f.name}"
+
+
+def test_derived_quantities_are_named_properties_of_their_section():
+    for section, names in PARAM_DERIVED.items():
+        cls = SECTION_CLASSES[section]
+        for name in names:
+            assert isinstance(getattr(cls, name), property), f"{cls.__name__}.{name}"
+            assert name not in {f.name for f in dataclasses.fields(cls)}
+
+
+def test_layout_indices_are_unique_and_dense():
+    assert sorted(PARAM.values()) == list(range(N_PARAM))
+    assert sorted(S) == list(range(len(STATE_NAMES)))
+    assert len(set(OUT_NAMES)) == len(OUT_NAMES) == N_OUT
+    assert len(set(OBS_NAMES)) == len(OBS_NAMES) and list(OBS) == list(range(len(OBS_NAMES)))
+
+
+def test_a_duplicate_name_is_an_error_naming_it():
+    with pytest.raises(ValueError, match=r"duplicate names \['soc'\]"):
+        namespace("S", ["speed_mps", "soc", "soc"])
+
+
+def test_adding_a_parameter_needs_only_a_dataclass_field_and_a_config_key(monkeypatch):
+    # a new vehicle field, declared once in the dataclass ...
+    extended = dataclasses.make_dataclass("VehicleParamsPlus", [("tyre_pressure_pa", float, 2.5e5)],
+                                          bases=(VehicleParams,), frozen=True, slots=True, kw_only=True)
+    sections = {**SECTION_CLASSES, "vehicle": extended}
+    space, n = param_namespace(sections)
+    # ... appears in the kernel's parameter layout under the same name,
+    assert space.vehicle.tyre_pressure_pa == space.vehicle.mass_kg + len(numeric_fields(VehicleParams))
+    assert n == N_PARAM + 1
+    # and the config loader takes its key (every key of the section is required, so it is one line per file).
+    data = config_to_dict(ModelConfig())
+    data["vehicle"]["tyre_pressure_pa"] = 2.2e5
+    monkeypatch.setitem(config_mod.SECTION_CLASSES, "vehicle", extended)
+    cfg = config_mod.config_from_dict(data)
+    assert cfg.vehicle.tyre_pressure_pa == 2.2e5
+
+
+def test_named_indices_compile_to_constant_offsets():
+    @njit
+    def read_mass(p):
+        return p[P.vehicle.mass_kg] + p[P.battery.pack_capacity_as]
+
+    p = np.arange(float(N_PARAM))
+    assert read_mass(p) == P.vehicle.mass_kg + P.battery.pack_capacity_as
+    ir = read_mass.inspect_llvm(read_mass.signatures[0])
+    for index in (P.vehicle.mass_kg, P.battery.pack_capacity_as):
+        if index:
+            assert f"i64 {8 * index}" in ir  # a fixed byte offset: numba folded the NamedTuple attribute
+
+
+def _cases():
+    """(state, step inputs) covering hold, traction, braking, cold limiting and the plugged window."""
+    cases = []
+    for temp_c, v0, v1, grid in ((25.0, 0.0, 0.0, 0.0), (25.0, 5.0, 8.0, 0.0), (-20.0, 20.0, 24.0, 0.0),
+                                 (-20.0, 20.0, 14.0, 0.0), (0.0, 10.0, 6.0, 0.0), (-10.0, 0.0, 0.0, 1.0)):
+        s = initial_state(speed_mps=v0, soc=0.9, battery_temp_c=temp_c)
+        cases.append((s, (v0, v1, 0.01, temp_c, 500.0, 1000.0, 0.7, grid, 1.0)))
+    return cases
+
+
+def test_solve_step_writes_every_quantity_of_the_step_record_and_leaves_the_state():
+    model = pack(ModelConfig())
+    for s, inputs in _cases():
+        o = np.full(N_OUT, np.nan)
+        before = s.copy()
+        kernel.solve_step(model.p, model.tab, s, o, *inputs)
+        missing = [OUT_NAMES[i] for i in np.flatnonzero(np.isnan(o))]
+        assert not missing, f"inputs {inputs}: not written {missing}"
+        np.testing.assert_array_equal(s, before)
+        # and step == solve_step + advance: the same record
+        o_step = np.full(N_OUT, np.nan)
+        kernel.step(model.p, model.tab, s, o_step, *inputs)
+        np.testing.assert_array_equal(o_step, o)
+
+
+def test_charge_current_probe_equals_the_full_solve_step_along_a_cold_drive():
+    model = pack(ModelConfig())
+    speed = load("us06").speed_mps
+    s = initial_state(speed_mps=float(speed[0]), soc=0.95, battery_temp_c=-15.0)
+    o, full, fast = np.zeros(N_OUT), np.zeros(N_OUT), np.zeros(N_OUT)
+    charging = 0
+    for k in range(speed.size - 1):
+        inputs = (float(speed[k]), float(speed[k + 1]), 0.0, -15.0, 0.0, 0.0, 1.0, 0.0, 1.0)
+        kernel.solve_step(model.p, model.tab, s, full, *inputs)
+        expected = max(0.0, -full[O.battery_current_a])
+        assert kernel.probe_charge_current_a(model.p, model.tab, s, fast, *inputs) == expected
+        charging += expected > 0
+        kernel.step(model.p, model.tab, s, o, float(speed[k]), float(speed[k + 1]), 0.0, -15.0, 0.0, 0.0,
+                    0.5, 0.0, 1.0)
+    assert charging > 50  # the braking branch of the probe was exercised
+
