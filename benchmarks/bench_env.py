@@ -36,19 +36,22 @@ def median_step_us(env, action_fn, n_steps: int) -> float:
     return float(np.median(times) / 1000.0)
 
 
-def vector_throughput(n: int, parallel: bool, seconds: float) -> tuple[float, int]:
-    """(env-steps per second, bytes per sub-env) of ev_gym.make_vec(n) with constant actions."""
+def vector_throughput(n: int, parallel: bool, seconds: float) -> tuple[float, float, int]:
+    """(env-steps per wall second, env-steps per CPU second of this process, bytes per sub-env) of
+    ev_gym.make_vec(n) with constant actions. On a shared machine the wall figure includes the time the
+    process waits for a core; the CPU figure does not (for parallel=True it sums the threads' CPU time)."""
     venv = ev_gym.make_vec(n, task="both", cycle="train", ambient_temp_c=(-25.0, 10.0), preconditioning_s=60.0,
                            parallel=parallel)
     venv.reset(seed=0)
     actions = np.zeros(venv.action_space.shape, dtype=np.float32)
     for _ in range(3):
         venv.step(actions)
-    calls, t0 = 0, time.perf_counter()
+    calls, t0, c0 = 0, time.perf_counter(), time.process_time()
     while time.perf_counter() - t0 < seconds or calls < 5:
         venv.step(actions)
         calls += 1
-    return n * calls / (time.perf_counter() - t0), venv.bytes_per_env
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return n * calls / wall, n * calls / cpu, venv.bytes_per_env
 
 
 def kernel_step_ns(temp_c: float, repeats: int) -> float:
@@ -56,7 +59,11 @@ def kernel_step_ns(temp_c: float, repeats: int) -> float:
     from ev_gym import cycles
     from ev_gym.model.kernel import run_cycle
     from ev_gym.model.layout import N_OUT
-    from ev_gym.model.pack import initial_state
+
+    try:
+        from ev_gym.model.pack import initial_state
+    except ImportError:  # versions before the staged kernel (to run this script against them)
+        from ev_gym.model.layout import initial_state
     from ev_gym.model.params import ModelConfig, ThermalParams
     from ev_gym.simulate import packed_model
 
@@ -97,12 +104,15 @@ def main() -> None:
     print(f"  ratio EV / CartPole = {ev_us / cart_us:.2f}")
 
     print(f"\nvector env (ev_gym.make_vec, task 'both', train split, -25..10 degC), {seconds:g} s per point:")
-    print(f"  {'n':>5} {'serial steps/s':>16} {'parallel steps/s':>17} {'bytes/sub-env':>14} "
-          f"{'serial env-step / CartPole step':>32}")
+    print("  (serial per CPU-s: steps per second of CPU time this process got; the ratio column is the serial")
+    print("   env-step time (CPU) over the CartPole-v1 env.step time measured above)")
+    print(f"  {'n':>5} {'serial steps/s':>15} {'serial per CPU-s':>17} {'parallel steps/s':>17} {'bytes/sub-env':>14} "
+          f"{'ratio to CartPole':>18}")
     for n in (1, 16, 256, 1024, 4096):
-        serial, nbytes = vector_throughput(n, False, seconds)
-        par, _ = vector_throughput(n, True, seconds)
-        print(f"  {n:>5} {serial:>16,.0f} {par:>17,.0f} {nbytes:>14,} {1e6 / serial / cart_us:>32.3f}")
+        serial, serial_cpu, nbytes = vector_throughput(n, False, seconds)
+        par, _, _ = vector_throughput(n, True, seconds)
+        print(f"  {n:>5} {serial:>15,.0f} {serial_cpu:>17,.0f} {par:>17,.0f} {nbytes:>14,} "
+              f"{1e6 / serial_cpu / cart_us:>18.3f}")
     cart_again_us = median_step_us(cart, lambda: 1, n_steps)
     print(f"  CartPole-v1 step measured again after the vector runs: {cart_again_us:.2f} us")
 
