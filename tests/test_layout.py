@@ -140,3 +140,16 @@ def test_charge_current_probe_equals_the_full_solve_step_along_a_cold_drive():
                     0.5, 0.0, 1.0)
     assert charging > 50  # the braking branch of the probe was exercised
 
+
+
+def test_kernel_stage_list_is_the_call_order_of_step():
+    import inspect
+    import re
+
+    body = inspect.getsource(kernel.demand_stages) + inspect.getsource(kernel.response_stages)
+    called = re.findall(r"^    (\w+)\(p, tab, s, o\)", body, flags=re.M)
+    assert tuple(called) == kernel.STAGES
+    advances = re.findall(r"^    (\w+)\(p, s, o\)", inspect.getsource(kernel.advance_state), flags=re.M)
+    assert tuple(advances) == kernel.ADVANCES
+    for name in kernel.STAGES + kernel.ADVANCES:  # each lives in the file of its component
+        assert getattr(kernel, name).__module__.startswith("ev_gym.model.")
