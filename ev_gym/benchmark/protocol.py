@@ -79,7 +79,7 @@ def _load_file(path_str: str, mtime_ns: int) -> Protocol:
 
 def protocol_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> Protocol:
     """Validate a parsed benchmark config; every task table is checked by building its env options."""
-    from ev_gym.envs.env import TASKS, EnvOptions
+    from ev_gym.envs.env import TASKS, EnvOptions, ResolvedOptions
 
     unknown = [key for key in data if key not in TOP_LEVEL]
     missing = [key for key in TOP_LEVEL if key not in data]
@@ -112,8 +112,9 @@ def protocol_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> Proto
             if key in kwargs:
                 raise ConfigError(f"{where}.{key}: set by the benchmark grid, not in the protocol")
         try:  # the same validation gym.make applies, on the held-out episodes of the protocol
-            EnvOptions.from_kwargs({**kwargs, "task": task, "cycle": list(cycles) if isinstance(cycles, tuple)
-                                    else cycles, "ambient_temp_c": (min(temps), max(temps))})
+            ResolvedOptions.build(EnvOptions.from_kwargs({
+                **kwargs, "task": task, "cycle": list(cycles) if isinstance(cycles, tuple) else cycles,
+                "ambient_temp_c": (min(temps), max(temps))}))
         except ConfigError as err:
             raise ConfigError(f"{where}: {err}") from None
     return Protocol(held_out_cycles=cycles, temps_c=temps, seeds=int(seeds),
