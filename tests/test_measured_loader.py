@@ -77,7 +77,7 @@ def test_real_tum_file_and_overview():
     assert ov.loc["TripB14", "extra_mass_kg"] == 70 and ov.loc["TripA01", "extra_mass_kg"] == 0
     trip = load_trip(SHARED / "TripB22.csv.gz")
     assert trip.meta.extra_mass_kg == 80 and trip.meta.season == "winter"
-    assert any(r.column == "soc" for r in trip.repairs)   # last row has NaN SoC -> trimmed, reported
+    assert any(r.column == "soc" for r in trip.repairs)   # last row has NaN SoC -> rebuilt, reported
 
 
 def test_schema_roundtrip_and_unit_variants(tmp_path):
@@ -138,7 +138,7 @@ def test_long_nan_run_optional_channel_dropped(tmp_path):
 
 def test_edge_nan_trimmed_and_reported(tmp_path):
     df = _frame()
-    df.loc[590:, "soc"] = np.nan
+    df.loc[590:, "speed_mps"] = np.nan   # speed cannot be rebuilt from the other channels (SOC can)
     trip = load_trip(_write(tmp_path, df))
     rep = [r for r in trip.repairs if "trimmed" in r.action]
     assert rep and rep[0].rows == ((590, 600),) and trip.n_steps == 59

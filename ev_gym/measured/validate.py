@@ -56,6 +56,8 @@ class Limits:
     voltage_range_v: tuple[float, float] = (1.0, 1000.0)
     current_abs_max_a: float = 2000.0
     max_interpolated_s: float = 10.0   # straight-line runs at least this long are synthetic, s
+    nominal_capacity_ah: float = 60.0  # SOC rebuild when the trip's own SOC span cannot fit it (BMW i3 60 Ah)
+    min_soc_span_for_capacity: float = 0.02  # SOC span needed to fit the capacity for a SOC rebuild
 
 
 TEMP_COLUMNS = ("ambient_temp_c", "battery_temp_c", "battery_temp_max_c", "cabin_temp_c")
@@ -118,20 +120,27 @@ def validate(df: pd.DataFrame, *, file: str, limits: Limits | None = None):
                               action=f"time gap(s) up to {np.diff(t)[small].max():.2f} s bridged by "
                                      "resampling (interpolation)"))
 
+    # Channels the others can rebuild (SOC by coulomb counting, ...): rebuilt, not trimmed or refused.
+    from ev_gym.measured.rebuild import rebuild_channels
+
+    df = rebuild_channels(df, file, lim, repairs)
     # NaN at the ends of required channels: trim.
     finite_req = np.all(np.isfinite(df[list(REQUIRED)].to_numpy()), axis=1)
     if not finite_req.any():
-        raise DataError("no row has all required channels finite", file=file)
+        worst = max(REQUIRED, key=lambda c: int((~np.isfinite(df[c].to_numpy())).sum()))
+        raise DataError("no row has all required channels finite; the trip cannot be replayed", file=file,
+                        column=worst)
     first, last = int(np.argmax(finite_req)), len(df) - int(np.argmax(finite_req[::-1]))
     n_trim = first + (len(df) - last)
     if n_trim:
-        if n_trim > lim.max_trim_frac * len(df):
-            raise DataError(f"{n_trim} of {len(df)} rows at the trip ends lack a required channel",
-                            file=file)
-        rows = tuple(r for r in ((int(src[0]), int(src[first - 1]) + 1) if first else None,
-                                 (int(src[last]), int(src[-1]) + 1) if last < len(df) else None) if r)
         cols = [c for c in REQUIRED if not np.isfinite(df[c].to_numpy()[:first]).all()
                 or not np.isfinite(df[c].to_numpy()[last:]).all()]
+        if n_trim > lim.max_trim_frac * len(df):
+            raise DataError(f"{n_trim} of {len(df)} rows at the trip ends lack required channel(s) {cols}, which "
+                            "the other channels cannot rebuild; the trip cannot be replayed", file=file,
+                            column=",".join(cols))
+        rows = tuple(r for r in ((int(src[0]), int(src[first - 1]) + 1) if first else None,
+                                 (int(src[last]), int(src[-1]) + 1) if last < len(df) else None) if r)
         repairs.append(Repair(column=",".join(cols), rows=rows,
                               action="trimmed rows at trip start/end where a required channel is NaN"))
         df = df.iloc[first:last].reset_index(drop=True)
