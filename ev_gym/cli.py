@@ -29,15 +29,35 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+def expected_errors() -> tuple[type[BaseException], ...]:
+    """Failures caused by the user's input or environment, reported as one line (exit code 2): ev_gym's
+    own errors (config, data, output, table range), unreadable files (missing, a directory, no permission,
+    a truncated or corrupt gzip) and undecodable text. Anything else is a bug and keeps its traceback."""
+    import zlib
+
     from ev_gym.errors import EvGymError
 
+    return EvGymError, OSError, EOFError, zlib.error, UnicodeDecodeError
+
+
+def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args._run(args) or 0)
-    except EvGymError as err:
-        print(f"ev-gym {args.command}: error: {err}", file=sys.stderr)
+    except expected_errors() as err:
+        print(f"ev-gym {args.command}: error: {_one_line(err)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"ev-gym {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _one_line(err: BaseException) -> str:
+    """The error's message on one line; other than ev_gym's own errors, prefixed by the error's kind."""
+    from ev_gym.errors import EvGymError
+
+    text = " ".join(str(err).split())
+    return text if isinstance(err, EvGymError) else f"{type(err).__name__}: {text}"
 
 
 if __name__ == "__main__":

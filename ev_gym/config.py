@@ -8,6 +8,7 @@ file, section and key. Shipped configs live in the top-level `configs/` director
 from __future__ import annotations
 
 import dataclasses
+import numbers
 import tomllib
 from functools import lru_cache
 from pathlib import Path
@@ -31,6 +32,8 @@ def resolve_toml(name_or_path: str | Path, directory: Path, kind: str = "config"
     if path.suffix == ".toml" or path.exists():
         if not path.exists():
             raise ConfigError(f"{kind} file not found: {path}")
+        if path.is_dir():
+            raise ConfigError(f"{kind} {str(path)!r} is a directory; give a TOML (or calibrated JSON) file")
         return path
     shipped = directory / f"{name_or_path}.toml"
     if not shipped.exists():
@@ -43,8 +46,29 @@ def _resolve(name_or_path: str | Path) -> Path:
     return resolve_toml(name_or_path, CONFIG_DIR)
 
 
+def _check_type(origin: str, section: str, field: dataclasses.Field, value) -> None:
+    """A value of the field's declared type: float fields take real numbers, int fields integers (96.5
+    and true are rejected: bool is an int in Python), str fields strings."""
+    kind = field.type if isinstance(field.type, str) else getattr(field.type, "__name__", "")
+    if isinstance(value, bool) and kind in ("float", "int"):
+        ok = False
+    elif kind == "float":
+        ok = isinstance(value, numbers.Real)
+    elif kind == "int":
+        ok = isinstance(value, numbers.Integral)
+    elif kind == "str":
+        ok = isinstance(value, str)
+    else:
+        ok = True
+    if not ok:
+        want = {"float": "a number", "int": "an integer", "str": "a string"}[kind]
+        raise ConfigError(f"{origin}: {section}.{field.name} = {value!r}: must be {want}")
+
+
 def config_from_dict(data: dict, *, origin: str = "<dict>") -> ModelConfig:
-    """Build a `ModelConfig` from nested dicts with exactly the dataclasses' keys."""
+    """Build a `ModelConfig` from nested dicts with exactly the dataclasses' keys (and their types)."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{origin}: expected a table of sections, got {type(data).__name__}")
     allowed = {"name", *SECTION_CLASSES}
     for key in data:
         if key not in allowed:
@@ -63,6 +87,8 @@ def config_from_dict(data: dict, *, origin: str = "<dict>") -> ModelConfig:
         for key in names:
             if key not in values:
                 raise ConfigError(f"{origin}: missing key {section}.{key}")
+        for fld in dataclasses.fields(cls):
+            _check_type(origin, section, fld, values[fld.name])
         try:
             sections[section] = cls(**values)
         except ConfigError as err:
@@ -70,6 +96,26 @@ def config_from_dict(data: dict, *, origin: str = "<dict>") -> ModelConfig:
         except TypeError as err:
             raise ConfigError(f"{origin}: [{section}] {err}") from None
     return ModelConfig(name=str(data.get("name", Path(origin).stem)), **sections)
+
+
+def read_model_json(path: str | Path) -> dict:
+    """A calibrated-model JSON (`ev-gym loop` report or model file) as a dict with a "model" table;
+    ConfigError naming the file when it is missing, not JSON or holds no model."""
+    import json
+
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"model file {str(p)!r} is a directory; give a calibrated JSON file")
+    if not p.is_file():
+        raise ConfigError(f"model file not found: {p}")
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{p}: cannot parse as JSON: {err}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("model"), dict):
+        raise ConfigError(f"{p}: no \"model\" table (expected a calibrated model from `ev-gym loop`: "
+                          "{\"model\": {...}, \"aux_effects\": [...]})")
+    return data
 
 
 def config_to_dict(config: ModelConfig) -> dict:
@@ -84,6 +130,8 @@ def load_config(name_or_path: str | Path | ModelConfig | None = None) -> ModelCo
     """A shipped config name (see `available()`), a TOML/JSON path, or a `ModelConfig` (returned as is)."""
     if isinstance(name_or_path, ModelConfig):
         return name_or_path
+    if name_or_path is not None and not isinstance(name_or_path, str | Path):
+        raise ConfigError(f"config = {name_or_path!r}: expected a config name, a TOML/JSON path or a ModelConfig")
     path = _resolve(DEFAULT_CONFIG if name_or_path is None else name_or_path)
     return _load_file(str(path.resolve()), path.stat().st_mtime_ns)
 
@@ -102,6 +150,8 @@ def _load_file(path_str: str, mtime_ns: int) -> ModelConfig:
             data = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, ValueError) as err:
         raise ConfigError(f"{path}: cannot parse: {err}") from None
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read: {err}") from None
     return config_from_dict(data, origin=str(path))
 
 

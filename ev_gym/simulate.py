@@ -15,6 +15,7 @@ from ev_gym.model.kernel import run_cycle
 from ev_gym.model.layout import N_OUT, OUT, STATE, Packed, initial_state, pack
 from ev_gym.model.params import ModelConfig
 from ev_gym.model.vehicle import STANDARD_PRESSURE_PA
+from ev_gym.sim_checks import check_arguments, cycle_notes
 from ev_gym.summary import summarise
 
 OUT_OF_RANGE_POLICIES = ("raise", "clamp")
@@ -83,6 +84,10 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     """
     if out_of_range not in OUT_OF_RANGE_POLICIES:
         raise ConfigError(f"out_of_range = {out_of_range!r}: allowed {OUT_OF_RANGE_POLICIES}")
+    cycle = check_arguments(cycle, ambient_temp_c=ambient_temp_c, initial_soc=initial_soc,
+                            initial_battery_temp_c=initial_battery_temp_c, pressure_pa=pressure_pa,
+                            wind_speed_mps=wind_speed_mps, aux_power_w=aux_power_w,
+                            heater_power_w=heater_power_w, regen_frac=regen_frac)
     cyc = load(cycle) if isinstance(cycle, str) else cycle
     cfg = load_config(config)
     for name, value in (("ambient_temp_c", ambient_temp_c), ("initial_soc", initial_soc)):
@@ -93,7 +98,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     battery_temp_c = ambient_temp_c if initial_battery_temp_c is None else initial_battery_temp_c
     model = packed_model(cfg, pressure_pa=pressure_pa, wind_speed_mps=wind_speed_mps)
     t_lo, t_hi = model.cell_tables.temp_range_c
-    notes: list[str] = []
+    notes: list[str] = cycle_notes(cyc, cfg)
     _check_range("ambient_temp_c", ambient_temp_c, t_lo, t_hi, model.cell_tables.name, out_of_range, notes)
     _check_range("initial_battery_temp_c", battery_temp_c, t_lo, t_hi, model.cell_tables.name, out_of_range,
                  notes)

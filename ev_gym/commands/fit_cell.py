@@ -39,10 +39,37 @@ def _md(df) -> str:
     return "\n".join(lines)
 
 
+def _staged(outputs, write, target: Path) -> None:
+    """Run `write(directory)` into a scratch directory and hand each file to `outputs` for `target`."""
+    import shutil
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as scratch:
+        write(Path(scratch))
+        for f in sorted(Path(scratch).iterdir()):
+            shutil.copyfile(f, outputs.path_for(target / f.name))
+
+
+def _check_inputs(args) -> None:
+    from ev_gym.errors import DataError
+
+    dirs = [("--a123-dir", args.a123_dir)]
+    if not args.validate_only:
+        dirs += [("--samsung-dir", args.samsung_dir), ("--tum-dir", args.tum_dir)]
+    for option, path in dirs:
+        if not Path(path).is_dir():
+            raise DataError(f"{option}: not a directory", file=str(path))
+
+
 def run(args: argparse.Namespace) -> int:
     from ev_gym.fitting.a123 import fit_cell
     from ev_gym.fitting.validation import validate
+    from ev_gym.outputs import OutputSet, check_dir
 
+    _check_inputs(args)                       # inputs and outputs checked before any fitting
+    if not args.validate_only:
+        check_dir("--out", args.out)
+        check_dir("--docs", args.docs)
     fit = fit_cell(args.a123_dir)
     val = validate(fit.tables, fit.runs)
     print("Held-out validation (ev_gym.model.battery.simulate_current_profile, 1-RC):")
@@ -54,7 +81,6 @@ def run(args: argparse.Namespace) -> int:
     from ev_gym.fitting.table_io import write_table_set
     from ev_gym.fitting.tum_resistance import pack_resistance_table
 
-    write_table_set(fit.tables, args.out / "a123_lfp")
     trips = sorted(Path(args.tum_dir).glob("Trip*.csv*"))
     steps, pack = pack_resistance_table(trips)
     print("\nTUM i3 pack resistance (1 s current steps, 96s1p):")
@@ -93,22 +119,23 @@ def run(args: argparse.Namespace) -> int:
         tau1_25c_s=I3_TAU1_25C_S,
         meta=meta,
     )
-    write_table_set(i3, args.out / "i3_60ah")
+    with OutputSet() as outputs:   # both table sets (and the docs) together, or none
+        _staged(outputs, lambda d: write_table_set(fit.tables, d), args.out / "a123_lfp")
+        _staged(outputs, lambda d: write_table_set(i3, d), args.out / "i3_60ah")
+        if args.docs is not None:
+            _write_docs(Path(args.docs), val, pack, steps, outputs)
     print(f"\nwrote {args.out / 'a123_lfp'} and {args.out / 'i3_60ah'}")
-    if args.docs is not None:
-        _write_docs(Path(args.docs), val, pack, steps)
     return 0
 
 
-def _write_docs(docs: Path, val, pack, steps) -> None:
+def _write_docs(docs: Path, val, pack, steps, outputs) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    (docs / "img").mkdir(parents=True, exist_ok=True)
-    (docs / "battery_validation.md").write_text(_md(val.round(1)) + "\n")
-    (docs / "pack_resistance.md").write_text(_md(pack.round(4)) + "\n")
+    outputs.write_text(docs / "battery_validation.md", _md(val.round(1)) + "\n")
+    outputs.write_text(docs / "pack_resistance.md", _md(pack.round(4)) + "\n")
     fig, ax = plt.subplots(figsize=(6, 4))
     ok = steps[(steps.r_pack_ohm > 0) & (steps.r_pack_ohm < 2)]
     ax.scatter(ok.battery_temp_c, ok.r_pack_ohm, s=3, alpha=0.2, label="1 s current steps (TUM trips)")
@@ -119,5 +146,5 @@ def _write_docs(docs: Path, val, pack, steps) -> None:
     ax.set_yscale("log")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(docs / "img" / "pack_resistance.png", dpi=110)
+    fig.savefig(outputs.path_for(docs / "img" / "pack_resistance.png"), dpi=110)
     plt.close(fig)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -12,33 +11,43 @@ def add_arguments(parser) -> None:
     parser.add_argument("--holdout", nargs="*", default=[], help="held-out trips")
     parser.add_argument("--withhold", default="", help="comma list of channels to drop: heater,aircon")
     parser.add_argument("--config", default=None, help="base config name/TOML or calibrated JSON")
-    parser.add_argument("--report", required=True, help="JSON report path (a .md is written beside it)")
-    parser.add_argument("--plots", default=None, help="directory for PNG plots")
+    parser.add_argument("--report", required=True,
+                        help="JSON report path (a .md is written beside it; both replaced if they exist)")
+    parser.add_argument("--plots", default=None, help="directory for PNG plots (created if missing)")
     parser.add_argument("--quiet", action="store_true")
 
 
 def run(args) -> int:
-    from ev_gym.errors import EvGymError
+    from ev_gym.commands.common import withhold_channels
     from ev_gym.measured.load import load_trip
     from ev_gym.measured.model import load_model
+    from ev_gym.measured.plausibility import check_distinct, check_holdout_disjoint
     from ev_gym.measured.report import write_markdown
+    from ev_gym.outputs import OutputSet, check_dir, check_file
 
-    withhold = [w for w in args.withhold.split(",") if w]
+    report = check_file("--report", args.report)        # every output checked before any work
+    md_path = check_file("--report (its .md)", Path(args.report).with_suffix(".md"))
+    plots = check_dir("--plots", args.plots)
+    withhold = withhold_channels(args.withhold)
     progress = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
-    try:
-        fit_trips = [load_trip(t, withhold=withhold) for t in args.trips]
-        hold = [load_trip(t, withhold=withhold) for t in args.holdout]
-        base = load_model(args.config)
-        from ev_gym.measured.loop import run_loop
+    base = load_model(args.config)
+    fit_trips = [load_trip(t, withhold=withhold) for t in args.trips]
+    hold = [load_trip(t, withhold=withhold) for t in args.holdout]
+    check_distinct(fit_trips, args.trips, what="fit set")
+    check_distinct(hold, args.holdout, what="--holdout")
+    check_holdout_disjoint(fit_trips, hold)
+    warnings = [w for t in (*fit_trips, *hold) for w in t.warnings]
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    from ev_gym.measured.loop import run_loop
 
-        rep = run_loop(fit_trips, hold, base=base, progress=progress)
-    except EvGymError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    rep = run_loop(fit_trips, hold, base=base, progress=progress)
     public = {k: v for k, v in rep.items() if not k.startswith("_")}
-    Path(args.report).write_text(json.dumps(public, indent=1, default=float))
-    md = write_markdown(rep, Path(args.report).with_suffix(".md"), plots_dir=args.plots)
-    print(f"report: {args.report}, {md}")
+    public["input_warnings"] = warnings      # plausibility findings of the trips (ev_gym.measured.plausibility)
+    with OutputSet() as outputs:       # the JSON, the Markdown and the plots together, or none of them
+        outputs.write_json(report, public)
+        write_markdown(rep, md_path, plots_dir=plots, output=outputs)
+    print(f"report: {report}, {md_path}")
     for phase in ("before", "after"):
         for block in ("fit", "holdout"):
             m = rep[phase][block]

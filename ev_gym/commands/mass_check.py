@@ -3,9 +3,7 @@ forced single-trip extra_mass fits, trips with a declared extra load ('+70 kg' n
 
 from __future__ import annotations
 
-import json
 import sys
-from pathlib import Path
 
 
 def add_arguments(parser) -> None:
@@ -16,19 +14,23 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from ev_gym.errors import EvGymError
+    from ev_gym.commands.common import withhold_channels
     from ev_gym.measured.load import load_trip
     from ev_gym.measured.mass import format_table, mass_check
     from ev_gym.measured.model import load_model
+    from ev_gym.measured.plausibility import check_distinct
+    from ev_gym.outputs import OutputSet, check_file
 
-    withhold = [w for w in args.withhold.split(",") if w]
-    try:
-        trips = [load_trip(t, withhold=withhold) for t in args.trips]
-        res = mass_check(trips, load_model(args.config))
-    except EvGymError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    report = check_file("--report", args.report)    # before any work
+    withhold = withhold_channels(args.withhold)
+    base = load_model(args.config)
+    trips = [load_trip(t, withhold=withhold) for t in args.trips]
+    check_distinct(trips, args.trips)
+    for w in (w for t in trips for w in t.warnings):
+        print(f"warning: {w}", file=sys.stderr)
+    res = mass_check(trips, base)
     print(format_table(res))
-    if args.report:
-        Path(args.report).write_text(json.dumps(res, indent=1))
+    if report:
+        with OutputSet() as outputs:
+            outputs.write_json(report, res)
     return 0

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 
 def add_arguments(parser) -> None:
     parser.add_argument("trip", help="trip file or shipped trip name")
@@ -15,28 +13,29 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     import pandas as pd
 
-    from ev_gym.errors import EvGymError
+    from ev_gym.commands.common import withhold_channels
     from ev_gym.measured.load import load_trip
     from ev_gym.measured.model import load_model
     from ev_gym.measured.replay import replay
     from ev_gym.measured.residuals import metrics
+    from ev_gym.outputs import OutputSet, check_file
 
-    try:
-        trip = load_trip(args.trip, withhold=[w for w in args.withhold.split(",") if w])
-        rep = replay(trip, load_model(args.model))
-    except EvGymError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    out = check_file("--out", args.out)    # before any work
+    trip = load_trip(args.trip, withhold=withhold_channels(args.withhold))
+    rep = replay(trip, load_model(args.model))
     m = metrics([rep])
     for r in trip.repairs:
         print(f"repair: {r.column} rows {list(r.rows)[:3]}: {r.action}")
+    for w in trip.warnings:
+        print(f"warning: {w}")
     print(f"{trip.name}: energy_error {m['energy_error_frac']:+.3f}, power_rmse {m['power_rmse_w']:.0f} W, "
           f"soc_mae {m['soc_mae_pct']:.2f} %, voltage_rmse {m['voltage_rmse_v']:.1f} V")
-    if args.out:
+    if out:
         cols = {"time_s": rep.time_s}
         for ch, v in rep.pred.items():
             cols[f"pred_{ch}"] = v
             if rep.meas[ch] is not None:
                 cols[f"meas_{ch}"] = rep.meas[ch]
-        pd.DataFrame(cols).to_csv(args.out, index=False)
+        with OutputSet() as outputs:
+            pd.DataFrame(cols).to_csv(outputs.path_for(out), index=False)
     return 0

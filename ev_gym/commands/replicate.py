@@ -8,8 +8,6 @@ stands in for it, so that column compares like with like only in kind (urban, ~3
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
 from ev_gym.report import markdown_table
 
@@ -29,7 +27,8 @@ STUDY = {  # Table 6 (Wh/km) and Table 5 / text, per temperature 25 / 0 / -20 de
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", default="out/replicate", help="directory for tables and figures")
+    parser.add_argument("--out", default="out/replicate",
+                        help="directory for tables and figures (created if missing; its files are replaced)")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
 
 
@@ -95,28 +94,30 @@ def study_resistance_config():
 
 
 def run(args: argparse.Namespace) -> int:
-    out_dir = Path(args.out)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from ev_gym.outputs import OutputSet, check_dir
+
+    out_dir = check_dir("--out", args.out)     # before any work
     text = ["# Replication of the study's tables", ""]
     summaries = {}
     scaled, factor = study_resistance_config()
     grid = (("study_96s2p", "study pack 96s2p", "study_96s2p"), ("i3_stock", "stock pack 96s1p", "i3_stock"),
             (scaled, f"diagnostic: study pack with R x {factor:.2f} (25 degC mean R_int = study's)", scaled.name))
-    for config, label, config_name in grid:
-        results = run_grid(config)
-        text.append(tables(results, label))
-        summaries[config_name] = {f"{c}@{t:g}": r.summary for (c, t), r in results.items()}
-        if not args.no_figures:
-            from ev_gym.plots import plot_study_figures
+    with OutputSet() as outputs:   # tables, JSON and every figure together, or none
+        for config, label, config_name in grid:
+            results = run_grid(config)
+            text.append(tables(results, label))
+            summaries[config_name] = {f"{c}@{t:g}": r.summary for (c, t), r in results.items()}
+            if not args.no_figures:
+                from ev_gym.plots import plot_study_figures
 
-            for cycle in ("munich_urban", "us06"):
-                path = out_dir / f"{config_name}_{cycle}.png"
-                plot_study_figures({t: results[cycle, t].trace for t in TEMPS_C}, str(path),
-                                   title=f"{label}, {cycle}")
-                text.append(f"figure: {path}")
-            text.append("")
-    report = "\n".join(text)
+                for cycle in ("munich_urban", "us06"):
+                    path = out_dir / f"{config_name}_{cycle}.png"
+                    plot_study_figures({t: results[cycle, t].trace for t in TEMPS_C}, str(outputs.path_for(path)),
+                                       title=f"{label}, {cycle}")
+                    text.append(f"figure: {path}")
+                text.append("")
+        report = "\n".join(text)
+        outputs.write_text(out_dir / "replicate.md", report)
+        outputs.write_json(out_dir / "replicate.json", summaries)
     print(report)
-    (out_dir / "replicate.md").write_text(report)
-    (out_dir / "replicate.json").write_text(json.dumps(summaries, indent=1, default=str))
     return 0

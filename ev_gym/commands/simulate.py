@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import json
 
+from ev_gym.errors import OutputError
 from ev_gym.report import format_summary
 
 
@@ -16,24 +16,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", default=None, help="config name (configs/) or TOML path (default i3_stock)")
     parser.add_argument("--aux-w", type=float, default=0.0, help="extra constant electrical load, W")
     parser.add_argument("--out-of-range", choices=("raise", "clamp"), default="raise")
-    parser.add_argument("--out", default=None, help="write the per-step trace to this CSV")
+    parser.add_argument("--out", default=None, help="write the per-step trace to this CSV (replaced if it exists)")
     parser.add_argument("--plot", default=None, help="write a figure of the run to this PNG")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
 def run(args: argparse.Namespace) -> int:
+    from ev_gym.outputs import OutputSet, check_file, strict_json
     from ev_gym.simulate import simulate
 
+    out, plot = check_file("--out", args.out), check_file("--plot", args.plot)   # before any work
+    if out is not None and plot is not None and out.resolve() == plot.resolve():
+        raise OutputError(f"--out and --plot name the same file {str(out)!r}")
     result = simulate(args.cycle, args.config, ambient_temp_c=args.temp, initial_soc=args.soc,
                       initial_battery_temp_c=args.battery_temp, aux_power_w=args.aux_w,
-                      out_of_range=args.out_of_range, trace=bool(args.out or args.plot))
-    print(json.dumps(result.summary, indent=2) if args.json else format_summary(result.summary))
-    if args.out:
-        result.trace.to_csv(args.out, index=False)
-        print(f"trace written to {args.out}")
-    if args.plot:
-        from ev_gym.plots import plot_run
+                      out_of_range=args.out_of_range, trace=bool(out or plot))
+    print(strict_json(result.summary, indent=2) if args.json else format_summary(result.summary))
+    with OutputSet() as outputs:   # the trace and the figure together, or neither
+        if out:
+            result.trace.to_csv(outputs.path_for(out), index=False)
+        if plot:
+            from ev_gym.plots import plot_run
 
-        plot_run(result.trace, args.plot, title=f"{result.summary['cycle']} at {args.temp:g} degC")
-        print(f"figure written to {args.plot}")
+            plot_run(result.trace, str(outputs.path_for(plot)),
+                     title=f"{result.summary['cycle']} at {args.temp:g} degC")
+    if out:
+        print(f"trace written to {out}")
+    if plot:
+        print(f"figure written to {plot}")
     return 0

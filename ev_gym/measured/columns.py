@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pandas as pd
 
 from ev_gym.errors import DataError
@@ -59,6 +60,14 @@ def normalise_header(name: str) -> str:
     return s
 
 
+def _check_percent(values, *, file: str, column: str) -> None:
+    """A percent column whose values all lie within 0..1 while changing holds fractions: DataError."""
+    finite = values[np.isfinite(values)]
+    if finite.size and finite.max() <= 1.0 and np.ptp(finite) > 0:
+        raise DataError(f"percent column holds fractions (all values within 0..1, max {finite.max():g}); name "
+                        "it soc (0..1) or give percent", file=file, column=column, value=float(finite.max()))
+
+
 def to_canonical(raw: pd.DataFrame, *, file: str, current_sign: float = 1.0) -> pd.DataFrame:
     """Raw frame -> frame of canonical SI columns (only those found). `current_sign` = -1 flips a
     charge-positive current to the discharge-positive convention. Raises DataError on a missing
@@ -76,6 +85,8 @@ def to_canonical(raw: pd.DataFrame, *, file: str, current_sign: float = 1.0) -> 
             continue
         key, scale, sign = hits[0]
         values = pd.to_numeric(raw[keys[key]], errors="coerce").to_numpy(dtype=float)
+        if scale == FRAC_PER_PCT:
+            _check_percent(values, file=file, column=str(keys[key]))
         if canon == "battery_current_a":
             sign = sign * current_sign
         out[canon] = sign * scale * values

@@ -30,9 +30,33 @@ def _is_tum(path: Path) -> bool:
     import gzip
 
     opener = gzip.open if path.suffix == ".gz" else open
-    with opener(path, "rb") as fh:
-        head = fh.readline()
+    try:
+        with opener(path, "rb") as fh:
+            head = fh.readline()
+    except (OSError, EOFError) as exc:
+        raise DataError(f"cannot read trip file: {exc}", file=str(path)) from None
     return b";" in head and b"Time [s]" in head
+
+
+META_NUMBERS = ("ambient_temp_c", "cabin_setpoint_c", "extra_mass_kg")
+
+
+def trip_meta(values: dict, *, file: str) -> TripMeta:
+    """TripMeta from a schema header's `meta` (unknown keys ignored); DataError naming the field when a
+    temperature or the extra mass is not a number or the extra mass is negative."""
+    fields = set(TripMeta.__dataclass_fields__)
+    kept = {k: v for k, v in values.items() if k in fields}
+    for key in (k for k in META_NUMBERS if k in kept):
+        value = kept[key]
+        if value is None and key != "extra_mass_kg":
+            continue
+        if isinstance(value, bool) or not isinstance(value, int | float) or value != value:
+            raise DataError("trip metadata must be a number", file=file, column=f"meta.{key}", value=value)
+        kept[key] = float(value)
+    if kept.get("extra_mass_kg", 0.0) < 0:
+        raise DataError("extra mass must be >= 0 kg", file=file, column="meta.extra_mass_kg",
+                        value=kept["extra_mass_kg"])
+    return TripMeta(**kept)
 
 
 @lru_cache(maxsize=8)
@@ -58,6 +82,8 @@ def tum_meta(path: Path, name: str) -> TripMeta:
 def resolve(name_or_path: str | Path) -> Path:
     """A file path, or the name of a shipped trip ('TripA01')."""
     p = Path(name_or_path)
+    if p.is_dir():
+        raise DataError("is a directory, expected a trip file (.csv, .csv.gz, .parquet)", file=str(p))
     if p.exists():
         return p
     hit = shipped_dir() / f"{name_or_path}.csv.gz"
@@ -79,8 +105,7 @@ def load_trip(name_or_path: str | Path, *, dt_s: float = 1.0, withhold=(), limit
     else:
         frame, header = read_schema(path)
         name = header.get("name", name)
-        fields = set(TripMeta.__dataclass_fields__)
-        meta = TripMeta(**{k: v for k, v in header.get("meta", {}).items() if k in fields})
+        meta = trip_meta(header.get("meta", {}), file=str(path))
         source = header.get("source", path.name)
         earlier = tuple(Repair(column=r["column"], rows=tuple(tuple(x) for x in r["rows"]), action=r["action"])
                         for r in header.get("repairs", []))

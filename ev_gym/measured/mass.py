@@ -43,15 +43,22 @@ def mass_check(trips, base: CalibratedModel) -> dict:
     return out
 
 
+def _kg(value) -> str:
+    return "n/a" if value is None else f"{value:.0f} kg"
+
+
 def format_table(res: dict) -> str:
     """Markdown table of a mass_check result."""
     lines = ["| trip | declared (kg) | fitted extra mass (kg) |", "|---|---|---|"]
     lines += [f"| {r['trip']} | {r['declared_kg']:.0f} | {r['fitted_kg']:.0f} ± {r['stderr_kg']:.0f} |"
               for r in res["trips"]]
     n, u, d = res["noted"], res["unnoted"], res["difference"]
-    lines += ["", f"noted trips (n={n['n']}): mean {n['mean_kg']:.0f} kg (SD {n['sd_kg']:.0f}); "
-              f"un-noted (n={u['n']}): mean {u['mean_kg']:.0f} kg (SD {u['sd_kg']:.0f}); declared mean "
-              f"{res['declared_mean_kg']:.0f} kg"]
+    lines += ["", f"noted trips (n={n['n']}): mean {_kg(n['mean_kg'])} (SD {_kg(n['sd_kg'])}); "
+              f"un-noted (n={u['n']}): mean {_kg(u['mean_kg'])} (SD {_kg(u['sd_kg'])}); declared mean "
+              f"{_kg(res['declared_mean_kg'])}"]
+    if not d:
+        lines.append("noted - un-noted: not computed (needs at least two trips with a declared extra load "
+                     "and two without)")
     if d:
         lines.append(f"noted - un-noted: {d['diff']:.0f} kg, {100 * d['level']:.0f} % CI "
                      f"[{d['ci'][0]:.0f}, {d['ci'][1]:.0f}] (Welch, df {d['df']:.1f})")

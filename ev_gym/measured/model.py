@@ -53,7 +53,9 @@ class CalibratedModel:
 def load_model(path_or_name=None) -> CalibratedModel:
     """A calibrated JSON (report or model file), a config TOML/name, or None (default config)."""
     if path_or_name is not None and str(path_or_name).endswith(".json"):
-        data = json.loads(Path(path_or_name).read_text())
+        from ev_gym.config import read_model_json
+
+        data = read_model_json(path_or_name)
         cfg = config_from_dict(data["model"], origin=str(path_or_name))
         aux = tuple((e["name"], tuple(e["parameters"].items())) for e in data.get("aux_effects", []))
         return CalibratedModel(config=cfg, aux_effects=aux)

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 
-def _plots(rep, plots_dir: Path) -> list[str]:
+def _plots(rep, plots_dir: Path, output=None) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -26,7 +26,7 @@ def _plots(rep, plots_dir: Path) -> list[str]:
     ax.legend()
     fig.tight_layout()
     p = plots_dir / "loop_residual.png"
-    fig.savefig(p, dpi=110)
+    fig.savefig(output.path_for(p) if output else p, dpi=110)
     plt.close(fig)
     out.append(str(p))
     model = rep["_model"]
@@ -47,13 +47,15 @@ def _plots(rep, plots_dir: Path) -> list[str]:
                    title="cabin_heating inferred (blue) vs measured heater channel (orange)")
             fig.tight_layout()
             p = plots_dir / "loop_heater.png"
-            fig.savefig(p, dpi=110)
+            fig.savefig(output.path_for(p) if output else p, dpi=110)
             plt.close(fig)
             out.append(str(p))
     return out
 
 
-def write_markdown(rep, path: Path, *, plots_dir=None) -> Path:
+def write_markdown(rep, path: Path, *, plots_dir=None, output=None) -> Path:
+    """The Markdown report (and PNG plots in `plots_dir`). `output`: an `ev_gym.outputs.OutputSet` that
+    replaces the files together when the run's outputs are committed (else they are written directly)."""
     lines = ["# Calibration loop report", "", f"Fit trips: {', '.join(rep['trips']['fit'])}",
              f"Holdout trips: {', '.join(rep['trips']['holdout']) or '-'}",
              f"Withheld channels: {', '.join(rep['trips']['withheld']) or '-'}", "",
@@ -100,7 +102,10 @@ def write_markdown(rep, path: Path, *, plots_dir=None) -> Path:
     u = rep["unexplained"]
     lines += ["", f"Unexplained: {u['note']} (structured excess {u['structured_excess_frac']:.2f} x noise)."]
     if plots_dir:
-        for p in _plots(rep, Path(plots_dir)):
+        for p in _plots(rep, Path(plots_dir), output):
             lines += ["", f"![plot]({Path(p).resolve()})"]
-    path.write_text("\n".join(lines) + "\n")
+    if output is not None:
+        output.write_text(path, "\n".join(lines) + "\n")
+    else:
+        path.write_text("\n".join(lines) + "\n")
     return path

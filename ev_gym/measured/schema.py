@@ -12,6 +12,7 @@ from __future__ import annotations
 import gzip
 import io
 import json
+import zlib
 from pathlib import Path
 
 import pandas as pd
@@ -51,8 +52,10 @@ def read_schema(path: str | Path) -> tuple[pd.DataFrame, dict]:
                 else:
                     body.append(line)
             raw = pd.read_csv(io.StringIO("".join(body)))
-    except (OSError, ValueError, pd.errors.ParserError) as exc:
-        raise DataError(f"cannot read trip file: {exc}", file=str(path)) from exc
+    except (OSError, EOFError, zlib.error, ValueError, pd.errors.ParserError) as exc:
+        raise DataError(f"cannot read trip file: {exc}", file=str(path)) from None
+    if not isinstance(meta, dict):
+        raise DataError(f"metadata line {META_KEY!r} must hold a JSON object", file=str(path), column=META_KEY)
     sign = {"discharge": 1.0, "charge": -1.0}.get(meta.get("current_positive", "discharge"))
     if sign is None:
         raise DataError("current_positive must be 'discharge' or 'charge'", file=str(path),

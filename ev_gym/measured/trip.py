@@ -10,6 +10,7 @@ import pandas as pd
 
 from ev_gym.grade import grade_from_accelerometer, grade_from_elevation
 from ev_gym.measured.columns import EXTRA, OPTIONAL, REQUIRED
+from ev_gym.measured.plausibility import trip_findings
 from ev_gym.measured.resample import resample_mean
 from ev_gym.measured.validate import Limits, Repair, validate
 
@@ -70,6 +71,7 @@ class Trip:
     withheld: tuple[str, ...] = ()
     grade_source: str = "none"                # 'accelerometer' | 'elevation' | 'none'
     grade_info: dict = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()            # plausibility findings that do not stop a replay (plausibility.py)
 
     @property
     def dt_s(self) -> float:
@@ -119,7 +121,9 @@ class Trip:
         changes, extras = {}, dict(self.extras)
         for ch in channels:
             if ch not in WITHHOLDABLE:
-                raise ValueError(f"cannot withhold {ch!r}; choose from {sorted(WITHHOLDABLE)}")
+                from ev_gym.errors import ConfigError
+
+                raise ConfigError(f"--withhold / withhold: unknown channel {ch!r}; choose from {sorted(WITHHOLDABLE)}")
             col = WITHHOLDABLE[ch]
             changes[col] = None
             if getattr(self, col) is not None:   # kept for checking an attribution, never fed to the model
@@ -149,10 +153,11 @@ def trip_from_frame(df: pd.DataFrame, *, name: str, source: str, meta: TripMeta,
 
         raise DataError(f"trip shorter than two steps of {dt_s} s", file=source)
     arr = {c: res[c].to_numpy() for c in res.columns}
+    warnings = trip_findings(arr, file=source, nominal_capacity_ah=(limits or Limits()).nominal_capacity_ah)
     grade, grade_source, grade_info = trip_grade(arr, grade_window_m)
     extras = {c: arr[c] for c in EXTRA if c in arr}
     return Trip(name=name, source=source, grade_rad=grade, grade_source=grade_source, grade_info=grade_info,
-                meta=meta, repairs=tuple(all_repairs),
+                meta=meta, repairs=tuple(all_repairs), warnings=tuple(warnings),
                 extras=extras, **{c: arr.get(c) for c in (*REQUIRED, *OPTIONAL)})
 
 

@@ -7,6 +7,7 @@ is NEGATIVE on discharge in the file and is flipped here (positive = discharge, 
 from __future__ import annotations
 
 import re
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -28,8 +29,8 @@ def read_tum_raw(path: str | Path) -> pd.DataFrame:
     path = Path(path)
     try:
         raw = pd.read_csv(path, sep=";", encoding="latin-1", low_memory=False)
-    except (OSError, pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise DataError(f"cannot read TUM trip: {exc}", file=str(path)) from exc
+    except (OSError, EOFError, zlib.error, pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise DataError(f"cannot read TUM trip: {exc}", file=str(path)) from None
     return to_canonical(raw, file=str(path), current_sign=TUM_CURRENT_SIGN)
 
 

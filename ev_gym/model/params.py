@@ -9,6 +9,7 @@ Vary a configuration with `dataclasses.replace`.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 
 GRAVITY_MPS2 = 9.80665
@@ -27,6 +28,14 @@ def _positive(obj, *names: str) -> None:
         value = getattr(obj, name)
         _require(isinstance(value, (int, float)) and math.isfinite(value) and value > 0,
                  type(obj).__name__, name, value, "a finite number > 0")
+
+
+def _integer(obj, *names: str, minimum: int = 1) -> None:
+    """Counts (cells, axles, grid points) must be integers, not 96.5 and not True (bool is an int)."""
+    for name in names:
+        value = getattr(obj, name)
+        _require(isinstance(value, numbers.Integral) and not isinstance(value, bool) and value >= minimum,
+                 type(obj).__name__, name, value, f"an integer >= {minimum}")
 
 
 def _fraction(obj, *names: str) -> None:
@@ -56,6 +65,7 @@ class VehicleParams:
     motor_rotor_inertia_kgm2: float = 0.045    # estimate for a 125 kW PMSM rotor
 
     def __post_init__(self) -> None:
+        _integer(self, "n_axles")
         _positive(self, "mass_kg", "drag_coeff", "frontal_area_m2", "final_drive_ratio", "gear_ratio",
                   "tyre_radius_m", "n_axles")
         _fraction(self, "diff_efficiency_frac", "rolling_coeff_f")
@@ -105,6 +115,7 @@ class MotorParams:
     map_n_torque: int = 51                     # loss-map grid points over -T..+T
 
     def __post_init__(self) -> None:
+        _integer(self, "map_n_speed", "map_n_torque")
         _positive(self, "torque_max_nm", "power_peak_w", "power_continuous_w", "speed_max_rpm",
                   "regen_power_max_w", "regen_torque_max_nm", "loss_factor")
         _require(self.map_n_speed >= 4 and self.map_n_torque >= 5, "MotorParams", "map_n_speed",
@@ -142,6 +153,7 @@ class BatteryParams:
     capacity_factor: float = 1.0               # calibration multiplier on capacity (-)
 
     def __post_init__(self) -> None:
+        _integer(self, "n_series", "n_parallel")
         _positive(self, "n_series", "n_parallel", "cell_capacity_ah", "cell_nominal_voltage_v",
                   "cell_voltage_min_v", "cell_voltage_max_v", "cell_current_max_discharge_a",
                   "cell_current_max_charge_a", "resistance_factor", "capacity_factor")
