@@ -55,7 +55,7 @@ def _check_type(origin: str, section: str, field: dataclasses.Field, value) -> N
     elif kind == "float":
         ok = isinstance(value, numbers.Real)
     elif kind == "int":
-        ok = isinstance(value, numbers.Integral)
+        ok = isinstance(value, int)
     elif kind == "str":
         ok = isinstance(value, str)
     else:

@@ -9,7 +9,6 @@ Vary a configuration with `dataclasses.replace`.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, field
 
 GRAVITY_MPS2 = 9.80665
@@ -34,7 +33,7 @@ def _integer(obj, *names: str, minimum: int = 1) -> None:
     """Counts (cells, axles, grid points) must be integers, not 96.5 and not True (bool is an int)."""
     for name in names:
         value = getattr(obj, name)
-        _require(isinstance(value, numbers.Integral) and not isinstance(value, bool) and value >= minimum,
+        _require(isinstance(value, int) and not isinstance(value, bool) and value >= minimum,
                  type(obj).__name__, name, value, f"an integer >= {minimum}")
 
 
