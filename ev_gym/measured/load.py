@@ -110,7 +110,7 @@ def load_trip(name_or_path: str | Path, *, dt_s: float = 1.0, withhold=(), limit
         earlier = tuple(Repair(column=r["column"], rows=tuple(tuple(x) for x in r["rows"]), action=r["action"])
                         for r in header.get("repairs", []))
     trip = trip_from_frame(frame, name=name, source=source, meta=meta, dt_s=dt_s, limits=limits,
-                           grade_window_m=grade_window_m, repairs=earlier)
+                           grade_window_m=grade_window_m, repairs=earlier, file=str(path))
     return trip.withhold(withhold) if withhold else trip
 
 

@@ -10,7 +10,10 @@ the commands and listed in the loop report) where the trip still replays but a m
   tops out at 41 m/s); battery current zero in every row (no energy to replay); the same trip twice in a
   run by name or content (`check_distinct`); a trip in both the fit set and the holdout
   (`check_holdout_disjoint`).
-- warnings: SOC constant while the current moves charge (stuck channel: the SOC metric is meaningless);
+- errors (speed unit): with an accelerometer channel that tracks dv/dt, its slope against dv/dt outside
+  `ACCEL_SLOPE_RANGE` (km/h labelled m/s reads ~0.28, m/s labelled km/h ~3.6).
+- warnings: accelerations beyond tyre grip (99.9th percentile of |dv/dt| above `MAX_ACCEL_MPS2`); SOC
+  constant while the current moves charge (stuck channel: the SOC metric is meaningless);
   standstill only (speed below `STANDSTILL_MPS` throughout: the drive model is not exercised); current x
   voltage energy outside `ENERGY_RATIO_RANGE` times the SOC energy (SOC change x nominal capacity x mean
   voltage: a scale or unit wrong, or another capacity).
@@ -30,6 +33,9 @@ MIN_CHARGE_FOR_STUCK_AH = 1.0    # a constant SOC while this much charge moves (
 STANDSTILL_MPS = 0.5             # below this the car stands
 ENERGY_RATIO_RANGE = (0.67, 1.5)  # current x voltage energy / SOC energy outside this -> warning
 MIN_SOC_CHANGE_FOR_ENERGY = 0.02
+ACCEL_SLOPE_RANGE = (0.5, 2.0)   # accelerometer vs dv/dt slope (1.0-1.1 on the TUM trips); km/h <-> m/s: 3.6x off
+MIN_ACCEL_CORR = 0.8             # the slope is judged only when the accelerometer tracks dv/dt this well
+MAX_ACCEL_MPS2 = 8.0             # 99.9th percentile of |dv/dt| above this (0.8 g) -> warning (TUM: <= 3.4)
 
 
 def discharged_ah(time_s: np.ndarray, current_a: np.ndarray) -> float:
@@ -47,6 +53,7 @@ def trip_findings(arr: dict, *, file: str, nominal_capacity_ah: float) -> list[s
         raise DataError(f"speed {v[k]:.1f} m/s at t = {t[k]:g} s is implausible (> {MAX_SPEED_MPS:g} m/s = "
                         f"{3.6 * MAX_SPEED_MPS:.0f} km/h): km/h in an m/s column? name it speed_kmh", file=file,
                         column="speed_mps", value=float(v[k]))
+    _speed_unit(arr, file)
     if not np.any(i != 0.0):
         raise DataError("battery current is zero in every row (channel not logged?): no energy to replay",
                         file=file, column="battery_current_a", value=0.0)
@@ -58,7 +65,7 @@ def trip_findings(arr: dict, *, file: str, nominal_capacity_ah: float) -> list[s
                         f"by {100 * abs(d_soc):.1f} % while the current integrates to {q_ah:+.2f} Ah "
                         "(+ = discharge); is the current positive on charge? (generic schema: "
                         "current_positive = 'charge')", file=file, column="battery_current_a", value=round(q_ah, 3))
-    warnings = []
+    warnings = _accel_warning(arr, file)
     if np.ptp(soc) == 0.0 and abs(q_ah) >= MIN_CHARGE_FOR_STUCK_AH:
         warnings.append(f"{file}: column 'soc': constant SOC {soc[0]:.3f} over the trip while {abs(q_ah):.1f} Ah "
                         f"({100 * abs(q_ah) / nominal_capacity_ah:.1f} % of {nominal_capacity_ah:g} Ah) flowed: "
@@ -77,6 +84,34 @@ def trip_findings(arr: dict, *, file: str, nominal_capacity_ah: float) -> list[s
                             f"(SOC change {100 * d_soc:+.1f} % x {nominal_capacity_ah:g} Ah x mean voltage): scale "
                             "or unit of current, voltage or SOC wrong, or another capacity")
     return warnings
+
+
+def _speed_unit(arr: dict, file: str) -> None:
+    """With a longitudinal accelerometer that tracks dv/dt: its slope against dv/dt must be near 1 (a speed
+    channel in km/h labelled m/s gives ~0.28, m/s labelled km/h ~3.6): DataError otherwise."""
+    acc, t, v = arr.get("accel_mps2"), arr["time_s"], arr["speed_mps"]
+    if acc is None or t.size < 10 or not np.all(np.isfinite(acc)):
+        return
+    dv = np.gradient(v, t)
+    if dv.std() == 0 or acc.std() == 0 or np.corrcoef(dv, acc)[0, 1] < MIN_ACCEL_CORR:
+        return
+    slope = float(np.polyfit(dv, acc, 1)[0])
+    lo, hi = ACCEL_SLOPE_RANGE
+    if not lo <= slope <= hi:
+        hint = "km/h in an m/s column? name it speed_kmh" if slope < lo else "m/s in a km/h column?"
+        raise DataError(f"speed implausible for its unit: the accelerometer reads {slope:.2f} x d(speed)/dt "
+                        f"(expected ~1): {hint}", file=file, column="speed_mps", value=round(slope, 3))
+
+
+def _accel_warning(arr: dict, file: str) -> list[str]:
+    t, v = arr["time_s"], arr["speed_mps"]
+    if t.size < 10:
+        return []
+    a99 = float(np.percentile(np.abs(np.gradient(v, t)), 99.9))
+    if a99 <= MAX_ACCEL_MPS2:
+        return []
+    return [f"{file}: column 'speed_mps': 99.9th percentile of |d(speed)/dt| is {a99:.1f} m/s^2 (> "
+            f"{MAX_ACCEL_MPS2:g} m/s^2, beyond tyre grip): speed in km/h labelled m/s?"]
 
 
 def content_hash(trip) -> str:

@@ -140,9 +140,11 @@ class Trip:
 
 def trip_from_frame(df: pd.DataFrame, *, name: str, source: str, meta: TripMeta, dt_s: float = 1.0,
                     limits: Limits | None = None, grade_window_m: float = GRADE_WINDOW_M,
-                    repairs: tuple[Repair, ...] = ()) -> Trip:
-    """Canonical native-rate frame -> validated, repaired, resampled `Trip`."""
-    clean, found = validate(df, file=source, limits=limits)
+                    repairs: tuple[Repair, ...] = (), file: str | None = None) -> Trip:
+    """Canonical native-rate frame -> validated, repaired, resampled `Trip`. `file`: the path named in
+    errors and warnings (default: `source`)."""
+    file = source if file is None else file
+    clean, found = validate(df, file=file, limits=limits)
     res, n_empty = resample_mean(clean, dt_s)
     all_repairs = [*repairs, *found]
     if n_empty:
@@ -151,9 +153,9 @@ def trip_from_frame(df: pd.DataFrame, *, name: str, source: str, meta: TripMeta,
     if res["time_s"].size < 2:
         from ev_gym.errors import DataError
 
-        raise DataError(f"trip shorter than two steps of {dt_s} s", file=source)
+        raise DataError(f"trip shorter than two steps of {dt_s} s", file=file)
     arr = {c: res[c].to_numpy() for c in res.columns}
-    warnings = trip_findings(arr, file=source, nominal_capacity_ah=(limits or Limits()).nominal_capacity_ah)
+    warnings = trip_findings(arr, file=file, nominal_capacity_ah=(limits or Limits()).nominal_capacity_ah)
     grade, grade_source, grade_info = trip_grade(arr, grade_window_m)
     extras = {c: arr[c] for c in EXTRA if c in arr}
     return Trip(name=name, source=source, grade_rad=grade, grade_source=grade_source, grade_info=grade_info,
