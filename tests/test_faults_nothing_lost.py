@@ -125,3 +125,84 @@ def test_rebuilt_trip_round_trips_with_its_repairs(tmp_path):
     back = load_trip(write_trip(trip, tmp_path / "B28.csv.gz"))
     assert back.n_steps == trip.n_steps and np.allclose(back.soc, trip.soc, atol=1e-6)
     assert any(r.column == "soc" and "coulomb" in r.action for r in back.repairs)
+
+
+# --- outputs: checked before any work, all of a run's files or none, strict JSON -------------------------
+
+def _strict_load(path):
+    import json
+
+    def no_constant(name):
+        raise ValueError(f"non-strict JSON constant {name}")
+
+    return json.loads(Path(path).read_text(), parse_constant=no_constant)
+
+
+def test_bad_output_paths_fail_before_any_simulation(tmp_path, monkeypatch, capsys):
+    import importlib
+
+    from ev_gym.cli import main
+
+    def never(*args, **kwargs):
+        raise AssertionError("simulate ran before the output paths were checked")
+
+    monkeypatch.setattr(importlib.import_module("ev_gym.simulate"), "simulate", never)
+    (tmp_path / "adir").mkdir()
+    for argv in (["--out", str(tmp_path / "nodir" / "t.csv")], ["--plot", str(tmp_path / "adir")],
+                 ["--out", str(tmp_path / "same.csv"), "--plot", str(tmp_path / "same.csv")]):
+        assert main(["simulate", *argv]) == 2
+        assert "error: --" in capsys.readouterr().err
+
+
+def test_loop_checks_report_and_plots_before_loading_trips(tmp_path, monkeypatch, capsys):
+    import ev_gym.measured.load
+    from ev_gym.cli import main
+
+    def never(*args, **kwargs):
+        raise AssertionError("a trip was loaded before the outputs were checked")
+
+    monkeypatch.setattr(ev_gym.measured.load, "load_trip", never)
+    (tmp_path / "r.md").mkdir()                       # the Markdown beside the report cannot be written
+    assert main(["loop", "TripA02", "--report", str(tmp_path / "r.json")]) == 2
+    assert "r.md" in capsys.readouterr().err
+    (tmp_path / "plots").write_text("a file")
+    assert main(["loop", "TripA02", "--report", str(tmp_path / "x.json"), "--plots", str(tmp_path / "plots")]) == 2
+
+
+def test_simulate_writes_trace_and_figure_together_or_neither(tmp_path, monkeypatch):
+    import ev_gym.plots
+    from ev_gym.cli import main
+
+    out, fig = tmp_path / "trace.csv", tmp_path / "fig.png"
+    out.write_text("old trace\n")
+
+    def broken_plot(trace, path, **kwargs):
+        Path(path).write_bytes(b"half a png")
+        raise RuntimeError("disk full while plotting")
+
+    monkeypatch.setattr(ev_gym.plots, "plot_run", broken_plot)
+    with pytest.raises(RuntimeError, match="disk full"):
+        main(["simulate", "--cycle", "udds", "--out", str(out), "--plot", str(fig)])
+    assert out.read_text() == "old trace\n" and not fig.exists()          # the old file kept, no half files
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["trace.csv"]    # temporaries removed
+
+
+def test_simulate_json_is_strict_when_a_value_is_not_finite(tmp_path, capsys):
+    import json
+
+    from ev_gym.cli import main
+
+    cyc = tmp_path / "parked.csv"
+    cyc.write_text("time_s,speed_mps\n" + "".join(f"{t},0\n" for t in range(30)))
+    assert main(["simulate", "--cycle", str(cyc), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"bare {c} in JSON"))
+    assert summary["distance_km"] == 0 and summary["wh_per_km"] is None           # NaN -> null
+
+
+def test_mass_check_report_is_strict_json(tmp_path):
+    from ev_gym.cli import main
+
+    report = tmp_path / "mass.json"
+    assert main(["mass-check", "TripA17", "TripA24", "--report", str(report)]) == 0
+    res = _strict_load(report)
+    assert res["difference"] is None and [r["trip"] for r in res["trips"]] == ["TripA17", "TripA24"]
