@@ -48,7 +48,7 @@ def _resolve(name_or_path: str | Path) -> Path:
 
 def _check_type(origin: str, section: str, field: dataclasses.Field, value) -> None:
     """A value of the field's declared type: float fields take real numbers, int fields integers (96.5
-    and true are rejected: bool is an int in Python), str fields strings."""
+    and true are rejected: bool is an int in Python), str fields strings, bool fields true/false."""
     kind = field.type if isinstance(field.type, str) else getattr(field.type, "__name__", "")
     if isinstance(value, bool) and kind in ("float", "int"):
         ok = False
@@ -58,10 +58,12 @@ def _check_type(origin: str, section: str, field: dataclasses.Field, value) -> N
         ok = isinstance(value, int)
     elif kind == "str":
         ok = isinstance(value, str)
+    elif kind == "bool":
+        ok = isinstance(value, bool)
     else:
         ok = True
     if not ok:
-        want = {"float": "a number", "int": "an integer", "str": "a string"}[kind]
+        want = {"float": "a number", "int": "an integer", "str": "a string", "bool": "true or false"}[kind]
         raise ConfigError(f"{origin}: {section}.{field.name} = {value!r}: must be {want}")
 
 

@@ -150,6 +150,8 @@ def from_csv(path, name: str | None = None, grade_window_m: float = DEFAULT_WIND
     """Read a cycle CSV (format in the module docstring). grade_window_m: elevation smoothing, m."""
     path = Path(path)
     file = str(path)
+    if path.is_dir():
+        raise DataError("is a directory, expected a cycle CSV file", file=file)
     if not path.is_file():
         raise DataError("cycle file not found", file=file)
     try:
@@ -206,6 +208,8 @@ def _canonical(name: str) -> str:
 def load(name_or_path) -> Cycle:
     """A shipped cycle by name (case-insensitive, aliases e.g. 'hwy'), or a CSV file by path."""
     text = str(name_or_path)
+    if _canonical(text) not in _SHIPPED and Path(text).is_dir():
+        raise DataError("is a directory, expected a cycle CSV file or a shipped cycle name", file=text)
     if isinstance(name_or_path, Path) or text.lower().endswith(".csv") or "/" in text or "\\" in text:
         return from_csv(name_or_path)
     key = _canonical(text)

@@ -48,7 +48,9 @@ def bad(tmp_path_factory):
 
 # (sub-command arguments, text the one-line error must contain); paths relative to the `bad` folder
 CASES = [
-    (["simulate", "--cycle", "adir/"], "adir"),
+    (["simulate", "--cycle", "adir/"], "is a directory"),
+    (["simulate", "--cycle", "adir"], "is a directory"),
+    (["simulate", "--cycle", "missing.csv"], "missing.csv"),
     (["simulate", "--config", "missing.toml"], "missing.toml"),
     (["simulate", "--config", "nomodel.toml"], "missing"),
     (["simulate", "--config", "adir"], "directory"),
