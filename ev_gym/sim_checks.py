@@ -7,7 +7,8 @@ a cycle that is neither a Cycle, a name nor a path); ambient pressure outside
 steps up to 10 s, the env's limit too); a grade at or beyond 90 degrees.
 Notes (listed in `summary["notes"]`, the run goes on): a cycle faster than the vehicle's top speed or with
 accelerations beyond tyre grip (the usual sign of km/h in a `speed_mps` column), a grade steeper than any
-public road (`MAX_ROAD_GRADE_FRAC`).
+public road (`MAX_ROAD_GRADE_FRAC`); after the run, a trace error above `MAX_TRACE_ERROR_FRAC` of the
+distance (the vehicle could not follow the cycle).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ PRESSURE_RANGE_PA = (30e3, 110e3)        # Everest summit ~34 kPa .. Dead Sea sh
 MAX_WIND_MPS = 40.0                      # 144 km/h: hurricane force; nobody drives a cycle in it
 MAX_ROAD_GRADE_FRAC = 0.35               # steepest public streets ~35 % (rise/run)
 MAX_ACCEL_MPS2 = 0.8 * GRAVITY_MPS2      # beyond tyre grip on a dry road (road cars reach ~0.6-0.8 g)
+MAX_TRACE_ERROR_FRAC = 0.05              # shipped cycles, -20..25 degC: <= 1.1 % of the distance
 
 
 def _scalar(name: str, value, *, optional: bool = False) -> None:
@@ -112,3 +114,13 @@ def cycle_notes(cyc, config) -> list[str]:
         notes.append(f"cycle {cyc.name!r}: acceleration {accel[k]:.1f} m/s^2 at t = {cyc.time_s[k]:g} s is beyond "
                      f"tyre grip ({MAX_ACCEL_MPS2:.1f} m/s^2); speed in the wrong unit or time in the wrong unit?")
     return notes
+
+
+def trace_notes(summary: dict) -> list[str]:
+    """A note when the driven speed missed the cycle by more than MAX_TRACE_ERROR_FRAC of the distance."""
+    err = summary.get("trace_error_frac", 0.0)
+    if not err > MAX_TRACE_ERROR_FRAC:
+        return []
+    return [f"cycle {summary['cycle']!r}: the vehicle missed the speed trace by {100 * err:.0f} % of the distance "
+            f"(speed RMSE {summary.get('speed_rmse_kmh', float('nan')):.1f} km/h): the cycle asks more than the "
+            "powertrain delivers, or its speed is in the wrong unit; results are not those of the cycle"]

@@ -15,7 +15,7 @@ from ev_gym.model.kernel import run_cycle
 from ev_gym.model.layout import N_OUT, OUT, STATE, Packed, initial_state, pack
 from ev_gym.model.params import ModelConfig
 from ev_gym.model.vehicle import STANDARD_PRESSURE_PA
-from ev_gym.sim_checks import check_arguments, cycle_notes
+from ev_gym.sim_checks import check_arguments, cycle_notes, trace_notes
 from ev_gym.summary import summarise
 
 OUT_OF_RANGE_POLICIES = ("raise", "clamp")
@@ -128,6 +128,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     summary = summarise(matrix, time_s, cyc, cfg, initial_soc=initial_soc, ambient_temp_c=ambient_temp_c)
     summary.update(clamped_steps_temperature=clamped_temp, clamped_steps_soc=clamped_soc,
                    unmet_power_steps=int(state[STATE["n_unmet"]]), notes=notes)
+    notes.extend(trace_notes(summary))
     frame = None
     if trace:
         frame = pd.DataFrame(matrix, columns=list(OUT))

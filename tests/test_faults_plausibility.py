@@ -174,3 +174,22 @@ def test_cycle_with_grade_at_plus_90_degrees_cannot_be_built_silently():
                 source="test")
     with pytest.raises(ConfigError, match="not a road"):
         _sim(cyc)
+
+
+def test_a_trace_the_powertrain_cannot_follow_gets_a_note_after_the_run():
+    t = np.arange(0.0, 30.0)
+    v = np.minimum(7.0 * t, 42.0)          # 0 -> 151 km/h in 6 s: below grip and top speed, beyond 125 kW
+    res = _sim(Cycle(name="launch", time_s=t, speed_mps=v, grade_rad=0 * t, source="test"))
+    notes = [n for n in res.summary["notes"] if "missed the speed trace" in n]
+    assert notes and res.summary["trace_error_frac"] > 0.05
+    assert not any("top speed" in n or "tyre grip" in n for n in res.summary["notes"])
+
+
+@pytest.mark.parametrize("temp_c", [-20.0, 25.0])
+def test_no_shipped_cycle_gets_a_note(temp_c):
+    from ev_gym.cycles import available
+
+    for name in available():
+        soc = 0.7 if name == "munich_urban" else 0.9
+        s = simulate(name, ambient_temp_c=temp_c, initial_soc=soc, trace=False).summary
+        assert s["notes"] == [], (name, s["notes"])
