@@ -120,6 +120,30 @@ def test_long_ambient_temperature_gap_is_interpolated_and_reported(tmp_path):
     assert any(r.column == "ambient_temp_c" and r.rows == ((100, 400),) for r in trip.repairs)
 
 
+def test_battery_temperature_gap_is_interpolated_not_dropped(tmp_path):
+    n = load_trip("TripB23").n_steps
+    trip, measured = _masked(tmp_path, "TripB23", slice(300, 600), column="battery_temp_c")   # 5 minutes
+    assert trip.battery_temp_c is not None
+    assert np.abs(trip.battery_temp_c - measured).max() < 1.0                 # K: it changes slowly
+    assert any(r.column == "battery_temp_c" and r.rows == ((300, 600),) for r in trip.repairs)
+    assert trip.n_steps == n
+
+
+def test_temperature_gaps_beyond_the_limit_drop_the_optional_channel_and_refuse_ambient(tmp_path):
+    from ev_gym.measured.validate import Limits
+
+    df = _frame()
+    df["battery_temp_c"] = 10.0
+    df.loc[100:399, ["battery_temp_c", "ambient_temp_c"]] = np.nan
+    path = _write(tmp_path, df)
+    with pytest.raises(DataError, match=r"ambient temperature missing for more than 10 s.*'ambient_temp_c'"):
+        load_trip(path, limits=Limits(max_slow_gap_s=10.0))
+    df.loc[100:399, "ambient_temp_c"] = 5.0
+    trip = load_trip(_write(tmp_path, df), limits=Limits(max_slow_gap_s=10.0))
+    assert trip.battery_temp_c is None
+    assert any(r.column == "battery_temp_c" and "dropped" in r.action for r in trip.repairs)
+
+
 def test_rebuilt_trip_round_trips_with_its_repairs(tmp_path):
     trip = load_trip(B28)
     back = load_trip(write_trip(trip, tmp_path / "B28.csv.gz"))

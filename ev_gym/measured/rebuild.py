@@ -10,8 +10,10 @@ Which channels and how (each rebuild is a `Repair` naming the rows and the metho
   SOC (its resolution is 0.001); tests/test_faults_nothing_lost.py.
 - `heater_power_w`: heater voltage x heater current (`heater_voltage_v`, `heater_current_a`) where both are
   measured (TUM winter trips: mean within 1 % of the CAN heater power).
-- `ambient_temp_c`: linear interpolation in time between the measured values (nearest value at the trip
-  ends): ambient temperature changes by a few kelvin over a trip, slower than any gap the loader accepts.
+- `ambient_temp_c`, `battery_temp_c`, `battery_temp_max_c`: gaps up to `Limits.max_slow_gap_s` (900 s) by
+  linear interpolation in time (nearest value at the trip ends): these change by a few kelvin over a trip
+  (TUM: ~1 K per 10 min). A longer ambient gap is an error naming the channel; a longer battery-temperature
+  gap drops that optional channel (repair), as before.
 Speed, battery current and battery voltage cannot be rebuilt from the other channels: gaps in them remain
 interpolated (short) or an error naming the channel (long).
 """
@@ -108,19 +110,33 @@ def rebuild_heater_power(df: pd.DataFrame, repairs: list[Repair]) -> pd.DataFram
     return df
 
 
-def rebuild_ambient(df: pd.DataFrame, repairs: list[Repair]) -> pd.DataFrame:
-    """Fill NaN ambient temperature by linear interpolation in time (nearest value at the ends)."""
-    v = df["ambient_temp_c"].to_numpy(dtype=float, copy=True)
-    nan = ~np.isfinite(v)
-    if not nan.any() or nan.all():
-        return df   # all NaN: the required-channel check names it
+SLOW_CHANNELS = ("ambient_temp_c", "battery_temp_c", "battery_temp_max_c")
+
+
+def rebuild_slow(df: pd.DataFrame, file: str, lim, repairs: list[Repair]) -> pd.DataFrame:
+    """Fill NaN runs of the slowly varying temperatures (ambient, battery) up to `lim.max_slow_gap_s` long by
+    linear interpolation in time (nearest value at the trip ends). A longer gap in the ambient temperature
+    is an error naming it; in a battery temperature it is left to the NaN policy (channel dropped)."""
     t = df["time_s"].to_numpy(dtype=float)
-    v[nan] = np.interp(t[nan], t[~nan], v[~nan])
-    df = df.copy()
-    df["ambient_temp_c"] = v
-    repairs.append(Repair(column="ambient_temp_c", rows=_source_rows(df["source_row"].to_numpy(), runs(nan)),
-                          action="ambient temperature interpolated in time (slowly varying; nearest value at "
-                                 "the trip ends)"))
+    src = df["source_row"].to_numpy()
+    for col in (c for c in SLOW_CHANNELS if c in df.columns):
+        v = df[col].to_numpy(dtype=float, copy=True)
+        nan = ~np.isfinite(v)
+        if not nan.any() or nan.all():
+            continue   # all NaN: the required-channel check names it / the optional channel is dropped
+        spans = runs(nan)
+        long = [(a, b) for a, b in spans if t[min(b, t.size - 1)] - t[max(a - 1, 0)] > lim.max_slow_gap_s]
+        if long and col == "ambient_temp_c":
+            raise DataError(f"ambient temperature missing for more than {lim.max_slow_gap_s:g} s at rows "
+                            f"{list(_source_rows(src, long))[:3]}: too long to interpolate", file=file, column=col)
+        if long:
+            continue
+        v[nan] = np.interp(t[nan], t[~nan], v[~nan])
+        df = df.copy()
+        df[col] = v
+        repairs.append(Repair(column=col, rows=_source_rows(src, spans),
+                              action=f"interpolated in time (slowly varying; gaps up to {lim.max_slow_gap_s:g} s, "
+                                     "nearest value at the trip ends)"))
     return df
 
 
@@ -128,4 +144,4 @@ def rebuild_channels(df: pd.DataFrame, file: str, lim, repairs: list[Repair]) ->
     """All rebuilds above, on a native-rate frame with a `source_row` column (time already checked)."""
     df = rebuild_soc(df, file, lim, repairs)
     df = rebuild_heater_power(df, repairs)
-    return rebuild_ambient(df, repairs)
+    return rebuild_slow(df, file, lim, repairs)

@@ -58,6 +58,7 @@ class Limits:
     max_interpolated_s: float = 10.0   # straight-line runs at least this long are synthetic, s
     nominal_capacity_ah: float = 60.0  # SOC rebuild when the trip's own SOC span cannot fit it (BMW i3 60 Ah)
     min_soc_span_for_capacity: float = 0.02  # SOC span needed to fit the capacity for a SOC rebuild
+    max_slow_gap_s: float = 900.0      # longest gap interpolated in a temperature channel, s
 
 
 TEMP_COLUMNS = ("ambient_temp_c", "battery_temp_c", "battery_temp_max_c", "cabin_temp_c")
