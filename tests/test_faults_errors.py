@@ -41,6 +41,18 @@ def bad(tmp_path_factory):
     path = write_trip(trip, d / "mass.csv")
     text = path.read_text().replace('"extra_mass_kg": 0.0', '"extra_mass_kg": "seventy"', 1)
     (d / "badmass.csv").write_text(text)
+    tum = d / "tum"
+    tum.mkdir()
+    header = ["Time [s]", "Velocity [km/h]", "Battery Voltage [V]", "Battery Current [A]", "SoC [%]",
+              "Ambient Temperature [°C]"]
+    rows = [";".join(header)] + [f"{i / 10};36;380;-50;{80 - i / 1000};3.5" for i in range(40)]
+    with gzip.open(tum / "TripX01.csv.gz", "wb") as fh:
+        fh.write(("\r\n".join(rows) + "\r\n").encode("latin-1"))
+    (tum / "overview.csv").write_text(
+        "Trip,Date,Route/Area,Weather,Battery Temperature (Start) [°C],Battery Temperature (End),"
+        "Battery State of Charge (Start),Battery State of Charge (End),Ambient Temperature (Start) [°C],"
+        "Target Cabin Temperature,Distance [km],Duration [min],Fan,Note\n"
+        "TripX01,2020-01-01,Munich,sunny,5,6,0.8,0.79,cold,22,0.04,0.07,auto,+70 kg\n", encoding="utf-8")
     copy = write_trip(trip, d / "A17copy.csv")      # the same data under another name
     copy.write_text(copy.read_text().replace('"name": "TripA17"', '"name": "MyDrive"', 1))
     return d
@@ -72,6 +84,7 @@ CASES = [
     (["replay", "TripA02", "--withhold", "heater,foo"], "'foo'"),
     (["replay", "TripA02", "--out", "adir"], "--out"),
     (["replay", "badmass.csv"], "meta.extra_mass_kg"),
+    (["replay", "tum/TripX01.csv.gz"], "Ambient Temperature (Start)"),
     (["loop", "TripA02", "--withhold", "foo", "--report", "r.json"], "'foo'"),
     (["loop", "TripA02", "--report", "adir"], "--report"),
     (["loop", "TripA02", "--report", "r.json", "--plots", "afile"], "--plots"),

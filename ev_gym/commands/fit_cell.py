@@ -24,7 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--samsung-dir", type=Path, default=SHARED / "samsung_nmc94")
     parser.add_argument("--tum-dir", type=Path, default=SHARED / "tum_bmw_i3")
-    parser.add_argument("--out", type=Path, default=DATA / "battery", help="parent of a123_lfp/ and i3_60ah/")
+    parser.add_argument("--out", type=Path, default=DATA / "battery",
+                        help="parent of a123_lfp/ and i3_60ah/ (their files are replaced)")
     parser.add_argument("--docs", type=Path, default=None, help="write validation/pack tables + plot here")
     parser.add_argument(
         "--validate-only", action="store_true", help="fit A123 and print the held-out RMSE table; write nothing"

@@ -10,7 +10,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("trips", nargs="+", help="trip files or shipped trip names")
     parser.add_argument("--config", default=None, help="base: config name/TOML or calibrated JSON")
     parser.add_argument("--withhold", default="", help="comma list of channels to drop: heater,aircon")
-    parser.add_argument("--report", default=None, help="JSON output path")
+    parser.add_argument("--report", default=None, help="JSON output path (replaced if it exists)")
 
 
 def run(args) -> int:

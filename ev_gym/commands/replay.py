@@ -7,7 +7,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("trip", help="trip file or shipped trip name")
     parser.add_argument("--model", default=None, help="calibrated JSON (from `loop`) or config name/TOML")
     parser.add_argument("--withhold", default="", help="comma list of channels to drop: heater,aircon")
-    parser.add_argument("--out", default=None, help="CSV of the step-aligned trace")
+    parser.add_argument("--out", default=None, help="CSV of the step-aligned trace (replaced if it exists)")
 
 
 def run(args) -> int:

@@ -17,7 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--aux-w", type=float, default=0.0, help="extra constant electrical load, W")
     parser.add_argument("--out-of-range", choices=("raise", "clamp"), default="raise")
     parser.add_argument("--out", default=None, help="write the per-step trace to this CSV (replaced if it exists)")
-    parser.add_argument("--plot", default=None, help="write a figure of the run to this PNG")
+    parser.add_argument("--plot", default=None, help="write a figure of the run to this PNG (replaced if it exists)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 

@@ -63,8 +63,17 @@ def read_overview(path: str | Path) -> pd.DataFrame:
     ov = raw.iloc[:, :14].copy()
     ov.columns = names
     ov["note"] = ov["note"].fillna("").astype(str).str.strip()
-    ov["distance_m"] = ov.pop("distance_km").astype(float) * 1000.0
-    ov["duration_s"] = ov.pop("duration_min").astype(float) * 60.0
+    for col in ("battery_temp_start_c", "battery_temp_end_c", "soc_start", "soc_end", "ambient_temp_c",
+                "cabin_setpoint_c", "distance_km", "duration_min"):
+        values = pd.to_numeric(ov[col], errors="coerce")
+        bad = values.isna() & ov[col].notna()
+        if bad.any():
+            i = int(np.flatnonzero(bad.to_numpy())[0])
+            raise DataError(f"non-numeric value in row {i + 2} (trip {ov['trip'].iloc[i]})", file=str(path),
+                            column=str(cols[names.index(col)]), value=ov[col].iloc[i])
+        ov[col] = values.astype(float)
+    ov["distance_m"] = ov.pop("distance_km") * 1000.0
+    ov["duration_s"] = ov.pop("duration_min") * 60.0
     ov["extra_mass_kg"] = ov["note"].map(_extra_mass_kg)
     ov["season"] = np.where(ov["trip"].str.startswith("TripB"), "winter", "summer")
     return ov.set_index("trip")
