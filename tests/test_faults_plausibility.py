@@ -193,3 +193,20 @@ def test_no_shipped_cycle_gets_a_note(temp_c):
         soc = 0.7 if name == "munich_urban" else 0.9
         s = simulate(name, ambient_temp_c=temp_c, initial_soc=soc, trace=False).summary
         assert s["notes"] == [], (name, s["notes"])
+
+
+def test_replay_prints_the_warnings_and_the_repairs(tmp_path, capsys):
+    from ev_gym.cli import main
+
+    df = _real("TripA24")
+    df["soc"] = 0.75
+    df.loc[10:20, "battery_temp_c"] = np.nan
+    assert main(["replay", str(_write(tmp_path, df))]) == 0
+    out = capsys.readouterr().out
+    assert "warning:" in out and "constant SOC 0.750" in out
+    assert "repair: battery_temp_c rows [(10, 21)]" in out
+
+
+def test_withholding_an_unknown_channel_is_a_config_error():
+    with pytest.raises(ConfigError, match="unknown channel 'cabin'"):
+        load_trip("TripA24", withhold=["heater", "cabin"])
