@@ -16,6 +16,7 @@ from ev_gym.model.layout import N_OUT, OUT, S
 from ev_gym.model.pack import Packed, initial_state, pack
 from ev_gym.model.params import ModelConfig
 from ev_gym.model.vehicle import STANDARD_PRESSURE_PA
+from ev_gym.sim_checks import check_arguments, cycle_notes, trace_notes
 from ev_gym.summary import summarise
 
 OUT_OF_RANGE_POLICIES = ("raise", "clamp")
@@ -76,7 +77,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     """Drive `cycle` through the kernel with the stock driver and summarise it as the study does.
 
     Args:
-        cycle: a `Cycle` or the name of a shipped cycle (`ev_gym.cycles.available()`).
+        cycle: a `Cycle`, the name of a shipped cycle (`ev_gym.cycles.available()`) or a CSV path.
         config: a `ModelConfig`, a config name or path (default "i3_stock").
         ambient_temp_c: ambient temperature (degC), within the battery tables.
         initial_soc: state of charge at the start (0..1).
@@ -94,11 +95,16 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
         step records, columns as `layout.OUT`), `time_s` (end time of each step), `config`.
 
     Raises:
-        ConfigError: a bad argument, naming it. TableRangeError: the run left the battery tables
-        (out_of_range='raise'), naming the step, the value and the table.
+        ConfigError: a bad argument, naming it (kinds, environment and cycle checks: `ev_gym.sim_checks`;
+        a plausible but suspicious cycle is a note in `summary["notes"]` instead). TableRangeError: the run
+        left the battery tables (out_of_range='raise'), naming the step, the value and the table.
     """
     if out_of_range not in OUT_OF_RANGE_POLICIES:
         raise ConfigError(f"out_of_range = {out_of_range!r}: allowed {OUT_OF_RANGE_POLICIES}")
+    cycle = check_arguments(cycle, ambient_temp_c=ambient_temp_c, initial_soc=initial_soc,
+                            initial_battery_temp_c=initial_battery_temp_c, pressure_pa=pressure_pa,
+                            wind_speed_mps=wind_speed_mps, aux_power_w=aux_power_w,
+                            heater_power_w=heater_power_w, regen_frac=regen_frac)
     cyc = load(cycle) if isinstance(cycle, str) else cycle
     cfg = load_config(config)
     for name, value in (("ambient_temp_c", ambient_temp_c), ("initial_soc", initial_soc)):
@@ -109,7 +115,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     battery_temp_c = ambient_temp_c if initial_battery_temp_c is None else initial_battery_temp_c
     model = packed_model(cfg, pressure_pa=pressure_pa, wind_speed_mps=wind_speed_mps)
     t_lo, t_hi = model.cell_tables.temp_range_c
-    notes: list[str] = []
+    notes: list[str] = cycle_notes(cyc, cfg)
     _check_range("ambient_temp_c", ambient_temp_c, t_lo, t_hi, model.cell_tables.name, out_of_range, notes)
     _check_range("initial_battery_temp_c", battery_temp_c, t_lo, t_hi, model.cell_tables.name, out_of_range,
                  notes)
@@ -139,6 +145,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     summary = summarise(matrix, time_s, cyc, cfg, initial_soc=initial_soc, ambient_temp_c=ambient_temp_c)
     summary.update(clamped_steps_temperature=clamped_temp, clamped_steps_soc=clamped_soc,
                    unmet_power_steps=int(state[S.n_unmet]), notes=notes)
+    notes.extend(trace_notes(summary))
     frame = None
     if trace:
         frame = pd.DataFrame(matrix, columns=list(OUT))
