@@ -250,6 +250,47 @@ class AuxParams:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class CabinParams:
+    """Cabin climate (ev_gym/model/cabin.py): one lump (cabin air + interior), PTC heater, A/C, the stock
+    controller. C dT/dt = eta P_heater - COP P_ac + Q_solar - (UA + ventilation)(T - T_ambient).
+
+    `enabled = false` (the study's configs: it had no HVAC): no heater or A/C power, the cabin drifts
+    passively. The battery side of a trip sees only UA + ventilation, so a calibration fits their sum into
+    `cabin_ua_w_per_k` (ventilation 0). Defaults are the winter calibration of docs/calibration.md.
+    """
+
+    enabled: bool = False
+    setpoint_c: float = 22.0                   # BMW i3 default; the set-point of every TUM winter trip
+    cabin_heat_capacity_j_per_k: float = 1.4e5 # calibration: winter loop warm-up term (docs/calibration.md)
+    cabin_ua_w_per_k: float = 74.0             # calibration: winter loop holding power / (T_set - T_amb)
+    ventilation_w_per_k: float = 0.0           # fresh-air mass flow x cp (W/K); in cabin_ua_w_per_k if fitted
+    solar_load_w: float = 0.0                  # heat into the cabin from the sun (W), optional
+    controller_gain_w_per_k: float = 600.0     # calibration: warm-up time constant C / (UA + K) ~ 210 s
+    ptc_power_max_w: float = 5500.0            # BMW: i3 high-voltage PTC coolant heater, 5.5 kW electrical
+    ptc_efficiency_frac: float = 1.0           # resistive heater: all electrical power becomes heat
+    aircon_power_max_w: float = 3000.0         # estimate: TUM summer trips' A/C channel peaks at 2.9 kW
+    aircon_cop: float = 2.5                    # estimate: electric scroll compressor at moderate ambient
+
+    def __post_init__(self) -> None:
+        _require(isinstance(self.enabled, bool), "CabinParams", "enabled", self.enabled, "true or false")
+        _positive(self, "cabin_heat_capacity_j_per_k", "cabin_ua_w_per_k", "aircon_cop")
+        _fraction(self, "ptc_efficiency_frac")
+        _require(self.ptc_efficiency_frac > 0, "CabinParams", "ptc_efficiency_frac", self.ptc_efficiency_frac,
+                 "> 0")
+        _require(math.isfinite(self.setpoint_c) and -40.0 <= self.setpoint_c <= 40.0, "CabinParams",
+                 "setpoint_c", self.setpoint_c, "within [-40, 40] degC")
+        for name in ("ventilation_w_per_k", "solar_load_w", "controller_gain_w_per_k", "ptc_power_max_w",
+                     "aircon_power_max_w"):
+            value = getattr(self, name)
+            _require(math.isfinite(value) and value >= 0, "CabinParams", name, value, ">= 0")
+
+    @property
+    def conductance_w_per_k(self) -> float:
+        """Total heat conductance cabin -> ambient, UA + ventilation (W/K)."""
+        return self.cabin_ua_w_per_k + self.ventilation_w_per_k
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class ModelConfig:
     """The whole model: one instance of each component's parameters."""
 
@@ -262,9 +303,11 @@ class ModelConfig:
     regen: RegenParams = field(default_factory=RegenParams)
     limiter: LimiterParams = field(default_factory=LimiterParams)
     aux: AuxParams = field(default_factory=AuxParams)
+    cabin: CabinParams = field(default_factory=CabinParams)
 
 
 SECTION_CLASSES: dict[str, type] = {
     "vehicle": VehicleParams, "motor": MotorParams, "battery": BatteryParams, "thermal": ThermalParams,
     "driver": DriverParams, "regen": RegenParams, "limiter": LimiterParams, "aux": AuxParams,
+    "cabin": CabinParams,
 }

@@ -1,0 +1,97 @@
+"""Cabin climate: one lumped cabin (air + interior trim), a PTC heater, an A/C, the stock controller.
+
+Pure njit functions, SI inside (temperatures in degC, powers in W, heat capacity in J/K).
+Sign conventions: heat flows INTO the cabin are positive; electrical powers (heater, A/C) are
+positive, drawn from the battery while driving and from the grid while plugged in (the kernel routes
+them like the other loads).
+
+Plant (one lump, conductance G = UA + ventilation to ambient):
+
+    C dT/dt = eta_h P_heater - COP P_ac + Q_solar - G (T - T_amb)
+
+solved exactly over a step for constant powers: T' = T_eq + (T - T_eq) exp(-G dt / C) with
+T_eq = T_amb + (eta_h P_heater - COP P_ac + Q_solar) / G.
+
+Controller (the i3's behaviour in the TUM winter trips: warm-up at the heater's rated power, then
+1-2 kW holding the set-point): thermal demand = G (T_set - T_amb) - Q_solar + K (T_set - T), i.e. the
+steady-state holding heat plus a proportional term. Positive demand -> heater P = demand / eta_h,
+limited to [0, P_heater_max]; negative demand -> A/C P = -demand / COP, limited to [0, P_ac_max].
+Evaluated at the start-of-step temperature (zero-order hold). Unsaturated, the closed loop approaches
+T_set with the time constant C / (G + K); at T = T_set the step is an exact fixed point.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def climate_demand_w(cabin_temp_c: float, ambient_temp_c: float, setpoint_c: float, conductance_w_per_k: float,
+                     gain_w_per_k: float, solar_load_w: float) -> float:
+    """Thermal power the controller asks for (W, + heating the cabin, - cooling it)."""
+    return (conductance_w_per_k * (setpoint_c - ambient_temp_c) - solar_load_w
+            + gain_w_per_k * (setpoint_c - cabin_temp_c))
+
+
+@njit(cache=True)
+def hvac_electric_w(demand_w: float, heater_max_w: float, heater_eff_frac: float, aircon_max_w: float,
+                    aircon_cop: float):
+    """(heater_w, aircon_w): electrical powers (W, >= 0) that deliver a thermal `demand_w` within the
+    heater's and the A/C's rated electrical powers."""
+    if demand_w > 0.0:
+        return min(demand_w / heater_eff_frac, heater_max_w), 0.0
+    return 0.0, min(-demand_w / aircon_cop, aircon_max_w)
+
+
+@njit(cache=True)
+def cabin_heat_in_w(heater_w: float, aircon_w: float, heater_eff_frac: float, aircon_cop: float,
+                    solar_load_w: float) -> float:
+    """Net heat into the cabin from heater, A/C and sun (W, + warming)."""
+    return heater_eff_frac * heater_w - aircon_cop * aircon_w + solar_load_w
+
+
+@njit(cache=True)
+def cabin_advance_c(cabin_temp_c: float, ambient_temp_c: float, heat_in_w: float, conductance_w_per_k: float,
+                    heat_capacity_j_per_k: float, dt_s: float) -> float:
+    """Cabin temperature after dt_s (degC), exact for constant heat input and ambient over the step."""
+    t_eq = ambient_temp_c + heat_in_w / conductance_w_per_k
+    return t_eq + (cabin_temp_c - t_eq) * math.exp(-conductance_w_per_k * dt_s / heat_capacity_j_per_k)
+
+
+@njit(cache=True)
+def cabin_step(cabin_temp_c: float, ambient_temp_c: float, setpoint_c: float, enabled: bool,
+               heat_capacity_j_per_k: float, conductance_w_per_k: float, gain_w_per_k: float, solar_load_w: float,
+               heater_max_w: float, heater_eff_frac: float, aircon_max_w: float, aircon_cop: float, dt_s: float):
+    """One step of controller + plant. Returns (cabin_temp_end_c, heater_w, aircon_w, heat_loss_w):
+    electrical powers over the step (W) and the mean heat lost to ambient (W, + out of the cabin), so that
+    C (T_end - T) / dt = heat in - heat_loss exactly. Disabled: no HVAC, the cabin drifts passively."""
+    heater_w, aircon_w = 0.0, 0.0
+    if enabled:
+        demand = climate_demand_w(cabin_temp_c, ambient_temp_c, setpoint_c, conductance_w_per_k, gain_w_per_k,
+                                  solar_load_w)
+        heater_w, aircon_w = hvac_electric_w(demand, heater_max_w, heater_eff_frac, aircon_max_w, aircon_cop)
+    heat_in = cabin_heat_in_w(heater_w, aircon_w, heater_eff_frac, aircon_cop, solar_load_w)
+    t_end = cabin_advance_c(cabin_temp_c, ambient_temp_c, heat_in, conductance_w_per_k, heat_capacity_j_per_k,
+                            dt_s)
+    heat_loss_w = heat_in - heat_capacity_j_per_k * (t_end - cabin_temp_c) / dt_s
+    return t_end, heater_w, aircon_w, heat_loss_w
+
+
+@njit(cache=True)
+def run_cabin(initial_cabin_temp_c: float, ambient_temp_c, setpoint_c: float, enabled: bool,
+              heat_capacity_j_per_k: float, conductance_w_per_k: float, gain_w_per_k: float, solar_load_w: float,
+              heater_max_w: float, heater_eff_frac: float, aircon_max_w: float, aircon_cop: float, dt_s: float):
+    """`cabin_step` over an ambient trace (n steps). Returns (cabin_temp_c [n+1], heater_w [n], aircon_w [n])."""
+    n = ambient_temp_c.size
+    temp = np.empty(n + 1)
+    heater = np.empty(n)
+    aircon = np.empty(n)
+    temp[0] = initial_cabin_temp_c
+    for k in range(n):
+        temp[k + 1], heater[k], aircon[k], _ = cabin_step(
+            temp[k], ambient_temp_c[k], setpoint_c, enabled, heat_capacity_j_per_k, conductance_w_per_k,
+            gain_w_per_k, solar_load_w, heater_max_w, heater_eff_frac, aircon_max_w, aircon_cop, dt_s)
+    return temp, heater, aircon
