@@ -38,8 +38,8 @@ def test_summer_calibration_improves_holdout_soc(summer):
 
 
 def _heater_series(rep, trips):
-    """Inferred (the model's cabin_heating effects) and measured heater power over `trips`, W."""
-    inferred = np.concatenate([rep["_model"].aux_profile_w(t, ("cabin_heating",)) for t in trips])
+    """Inferred (the model's own cabin climate controller) and measured heater power over `trips`, W."""
+    inferred = np.concatenate([rep["_model"].cabin_heater_w(t) for t in trips])
     measured = np.concatenate([t.extras["heater_power_measured_w"] for t in trips])
     return inferred, measured
 

@@ -15,7 +15,7 @@ BRAKING_TORQUE_NM = -5.0   # a measured motor torque below this counts as a brak
 
 
 def heater_check(model: CalibratedModel, trips) -> dict | None:
-    """The heater power the model infers (its cabin_heating effects, W) against the measured heater channel
+    """The heater power the model's own cabin climate controller draws (W) against the measured heater channel
     of the trips where that channel was withheld: Pearson correlation of the 1 Hz series and energy ratio
     inferred / measured, pooled over those trips; and the 1 Hz power RMSE of the same model with its HVAC
     effects replaced by the MEASURED HVAC channels (what a perfect attribution would reach). None if no
@@ -23,7 +23,7 @@ def heater_check(model: CalibratedModel, trips) -> dict | None:
     trips = [t for t in trips if t.withheld_value("heater") is not None]
     if not trips:
         return None
-    inferred = np.concatenate([model.aux_profile_w(t, ("cabin_heating",)) for t in trips])
+    inferred = np.concatenate([model.cabin_heater_w(t) for t in trips])
     measured = np.concatenate([t.withheld_value("heater") for t in trips])
     corr = float(np.corrcoef(inferred, measured)[0, 1]) if inferred.std() > 0 and measured.std() > 0 else 0.0
     oracle = CalibratedModel(config=model.config,

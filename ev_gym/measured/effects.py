@@ -1,7 +1,8 @@
 """Library of candidate effects: each a small physical model with one or few parameters.
 
-An effect acts on the model only through config fields (`dataclasses.replace`) or an extra per-sample
-electrical load added to `simulate(aux_power_w=...)`. The first parameter is the effect's magnitude.
+An effect acts on the model only through config fields (`dataclasses.replace`; cabin_heating switches on the
+kernel's cabin climate, [cabin]) or an extra per-sample electrical load added to `simulate(aux_power_w=...)`
+(air_conditioning only). The first parameter is the effect's magnitude.
 Signs: power positive = extra load drawn from the battery.
 """
 
@@ -26,6 +27,7 @@ class Param:
     upper: float
     scale: float         # typical magnitude, used to scale the optimisation
     fixed: bool = False  # held at `null` unless given (shape parameters with a physical default)
+    start: float | None = None  # where the fit starts (default: `null`, or mid-range if null is outside)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -56,35 +58,31 @@ def cabin_start_temp_c(trip) -> float:
     return float(cab[0]) if cab is not None else float(trip.ambient_temp_c[0])
 
 
-def setpoint_c(trip) -> float:
+def setpoint_c(trip, default_c: float = 22.0) -> float:
+    """The trip's cabin set-point (degC, its metadata), else `default_c`."""
     sp = trip.meta.cabin_setpoint_c
-    return float(sp) if sp is not None and np.isfinite(sp) else 22.0
+    return float(sp) if sp is not None and np.isfinite(sp) else default_c
 
 
 def _aux(cfg, trip, v):
-    return cfg, np.full(trip.n_steps, v["power_w"])
+    return _rep(cfg, "aux", power_w=cfg.aux.power_w + float(v["power_w"])), None
 
 
 # HVAC effects describe an UNDECLARED load: each is zero on a trip that declares this measured channel.
 DECLARED_BY = {"cabin_heating": "heater_power_w", "air_conditioning": "aircon_power_w"}
 
-# Rated electrical power of the BMW i3's high-voltage PTC coolant heater (5.5 kW): a heater request above
-# it is delivered at this power. A fixed shape parameter of cabin_heating (`max_power_w`).
+# Rated electrical power of the BMW i3's high-voltage PTC coolant heater (5.5 kW): a fixed shape parameter of
+# cabin_heating (`max_power_w`, folded into `cabin.ptc_power_max_w`).
 HEATER_MAX_POWER_W = 5500.0
 
 
-def cabin_heating_w(trip, ua_w_per_k, warmup_j_per_k, tau_s, max_power_w=HEATER_MAX_POWER_W) -> np.ndarray:
-    """UNDECLARED heater electrical power (W): steady UA*(T_set - T_amb)+ plus a warm-up term
-    C*(T_set - T_cabin0)+/tau * exp(-t/tau) that brings the cabin from its start temperature, limited to
-    the heater's `max_power_w`. Zero on a trip that declares its measured heater channel: that load is
-    already fed to the model."""
-    if getattr(trip, DECLARED_BY["cabin_heating"]) is not None:
-        return np.zeros(trip.n_steps)
-    t = trip.time_s - trip.time_s[0]
-    t_set = setpoint_c(trip)
-    steady = ua_w_per_k * np.maximum(t_set - trip.ambient_temp_c, 0.0)
-    warm = warmup_j_per_k * max(t_set - cabin_start_temp_c(trip), 0.0) / tau_s * np.exp(-t / tau_s)
-    return np.minimum(steady + warm, max_power_w)
+def trip_climate(cfg: ModelConfig, trip) -> ModelConfig:
+    """The config a trip is replayed with: the kernel's cabin climate at the trip's own set-point, and OFF
+    on a trip that declares a measured heater or A/C channel (that load is fed to the model instead)."""
+    if not cfg.cabin.enabled:
+        return cfg
+    declared = any(getattr(trip, ch) is not None for ch in DECLARED_BY.values())
+    return _rep(cfg, "cabin", enabled=not declared, setpoint_c=setpoint_c(trip, cfg.cabin.setpoint_c))
 
 
 def aircon_w(trip, power_w, pulldown_w_per_k, tau_s) -> np.ndarray:
@@ -100,8 +98,13 @@ def aircon_w(trip, power_w, pulldown_w_per_k, tau_s) -> np.ndarray:
 
 
 def _heating(cfg, trip, v):
-    return cfg, cabin_heating_w(trip, v["ua_w_per_k"], v["warmup_j_per_k"], v["tau_s"],
-                                v.get("max_power_w", HEATER_MAX_POWER_W))
+    """The kernel's cabin climate (ev_gym/model/cabin.py) switched on with these parameters; UA 0 = off."""
+    if v["ua_w_per_k"] <= 0.0:
+        return _rep(cfg, "cabin", enabled=False), None
+    return _rep(cfg, "cabin", enabled=True, cabin_ua_w_per_k=float(v["ua_w_per_k"]),
+                cabin_heat_capacity_j_per_k=float(v["heat_capacity_j_per_k"]),
+                controller_gain_w_per_k=float(v["gain_w_per_k"]),
+                ptc_power_max_w=float(v.get("max_power_w", HEATER_MAX_POWER_W))), None
 
 
 def _aircon(cfg, trip, v):
@@ -146,17 +149,17 @@ def _drivetrain(cfg, trip, v):
 
 
 LIBRARY: tuple[Effect, ...] = (
-    Effect(name="auxiliary_load", kind="aux", apply=_aux,
-           params=(Param(name="power_w", null=0.0, lower=0.0, upper=5000.0, scale=300.0),),
+    Effect(name="auxiliary_load", kind="config", apply=_aux,
+           params=(Param(name="power_w", null=0.0, lower=0.0, upper=5000.0, scale=300.0, start=300.0),),
            signature="constant offset in battery power, at standstill too"),
-    Effect(name="cabin_heating", kind="aux", apply=_heating,
-           params=(Param(name="ua_w_per_k", null=0.0, lower=0.0, upper=400.0, scale=50.0),
-                   Param(name="warmup_j_per_k", null=0.0, lower=0.0, upper=2e6, scale=1e5),
-                   Param(name="tau_s", null=300.0, lower=60.0, upper=3000.0, scale=300.0),
+    Effect(name="cabin_heating", kind="config", apply=_heating,
+           params=(Param(name="ua_w_per_k", null=0.0, lower=0.0, upper=400.0, scale=50.0, start=74.0),
+                   Param(name="heat_capacity_j_per_k", null=1.4e5, lower=1e4, upper=2e6, scale=1e5),
+                   Param(name="gain_w_per_k", null=600.0, lower=10.0, upper=5000.0, scale=300.0),
                    Param(name="max_power_w", null=HEATER_MAX_POWER_W, lower=1000.0, upper=20000.0, scale=1000.0,
                          fixed=True)),
-           signature="offset growing with (set-point - ambient), plus a decaying warm-up from a cold cabin "
-                     "(limited to the heater's rated power)"),
+           signature="offset growing with (set-point - ambient), plus a warm-up at the heater's rated power "
+                     "from a cold cabin (the kernel's cabin climate and stock controller)"),
     Effect(name="air_conditioning", kind="aux", apply=_aircon,
            params=(Param(name="power_w", null=0.0, lower=0.0, upper=4000.0, scale=300.0),
                    Param(name="pulldown_w_per_k", null=0.0, lower=0.0, upper=1000.0, scale=50.0),

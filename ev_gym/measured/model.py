@@ -1,5 +1,5 @@
-"""`CalibratedModel`: a ModelConfig plus the load-profile effects (cabin heating, A/C) that have no
-config field. JSON: {"model": <config dict, loadable by ev_gym.config.load_config>, "aux_effects": [...]}."""
+"""`CalibratedModel`: a ModelConfig plus the load-profile effects (A/C) that have no config field.
+JSON: {"model": <config dict, loadable by ev_gym.config.load_config>, "aux_effects": [...]}."""
 
 from __future__ import annotations
 
@@ -31,14 +31,22 @@ class CalibratedModel:
                                aux_effects=(*self.aux_effects, (name, tuple(values.items()))))
 
     def aux_profile_w(self, trip, names=None) -> np.ndarray:
-        """Sum of the aux effects' loads on this trip (W, per sample); only effects in `names` if given
-        (e.g. ("cabin_heating",): the heater power the model infers)."""
+        """Sum of the aux effects' loads on this trip (W, per sample); only effects in `names` if given."""
         total = np.zeros(trip.n_steps)
         for name, values in self.aux_effects:
             if names is None or name in names:
                 _, load = fx.get(name).apply(self.config, trip, dict(values))
                 total += load
         return total
+
+    def cabin_heater_w(self, trip) -> np.ndarray:
+        """Cabin heater electrical power the model's own climate controller draws on this trip (W, per
+        sample; the last sample repeats the last step). Zeros where the cabin climate is off (disabled, or
+        the trip declares its measured heater/A/C)."""
+        from ev_gym.measured.replay import replay
+
+        heater = replay(trip, self, channels=("power_cabin_heater_w",)).pred["power_cabin_heater_w"]
+        return np.concatenate((heater, heater[-1:]))
 
     def to_dict(self) -> dict:
         return {"model": config_to_dict(self.config),

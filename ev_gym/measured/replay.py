@@ -2,7 +2,10 @@
 
 The model follows the measured speed and grade at the measured (mean) ambient temperature, initial SOC
 and initial battery temperature. Declared measured HVAC channels (heater, A/C; W electrical) are fed
-as `aux_power_w`; withheld ones are not. Predictions are per step k -> k+1; the matching measured
+as `aux_power_w`; withheld ones are not. With the config's cabin climate on ([cabin] enabled) and no
+HVAC channel declared, the model's own controller heats and cools the cabin (from the trip's first
+cabin-sensor reading, at the trip's set-point): the measured heater/A/C never enter.
+Predictions are per step k -> k+1; the matching measured
 value is the mean of samples k and k+1 (power, current, voltage) or sample k+1 (SOC, temperature).
 """
 
@@ -12,11 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ev_gym.measured.effects import cabin_start_temp_c, trip_climate
 from ev_gym.measured.model import CalibratedModel
+from ev_gym.model.cabin import run_cabin
 from ev_gym.model.layout import OUT
 from ev_gym.simulate import simulate
 
 CHANNELS = ("battery_power_w", "battery_current_a", "battery_voltage_v", "soc", "battery_temp_c")
+CABIN_CHANNELS = ("cabin_temp_c", "power_cabin_heater_w", "power_aircon_w")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -50,23 +56,38 @@ def measured_steps(trip) -> dict:
         return None if x is None else 0.5 * (x[:-1] + x[1:])
     return {"battery_power_w": mid(trip.battery_power_w), "battery_current_a": mid(trip.battery_current_a),
             "battery_voltage_v": mid(trip.battery_voltage_v), "soc": trip.soc[1:],
-            "battery_temp_c": None if trip.battery_temp_c is None else trip.battery_temp_c[1:]}
+            "battery_temp_c": None if trip.battery_temp_c is None else trip.battery_temp_c[1:],
+            "cabin_temp_c": None if "cabin_temp_c" not in trip.extras else trip.extras["cabin_temp_c"][1:]}
 
 
 def replay(trip, model: CalibratedModel, *, config=None, extra_aux_w=None, cycle=None,
            meas: dict | None = None, channels: tuple[str, ...] = CHANNELS) -> Replay:
     """Simulate `trip` with `model` (or `config` overriding model.config), adding `extra_aux_w` (W).
     `channels`: the simulator outputs (`ev_gym.model.layout.OUT` names) kept in `pred`."""
-    cfg = model.config if config is None else config
+    cfg = trip_climate(model.config if config is None else config, trip)
     aux = declared_hvac_w(trip) + model.aux_profile_w(trip)
     if extra_aux_w is not None:
         aux = aux + extra_aux_w
     aux = np.maximum(aux, 0.0)
     t_batt = None if trip.battery_temp_c is None else float(trip.battery_temp_c[0])
+    ambient_c = float(np.mean(trip.ambient_temp_c))
+    cabin = _cabin_ahead(cfg, trip, ambient_c)
+    aux = aux + np.concatenate((cabin["power_cabin_heater_w"] + cabin["power_aircon_w"], [0.0]))
     res = simulate(cycle if cycle is not None else trip.to_cycle(), cfg,
-                   ambient_temp_c=float(np.mean(trip.ambient_temp_c)), initial_soc=float(trip.soc[0]),
+                   ambient_temp_c=ambient_c, initial_soc=float(trip.soc[0]),
                    initial_battery_temp_c=t_batt, aux_power_w=aux, trace=False, out_of_range="clamp")
     mat = res.matrix
-    pred = {ch: mat[:, OUT[ch]] for ch in channels}
+    pred = {ch: cabin[ch] if ch in cabin else mat[:, OUT[ch]] for ch in channels}
     return Replay(trip_name=trip.name, time_s=res.time_s - trip.time_s[0], pred=pred,
                   meas=meas if meas is not None else measured_steps(trip), aux_input_w=aux)
+
+
+def _cabin_ahead(cfg, trip, ambient_c: float) -> dict:
+    """Interim (until the cabin is a kernel stage): the cabin stage's functions run ahead of the kernel, per
+    step. The cabin does not depend on the powertrain, so its heater/A/C load fed as aux is the same load."""
+    c = cfg.cabin
+    temp, heater, aircon = run_cabin(cabin_start_temp_c(trip), np.full(trip.n_steps - 1, ambient_c), c.setpoint_c,
+                                     c.enabled, c.cabin_heat_capacity_j_per_k, c.conductance_w_per_k,
+                                     c.controller_gain_w_per_k, c.solar_load_w, c.ptc_power_max_w,
+                                     c.ptc_efficiency_frac, c.aircon_power_max_w, c.aircon_cop, trip.dt_s)
+    return {"cabin_temp_c": temp[1:], "power_cabin_heater_w": heater, "power_aircon_w": aircon}

@@ -30,13 +30,13 @@ def _plots(rep, plots_dir: Path) -> list[str]:
     plt.close(fig)
     out.append(str(p))
     model = rep["_model"]
-    if any(n == "cabin_heating" for n, _ in model.aux_effects):
+    if model.config.cabin.enabled:
         trips = [t for t in rep["_trips"] if "heater" in t.withheld]
         if trips:
             fig, ax = plt.subplots(figsize=(9, 3.5))
             off = 0.0
             for t in trips[:6]:
-                inferred = model.aux_profile_w(t, ("cabin_heating",))
+                inferred = model.cabin_heater_w(t)
                 meas = t.withheld_value("heater")
                 tt = (t.time_s + off) / 60
                 ax.plot(tt, inferred / 1000, "C0", lw=1)
@@ -44,7 +44,7 @@ def _plots(rep, plots_dir: Path) -> list[str]:
                     ax.plot(tt, meas / 1000, "C1", lw=0.6)
                 off += t.duration_s
             ax.set(xlabel="time over concatenated trips (min)", ylabel="heater power (kW)",
-                   title="cabin_heating inferred (blue) vs measured heater channel (orange)")
+                   title="model's climate controller (blue) vs measured heater channel (orange)")
             fig.tight_layout()
             p = plots_dir / "loop_heater.png"
             fig.savefig(p, dpi=110)

@@ -153,6 +153,8 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
             start = p.null if p.lower <= p.null <= p.upper else p.lower + 0.5 * (p.upper - p.lower)
             if fx.get(n).kind == "aux" and p is fx.get(n).magnitude:
                 start = p.scale
+            if p.start is not None:
+                start = p.start
         x0.append(start / p.scale)
     lo = [p.lower / p.scale for _, p in free]
     hi = [p.upper / p.scale for _, p in free]

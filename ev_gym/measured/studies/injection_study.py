@@ -36,7 +36,7 @@ CASES = (
     (QUIET, "battery_resistance", {"scale": 1.5}),
     (QUIET, "battery_capacity", {"scale": 0.8}),
     (QUIET, "drivetrain_efficiency", {"delta_eff_frac": -0.03}),
-    ((QUIET, "heater"), "cabin_heating", {"ua_w_per_k": 120.0, "warmup_j_per_k": 2e5, "tau_s": 300.0}),
+    ((QUIET, "heater"), "cabin_heating", {"ua_w_per_k": 120.0, "heat_capacity_j_per_k": 2e5, "gain_w_per_k": 600.0}),
     (QUIET, "regen_limit", {"charge_power_max_w": 10000.0}),
     (QUIET, "regen_torque_limit", {"regen_torque_max_nm": 50.0}),
     (("TripA27", "aircon"), "air_conditioning", {"power_w": 500.0, "pulldown_w_per_k": 100.0}),
