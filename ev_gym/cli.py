@@ -13,6 +13,7 @@ COMMANDS = {
     "fit-cell": ("fit_cell", "fit battery cell tables from measured cell tests"),
     "replay": ("replay", "replay a measured trip through the model"),
     "loop": ("loop", "calibrate on measured trips: residual -> named effects -> fit -> before/after"),
+    "validate": ("validate", "fidelity on the held-out measured trips, the model's own cabin climate driving HVAC"),
     "mass-check": ("mass_check", "extra_mass fitted per trip: trips with a declared extra load vs without"),
     "benchmark": ("benchmark", "baseline vs learned policies across cycles and temperatures"),
 }
@@ -33,6 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     from ev_gym.errors import EvGymError
 
     args = build_parser().parse_args(argv)
+    args._argv = list(sys.argv[2:] if argv is None else argv[1:])   # the sub-command's own arguments
     try:
         return int(args._run(args) or 0)
     except EvGymError as err:

@@ -1,8 +1,9 @@
 """Configuration files (TOML) mapped 1:1 onto the parameter dataclasses.
 
 A file has a top-level `name` and one table per section of `ModelConfig` ([vehicle], [motor], ...).
-Every key of every section must be present; an unknown or missing key is a `ConfigError` naming the
-file, section and key. Shipped configs live in the top-level `configs/` directory.
+An optional `[provenance]` table (written by `ev-gym loop --write-config`) records how the numbers were
+obtained; the loader ignores it. Every key of every section must be present; an unknown or missing key is
+a `ConfigError` naming the file, section and key. Shipped configs live in the top-level `configs/` directory.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ def _resolve(name_or_path: str | Path) -> Path:
 
 def config_from_dict(data: dict, *, origin: str = "<dict>") -> ModelConfig:
     """Build a `ModelConfig` from nested dicts with exactly the dataclasses' keys."""
-    allowed = {"name", *SECTION_CLASSES}
+    allowed = {"name", "provenance", *SECTION_CLASSES}
     for key in data:
         if key not in allowed:
             raise ConfigError(f"{origin}: unknown top-level key {key!r}; allowed: {sorted(allowed)}")

@@ -1,4 +1,5 @@
-"""`ev-gym loop TRIP [TRIP ...] [--holdout TRIP ...] [--withhold heater,aircon] --report report.json`."""
+"""`ev-gym loop TRIP [TRIP ...] [--holdout TRIP ...] [--withhold heater,aircon] --report report.json
+[--write-config model.toml]`."""
 
 from __future__ import annotations
 
@@ -14,6 +15,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--config", default=None, help="base config name/TOML or calibrated JSON")
     parser.add_argument("--report", required=True, help="JSON report path (a .md is written beside it)")
     parser.add_argument("--plots", default=None, help="directory for PNG plots")
+    parser.add_argument("--exclude", default="",
+                        help="comma list of library effects that are not candidates (e.g. auxiliary_load: keep the "
+                             "base's value)")
+    parser.add_argument("--write-config", default=None, metavar="FILE.toml",
+                        help="write the calibrated model as a complete config (effects folded in, provenance)")
     parser.add_argument("--quiet", action="store_true")
 
 
@@ -29,9 +35,12 @@ def run(args) -> int:
         fit_trips = [load_trip(t, withhold=withhold) for t in args.trips]
         hold = [load_trip(t, withhold=withhold) for t in args.holdout]
         base = load_model(args.config)
+        from ev_gym.measured import effects as fx
         from ev_gym.measured.loop import run_loop
 
-        rep = run_loop(fit_trips, hold, base=base, progress=progress)
+        excluded = [fx.get(n).name for n in args.exclude.split(",") if n]
+        candidates = [e.name for e in fx.LIBRARY if e.name not in excluded]
+        rep = run_loop(fit_trips, hold, base=base, candidates=candidates, progress=progress)
     except EvGymError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -47,4 +56,15 @@ def run(args) -> int:
                       f"power_rmse {m['power_rmse_w']:.0f} W soc_mae {m['soc_mae_pct']:.2f} %")
     print("effects:", [e["name"] for e in rep["effects"]] or "none",
           "| unexplained structure:", rep["unexplained"]["structured"])
+    if args.write_config:
+        from ev_gym.measured.write_config import base_stages, stage_record, write_config
+
+        command = "ev-gym loop " + " ".join(getattr(args, "_argv", None) or sys.argv[2:])
+        stage = stage_record(rep, command=command, trip_args=args.trips, holdout_args=args.holdout)
+        try:
+            path = write_config(args.write_config, rep["_model"], [*base_stages(args.config), stage])
+        except EvGymError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        print(f"config: {path}")
     return 0

@@ -200,5 +200,7 @@ BY_NAME = {e.name: e for e in LIBRARY}
 
 def get(name: str) -> Effect:
     if name not in BY_NAME:
-        raise KeyError(f"unknown effect {name!r}; library: {list(BY_NAME)}")
+        from ev_gym.errors import ConfigError
+
+        raise ConfigError(f"unknown effect {name!r}; library: {list(BY_NAME)}")
     return BY_NAME[name]

@@ -108,7 +108,7 @@ def config_toml(model, stages: list[dict], *, name: str) -> str:
         head.append(f"#     effects: {', '.join(st['effects']) or 'none'}; held-out after: "
                     + ", ".join(f"{k} {v:.4g}" for k, v in after.items()))
     lines = [*head, "", to_toml(cfg).rstrip(), ""]
-    for i, st in enumerate(stages):
+    for st in stages:
         lines.append("[[provenance.stages]]")
         lines += [f"{k} = {_value(v)}" for k, v in st.items() if not isinstance(v, dict)]
         lines.append("")

@@ -1,0 +1,25 @@
+"""`ev-gym validate [--config NAME|FILE] [--trips TRIP ...]`: fidelity of a model on the held-out measured trips.
+
+Each trip is replayed with its heater and A/C channels withheld (the model's own cabin climate controller
+draws the HVAC load); one row per trip: trip-energy error, SOC MAE, battery temperature RMSE, pack voltage
+RMSE, cabin temperature RMSE, heater correlation and energy ratio (ev_gym/measured/fidelity.py).
+"""
+
+from __future__ import annotations
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--config", default=None, help="config name/TOML or calibrated JSON (default config if absent)")
+    parser.add_argument("--trips", nargs="*", default=None,
+                        help="trip files or shipped names (default: the held-out summer and winter trips)")
+
+
+def run(args) -> int:
+    from ev_gym.measured.fidelity import HOLDOUT, fidelity_table, format_table
+    from ev_gym.measured.model import load_model
+
+    model = load_model(args.config)
+    rows = fidelity_table(model, args.trips or HOLDOUT)
+    print(f"model: {model.config.name}")
+    print(format_table(rows))
+    return 0
