@@ -17,7 +17,7 @@ from ev_gym.errors import ConfigError
 from ev_gym.model.params import SECTION_CLASSES, ModelConfig
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
-DEFAULT_CONFIG = "i3_stock"
+DEFAULT_CONFIG = "i3_tum"   # the i3 as calibrated on the TUM trips; i3_stock / study_96s2p: the study
 
 
 def available() -> list[str]:
