@@ -1,5 +1,6 @@
 """The study's results beside this model's: Wh/km per cycle and temperature, the real-world cycle's energy,
-losses, mean R_int and final SOC, for the study's 96s2p pack and the stock 96s1p pack; and study-style figures.
+losses, mean R_int and final SOC, for the study's 96s2p pack and the stock 96s1p pack, and for the validated
+i3 (`i3_tum`, cabin heated: the study's main omission); and study-style figures.
 
 The study's Oxford cycle is not public; `munich_urban` (a measured Munich trip, see cycles/PROVENANCE.md)
 stands in for it, so that column compares like with like only in kind (urban, ~36 km/h mean).
@@ -70,6 +71,9 @@ def tables(results: dict, label: str) -> str:
                                                                            round(100 * s["final_soc"], 1)))],
         ["peak battery power (kW)", *(x for s in rw for x in ("", round(s["max_battery_power_kw"], 1)))],
     ]
+    if any(s["energy_breakdown_kwh"].get("cabin_hvac", 0.0) > 0 for s in rw):
+        detail.append(["cabin heater + A/C (kWh, the study: none)",
+                       *(x for s in rw for x in (0, round(s["energy_breakdown_kwh"]["cabin_hvac"], 3)))])
     out += [f"### {label}: real-world cycle (study: Oxford, 23.2 km; model: munich_urban, "
             f"{rw[0]['distance_km']:.1f} km)", "", markdown_table(["quantity"] + header[1:], detail), ""]
     return "\n".join(out)
@@ -101,7 +105,10 @@ def run(args: argparse.Namespace) -> int:
     summaries = {}
     scaled, factor = study_resistance_config()
     grid = (("study_96s2p", "study pack 96s2p", "study_96s2p"), ("i3_stock", "stock pack 96s1p", "i3_stock"),
-            (scaled, f"diagnostic: study pack with R x {factor:.2f} (25 degC mean R_int = study's)", scaled.name))
+            (scaled, f"diagnostic: study pack with R x {factor:.2f} (25 degC mean R_int = study's)", scaled.name),
+            ("i3_tum", "validated i3 (configs/i3_tum.toml: calibrated on the TUM trips, cabin held at 22 degC by "
+                       "its own climate controller from a cabin soaked at ambient; what the study left out)",
+             "i3_tum"))
     for config, label, config_name in grid:
         results = run_grid(config)
         text.append(tables(results, label))
