@@ -26,7 +26,7 @@ def test_unknown_config_key_is_named(tmp_path):
 
 
 def test_missing_config_key_is_named(tmp_path):
-    text = to_toml(load_config()).replace("drag_coeff = 0.29\n", "")
+    text = to_toml(load_config("i3_stock")).replace("drag_coeff = 0.29\n", "")
     path = tmp_path / "broken.toml"
     path.write_text(text)
     with pytest.raises(ConfigError, match=r"broken\.toml.*missing key vehicle\.drag_coeff"):

@@ -14,7 +14,7 @@ from ev_gym.measured.model import load_model
 
 
 def test_regen_torque_limit_only_lowers_the_envelope():
-    base = load_model().config
+    base = load_model("i3_stock").config   # the study's 250 Nm envelope (i3_tum has the fitted 83 Nm)
     assert base.motor.regen_torque_max_nm == 250.0
     cfg, load = fx.get("regen_torque_limit").apply(base, None, {"regen_torque_max_nm": 80.0})
     assert cfg.motor.regen_torque_max_nm == 80.0 and load is None

@@ -52,7 +52,7 @@ def _run(env, action, seed=0):
 def test_stock_actions_give_simulate_battery_energy(cycle, temp):
     """regen 1, heater 0 through the env == ev_gym.simulate: the env drives the same kernel."""
     env = gym.make("EVColdCycle-v0", task="both", cycle=cycle, ambient_temp_c=temp, initial_soc=0.8,
-                   preconditioning_s=0.0, thermal_mode="isothermal")
+                   preconditioning_s=0.0, thermal_mode="lumped")   # the default config's (i3_tum) mode
     _, _, info = _run(env, lambda obs: np.array([1.0, -1.0], dtype=np.float32))
     m = info["episode_metrics"]
     ref = simulate(cycle, ambient_temp_c=temp, initial_soc=0.8, trace=False).summary
@@ -135,7 +135,9 @@ def test_same_seed_same_trajectory_and_randomness_from_np_random():
 
 
 def test_preconditioning_window_uses_grid_then_battery():
-    env = gym.make("EVColdCycle-v0", task="preheat", cycle="udds", ambient_temp_c=-20.0, preconditioning_s=600.0)
+    # i3_stock: no auxiliary load or cabin climate, so the grid supplies the battery heater alone
+    env = gym.make("EVColdCycle-v0", task="preheat", cycle="udds", ambient_temp_c=-20.0, preconditioning_s=600.0,
+                   config="i3_stock")
     obs, _ = env.reset(seed=0)
     assert decode_observation(obs)["plugged"] == 1.0
     for _ in range(600):
@@ -151,7 +153,8 @@ def test_preconditioning_window_uses_grid_then_battery():
 
 def test_preheat_reduces_resistance_and_missed_points_at_minus_20():
     def metrics(heater):
-        env = gym.make("EVColdCycle-v0", task="preheat", cycle="us06", ambient_temp_c=-20.0, preconditioning_s=3600.)
+        env = gym.make("EVColdCycle-v0", task="preheat", cycle="us06", ambient_temp_c=-20.0, preconditioning_s=3600.,
+                       config="i3_stock")   # no aux or cabin load on the grid: grid energy = battery heater
         env.reset(seed=0)
         while True:
             obs, _, te, tr, info = env.step(np.array([heater], dtype=np.float32))

@@ -22,7 +22,7 @@ def summer():
     # the documented summer calibration (docs/calibration.md): 5 fit, 5 holdout, TripA22 kept out
     fit = [load_trip(n) for n in ("TripA02", "TripA04", "TripA09", "TripA15", "TripA16")]
     hold = [load_trip(n) for n in ("TripA17", "TripA24", "TripA27", "TripA29", "TripA31")]
-    return run_loop(fit, hold, base=load_model(), progress=lambda s: None)
+    return run_loop(fit, hold, base=load_model("i3_stock"), progress=lambda s: None)
 
 
 def test_summer_calibration_improves_holdout(summer):
@@ -57,7 +57,9 @@ def test_winter_heater_withheld_is_named_cabin_heating(winter):
 @pytest.fixture(scope="module")
 def winter(summer):
     trips = [load_trip(n, withhold=["heater", "aircon"]) for n in WINTER]
-    rep = run_loop(trips[:8], trips[8:], base=summer["_model"], progress=lambda s: None)
+    # the documented winter stage (docs/calibration.md section 2): auxiliary_load kept at the summer base's value
+    candidates = [e.name for e in fx.LIBRARY if e.name != "auxiliary_load"]
+    rep = run_loop(trips[:8], trips[8:], base=summer["_model"], candidates=candidates, progress=lambda s: None)
     return rep, trips
 
 

@@ -28,14 +28,15 @@ def _episode(env, policy, seed=0):
 @pytest.mark.parametrize("task", ["regen_blend", "both"])
 def test_stock_policy_matches_simulate(task):
     env = gym.make("EVColdCycle-v0", task=task, cycle="wltc3b", ambient_temp_c=-10.0, preconditioning_s=0.0,
-                   thermal_mode="isothermal")
+                   thermal_mode="lumped")   # the default config's (i3_tum) mode
     metrics, _ = _episode(env, StockPolicy(task))
     ref = simulate("wltc3b", ambient_temp_c=-10.0, initial_soc=0.9, trace=False).summary
     assert metrics["battery_energy_wh"] == pytest.approx(ref["battery_energy_kwh"] * 1000.0, rel=1e-12)
 
 
 def test_thermostat_holds_band_in_plugged_window_and_saves_battery_heat():
-    kwargs = dict(task="preheat", cycle="us06", ambient_temp_c=-20.0, preconditioning_s=3600.0)
+    kwargs = dict(task="preheat", cycle="us06", ambient_temp_c=-20.0, preconditioning_s=3600.0,
+                  config="i3_stock")   # no aux or cabin load on the grid: grid energy = battery heater
     thermo = ThermostatPolicy("preheat", on_below_c=0.0, off_above_c=5.0, plugged_only=True)
     m_thermo, temps = _episode(gym.make("EVColdCycle-v0", **kwargs), thermo)
     m_stock, _ = _episode(gym.make("EVColdCycle-v0", **kwargs), StockPolicy("preheat"))

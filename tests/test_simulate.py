@@ -17,7 +17,7 @@ STOCK = load_config("i3_stock")
 @pytest.mark.parametrize("name", cycles.available())
 @pytest.mark.parametrize("temp_c", [25.0, -20.0])
 def test_energy_is_conserved_on_every_shipped_cycle(name, temp_c):
-    r = simulate(name, ambient_temp_c=temp_c, initial_soc=0.95, aux_power_w=300.0)
+    r = simulate(name, STOCK, ambient_temp_c=temp_c, initial_soc=0.95, aux_power_w=300.0)   # hand checks: STOCK
     s, tr = r.summary, r.trace
     dt = float(np.median(np.diff(r.time_s)))
     terms = sum(s["energy_breakdown_kwh"].values())
@@ -106,7 +106,11 @@ def test_vehicle_stopped_means_no_motor_torque():
     stopped = was_stopped & (tr["target_speed_mps"] == 0)
     assert stopped.sum() > 100
     assert (tr.loc[stopped, "motor_torque_nm"] == 0).all()
-    assert (tr.loc[stopped, "battery_current_a"] == 0).all()
+    # at rest the battery supplies the electrical loads only (i3_tum: 589 W auxiliary + the cabin climate)
+    loads = (tr["power_aux_w"] + tr["power_heater_w"] + tr.get("power_cabin_heater_w", 0.0)
+             + tr.get("power_aircon_w", 0.0))
+    assert np.allclose(tr.loc[stopped, "battery_power_w"], loads[stopped], rtol=1e-12, atol=1e-9)
+    assert (tr.loc[stopped, "power_motor_elec_w"] == 0).all()
 
 
 def test_regen_fraction_moves_braking_to_friction():
@@ -131,7 +135,7 @@ def test_lumped_thermal_heater_raises_temperature_as_computed():
 
 
 def test_lumped_pack_warms_by_self_heating_and_isothermal_stays_at_ambient():
-    iso = simulate("us06", ambient_temp_c=-20.0, initial_soc=0.9).summary
+    iso = simulate("us06", STOCK, ambient_temp_c=-20.0, initial_soc=0.9).summary
     cfg = dataclasses.replace(STOCK, thermal=dataclasses.replace(STOCK.thermal, mode="lumped"))
     lumped = simulate("us06", cfg, ambient_temp_c=-20.0, initial_soc=0.9).summary
     assert iso["final_battery_temp_c"] == -20.0
@@ -152,6 +156,6 @@ def test_grade_costs_potential_energy():
     v = np.full(n, 15.0)
     grade = np.full(n, np.arctan(0.04))
     hill = Cycle(name="hill", time_s=np.arange(n, dtype=float), speed_mps=v, grade_rad=grade, source="test")
-    s = simulate(hill, ambient_temp_c=25.0, initial_soc=0.8).summary
+    s = simulate(hill, STOCK, ambient_temp_c=25.0, initial_soc=0.8).summary   # 1443 kg: STOCK
     expected_kwh = 1443 * GRAVITY_MPS2 * np.sin(grade[0]) * 15.0 * 300 / 3.6e6
     assert s["energy_breakdown_kwh"]["grade"] == pytest.approx(expected_kwh, rel=1e-6)
