@@ -13,7 +13,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--temp", type=float, default=25.0, help="ambient temperature, degC (default 25)")
     parser.add_argument("--soc", type=float, default=0.9, help="initial SOC, 0..1 (default 0.9)")
     parser.add_argument("--battery-temp", type=float, default=None, help="initial battery temperature, degC")
-    parser.add_argument("--config", default=None, help="config name (configs/) or TOML path (default i3_stock)")
+    parser.add_argument("--config", default=None, help="config name (configs/) or TOML path (default i3_tum)")
     parser.add_argument("--aux-w", type=float, default=0.0, help="extra constant electrical load, W")
     parser.add_argument("--out-of-range", choices=("raise", "clamp"), default="raise")
     parser.add_argument("--out", default=None, help="write the per-step trace to this CSV")

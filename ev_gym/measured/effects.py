@@ -77,12 +77,18 @@ HEATER_MAX_POWER_W = 5500.0
 
 
 def trip_climate(cfg: ModelConfig, trip) -> ModelConfig:
-    """The config a trip is replayed with: the kernel's cabin climate at the trip's own set-point, and OFF
-    on a trip that declares a measured heater or A/C channel (that load is fed to the model instead)."""
+    """The config a trip is replayed with: the kernel's cabin climate at the trip's own set-point, its heater
+    off on a trip that declares the measured heater channel and its A/C off on one that declares the A/C
+    channel (those loads are fed to the model instead); the climate off when both are declared."""
     if not cfg.cabin.enabled:
         return cfg
-    declared = any(getattr(trip, ch) is not None for ch in DECLARED_BY.values())
-    return _rep(cfg, "cabin", enabled=not declared, setpoint_c=setpoint_c(trip, cfg.cabin.setpoint_c))
+    heater, aircon = (getattr(trip, DECLARED_BY[n]) is not None for n in ("cabin_heating", "air_conditioning"))
+    if heater and aircon:
+        return _rep(cfg, "cabin", enabled=False)
+    changes = {"ptc_power_max_w": 0.0} if heater else {}
+    if aircon:
+        changes["aircon_power_max_w"] = 0.0
+    return _rep(cfg, "cabin", setpoint_c=setpoint_c(trip, cfg.cabin.setpoint_c), **changes)
 
 
 def aircon_w(trip, power_w, pulldown_w_per_k, tau_s) -> np.ndarray:

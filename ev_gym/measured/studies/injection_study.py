@@ -66,7 +66,7 @@ def summer_model():
     """The documented summer calibration (docs/calibration.md section 1)."""
     fit = [load_trip(n) for n in SUMMER_FIT]
     hold = [load_trip(n) for n in SUMMER_HOLDOUT]
-    return run_loop(fit, hold, base=load_model(), progress=lambda s: None)["_model"]
+    return run_loop(fit, hold, base=load_model("i3_stock"), progress=lambda s: None)["_model"]
 
 
 def loop_base(key, start):
