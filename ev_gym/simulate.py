@@ -70,17 +70,20 @@ def _check_range(name: str, value: float, lo: float, hi: float, table: str, poli
 
 
 def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, ambient_temp_c: float,
-             initial_soc: float, initial_battery_temp_c: float | None = None, aux_power_w=0.0,
+             initial_soc: float, initial_battery_temp_c: float | None = None,
+             initial_cabin_temp_c: float | None = None, aux_power_w=0.0,
              heater_power_w=0.0, regen_frac=1.0, pressure_pa: float = STANDARD_PRESSURE_PA,
              wind_speed_mps: float = 0.0, trace: bool = True, out_of_range: str = "raise") -> SimResult:
     """Drive `cycle` through the kernel with the stock driver and summarise it as the study does.
 
     Args:
         cycle: a `Cycle` or the name of a shipped cycle (`ev_gym.cycles.available()`).
-        config: a `ModelConfig`, a config name or path (default "i3_stock").
+        config: a `ModelConfig`, a config name or path (default "i3_tum").
         ambient_temp_c: ambient temperature (degC), within the battery tables.
         initial_soc: state of charge at the start (0..1).
         initial_battery_temp_c: battery temperature at the start (degC; default: soaked at ambient).
+        initial_cabin_temp_c: cabin temperature at the start (degC; default: soaked at ambient); the config's
+            [cabin] climate controller holds its set-point from there (if enabled).
         aux_power_w: electrical load beyond config.aux (W), scalar or per step/sample (e.g. cabin heater).
         heater_power_w: battery heater power from the battery (W), scalar or per step/sample.
         regen_frac: share (0..1) of the available regen used (1 = stock); scalar or per step/sample.
@@ -101,7 +104,9 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
         raise ConfigError(f"out_of_range = {out_of_range!r}: allowed {OUT_OF_RANGE_POLICIES}")
     cyc = load(cycle) if isinstance(cycle, str) else cycle
     cfg = load_config(config)
-    for name, value in (("ambient_temp_c", ambient_temp_c), ("initial_soc", initial_soc)):
+    cabin_temp_c = ambient_temp_c if initial_cabin_temp_c is None else initial_cabin_temp_c
+    for name, value in (("ambient_temp_c", ambient_temp_c), ("initial_soc", initial_soc),
+                        ("initial_cabin_temp_c", cabin_temp_c)):
         if not np.isfinite(value):
             raise ConfigError(f"{name} = {value!r}: must be finite")
     if not 0.0 <= initial_soc <= 1.0:
@@ -120,7 +125,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     heater = _per_step(heater_power_w, n_steps, "heater_power_w", lo=0.0, hi=1e6)
     regen = _per_step(regen_frac, n_steps, "regen_frac", lo=0.0, hi=1.0)
     state = initial_state(speed_mps=float(cyc.speed_mps[0]), soc=float(initial_soc),
-                          battery_temp_c=float(battery_temp_c))
+                          battery_temp_c=float(battery_temp_c), cabin_temp_c=float(cabin_temp_c))
     matrix = np.empty((n_steps, N_OUT))
     run_cycle(model.p, model.tab, state, np.ascontiguousarray(cyc.speed_mps, dtype=np.float64), grade,
               float(ambient_temp_c), extra, heater, regen, float(cyc.dt_s), matrix)

@@ -51,8 +51,10 @@ def test_trace_is_followed_within_2_percent_at_25c(name):
 
 
 def test_cold_limits_peak_power_and_the_limiter_is_recorded():
-    warm = simulate("us06", ambient_temp_c=25.0, initial_soc=0.9).summary
-    cold = simulate("us06", ambient_temp_c=-20.0, initial_soc=0.9)
+    # the study's isothermal pack at ambient (i3_tum's lumped pack warms during US06 and its cabin heater adds
+    # 5.5 kW to the battery power in the cold)
+    warm = simulate("us06", STOCK, ambient_temp_c=25.0, initial_soc=0.9).summary
+    cold = simulate("us06", STOCK, ambient_temp_c=-20.0, initial_soc=0.9)
     s = cold.summary
     assert s["limiter_discharge_steps"] > 10
     assert s["max_battery_power_kw"] < 0.8 * warm["max_battery_power_kw"]

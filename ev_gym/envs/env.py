@@ -285,7 +285,7 @@ class Run:
 _STEP_INFO = ("speed_mps", "target_speed_mps", "battery_power_w", "battery_chem_power_w", "battery_current_a",
               "battery_voltage_v", "battery_loss_w", "power_motor_elec_w", "power_motor_loss_w",
               "power_friction_brake_w", "power_heater_w", "power_grid_w", "regen_available_nm", "limiter_state",
-              "soc", "battery_temp_c")
+              "soc", "battery_temp_c", "power_aux_w", "power_cabin_heater_w", "power_aircon_w", "cabin_temp_c")
 _STEP_INFO_IDX = np.array([OUT[k] for k in _STEP_INFO])
 
 

@@ -169,6 +169,7 @@ def reset_episode(p, tab, s, o, ep, g, target, cycle_index: int, offset: int, n_
     """
     s[:] = 0.0
     s[S.speed_mps], s[S.soc], s[S.battery_temp_c] = target[offset], initial_soc, battery_temp_c
+    s[S.cabin_temp_c] = ambient_c   # the cabin soaked at ambient
     ep[:] = 0.0
     ep[E.cycle_index], ep[E.offset], ep[E.n_drive], ep[E.n_pre] = cycle_index, offset, n_drive, n_pre
     ep[E.ambient_c], ep[E.initial_soc], ep[E.initial_battery_temp_c] = ambient_c, initial_soc, battery_temp_c

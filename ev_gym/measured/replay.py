@@ -17,7 +17,6 @@ import numpy as np
 
 from ev_gym.measured.effects import cabin_start_temp_c, trip_climate
 from ev_gym.measured.model import CalibratedModel
-from ev_gym.model.cabin import run_cabin
 from ev_gym.model.layout import OUT
 from ev_gym.simulate import simulate
 
@@ -70,24 +69,12 @@ def replay(trip, model: CalibratedModel, *, config=None, extra_aux_w=None, cycle
         aux = aux + extra_aux_w
     aux = np.maximum(aux, 0.0)
     t_batt = None if trip.battery_temp_c is None else float(trip.battery_temp_c[0])
-    ambient_c = float(np.mean(trip.ambient_temp_c))
-    cabin = _cabin_ahead(cfg, trip, ambient_c)
-    aux = aux + np.concatenate((cabin["power_cabin_heater_w"] + cabin["power_aircon_w"], [0.0]))
     res = simulate(cycle if cycle is not None else trip.to_cycle(), cfg,
-                   ambient_temp_c=ambient_c, initial_soc=float(trip.soc[0]),
-                   initial_battery_temp_c=t_batt, aux_power_w=aux, trace=False, out_of_range="clamp")
+                   ambient_temp_c=float(np.mean(trip.ambient_temp_c)), initial_soc=float(trip.soc[0]),
+                   initial_battery_temp_c=t_batt, initial_cabin_temp_c=cabin_start_temp_c(trip), aux_power_w=aux,
+                   trace=False, out_of_range="clamp")
     mat = res.matrix
-    pred = {ch: cabin[ch] if ch in cabin else mat[:, OUT[ch]] for ch in channels}
+    pred = {ch: mat[:, OUT[ch]] for ch in channels}
     return Replay(trip_name=trip.name, time_s=res.time_s - trip.time_s[0], pred=pred,
                   meas=meas if meas is not None else measured_steps(trip), aux_input_w=aux)
 
-
-def _cabin_ahead(cfg, trip, ambient_c: float) -> dict:
-    """Interim (until the cabin is a kernel stage): the cabin stage's functions run ahead of the kernel, per
-    step. The cabin does not depend on the powertrain, so its heater/A/C load fed as aux is the same load."""
-    c = cfg.cabin
-    temp, heater, aircon = run_cabin(cabin_start_temp_c(trip), np.full(trip.n_steps - 1, ambient_c), c.setpoint_c,
-                                     c.enabled, c.cabin_heat_capacity_j_per_k, c.conductance_w_per_k,
-                                     c.controller_gain_w_per_k, c.solar_load_w, c.ptc_power_max_w,
-                                     c.ptc_efficiency_frac, c.aircon_power_max_w, c.aircon_cop, trip.dt_s)
-    return {"cabin_temp_c": temp[1:], "power_cabin_heater_w": heater, "power_aircon_w": aircon}

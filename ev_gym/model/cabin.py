@@ -18,6 +18,9 @@ steady-state holding heat plus a proportional term. Positive demand -> heater P 
 limited to [0, P_heater_max]; negative demand -> A/C P = -demand / COP, limited to [0, P_ac_max].
 Evaluated at the start-of-step temperature (zero-order hold). Unsaturated, the closed loop approaches
 T_set with the time constant C / (G + K); at T = T_set the step is an exact fixed point.
+
+Kernel stages `cabin_climate` (before `electrical_loads`, which adds its power to the loads) and
+`cabin_advance`.
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from ev_gym.model.layout import O, P, S
 
 
 @njit(cache=True)
@@ -95,3 +100,22 @@ def run_cabin(initial_cabin_temp_c: float, ambient_temp_c, setpoint_c: float, en
             temp[k], ambient_temp_c[k], setpoint_c, enabled, heat_capacity_j_per_k, conductance_w_per_k,
             gain_w_per_k, solar_load_w, heater_max_w, heater_eff_frac, aircon_max_w, aircon_cop, dt_s)
     return temp, heater, aircon
+
+
+@njit(cache=True, inline="always")
+def cabin_climate(p, tab, s, o) -> None:
+    """Stage: the climate controller's heater and A/C electrical power over the step (W, from the start-of-step
+    cabin temperature), the end-of-step cabin temperature (degC) and the mean heat lost to ambient (W)."""
+    c = P.cabin
+    t_end, heater_w, aircon_w, loss_w = cabin_step(
+        s[S.cabin_temp_c], o[O.ambient_temp_c], p[c.setpoint_c], p[c.enabled] > 0.5, p[c.cabin_heat_capacity_j_per_k],
+        p[c.conductance_w_per_k], p[c.controller_gain_w_per_k], p[c.solar_load_w], p[c.ptc_power_max_w],
+        p[c.ptc_efficiency_frac], p[c.aircon_power_max_w], p[c.aircon_cop], o[O.dt_s])
+    o[O.cabin_temp_c], o[O.power_cabin_heater_w], o[O.power_aircon_w] = t_end, heater_w, aircon_w
+    o[O.power_cabin_hvac_w], o[O.cabin_heat_loss_w] = heater_w + aircon_w, loss_w
+
+
+@njit(cache=True, inline="always")
+def cabin_advance(p, s, o) -> None:
+    """State: end-of-step cabin temperature."""
+    s[S.cabin_temp_c] = o[O.cabin_temp_c]

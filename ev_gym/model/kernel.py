@@ -18,6 +18,7 @@ from numba import njit
 
 from ev_gym.model.battery import battery_advance, battery_current, battery_source
 from ev_gym.model.braking import braking_split
+from ev_gym.model.cabin import cabin_advance, cabin_climate
 from ev_gym.model.driver import driver_advance, driver_demand
 from ev_gym.model.jit import NO_ALLOC
 from ev_gym.model.layout import N_OUT, O
@@ -28,9 +29,10 @@ from ev_gym.model.thermal import thermal_advance, thermal_balance
 from ev_gym.model.vehicle import road_conditions, vehicle_advance, vehicle_motion
 
 # The stages in order (documentation; `demand_stages` and `response_stages` call them in this order).
-STAGES = ("road_conditions", "driver_demand", "electrical_loads", "battery_source", "limiter_envelope",
+STAGES = ("road_conditions", "driver_demand", "cabin_climate", "electrical_loads", "battery_source", "limiter_envelope",
           "limiter_torque", "braking_split", "vehicle_motion", "motor_power", "battery_current", "thermal_balance")
-ADVANCES = ("driver_advance", "vehicle_advance", "battery_advance", "thermal_advance", "limiter_advance")
+ADVANCES = ("driver_advance", "vehicle_advance", "battery_advance", "thermal_advance", "limiter_advance",
+            "cabin_advance")
 
 
 @njit(cache=True, inline="always")
@@ -52,6 +54,7 @@ def demand_stages(p, tab, s, o) -> None:
 @njit(cache=True, inline="always")
 def response_stages(p, tab, s, o) -> None:
     """What the powertrain delivers, from the loads to the battery temperature."""
+    cabin_climate(p, tab, s, o)          # cabin.py: climate controller's heater / A/C power, cabin temperature
     electrical_loads(p, tab, s, o)       # loads.py: aux, extra and battery-heater power; battery or grid
     battery_source(p, tab, s, o)         # battery.py: OCV, R0, R1, C1 at the state; effective source
     limiter_envelope(p, tab, s, o)       # limiter.py: discharge and charge power limits
@@ -71,6 +74,7 @@ def advance_state(p, s, o) -> None:
     battery_advance(p, s, o)
     thermal_advance(p, s, o)
     limiter_advance(p, s, o)
+    cabin_advance(p, s, o)
 
 
 @njit(**NO_ALLOC)

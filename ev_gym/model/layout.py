@@ -50,6 +50,7 @@ PARAM_DERIVED: dict[str, tuple[str, ...]] = {
     "battery": ("pack_capacity_as", "pack_voltage_min_v", "pack_voltage_max_v", "pack_current_max_discharge_a",
                 "pack_current_max_charge_a"),
     "thermal": ("is_lumped",),
+    "cabin": ("conductance_w_per_k",),
 }
 # Entries the packing adds that are not config fields (pack.py fills them).
 PARAM_EXTRA: dict[str, tuple[str, ...]] = {
@@ -89,6 +90,7 @@ STATE_NAMES = (
     "pid_int_m", "pid_prev_err_mps",                                   # driver PID memory
     "lim_dis_int_vs", "lim_dis_err_v", "lim_chg_int_vs", "lim_chg_err_v",  # limiter PI memory
     "distance_m", "n_clamp_temp", "n_clamp_soc", "n_unmet",            # odometer and counters
+    "cabin_temp_c",                                                    # cabin climate
 )
 S = namespace("S", STATE_NAMES)
 STATE = dict(S._asdict())
@@ -126,6 +128,8 @@ OUT_NAMES = (
     "mean_speed_mps",
     # battery.battery_current
     "v_rc_mean_v", "battery_power_infeasible",
+    # cabin.cabin_climate (end-of-step cabin temperature; electrical powers over the step)
+    "cabin_temp_c", "power_cabin_heater_w", "power_aircon_w", "power_cabin_hvac_w", "cabin_heat_loss_w",
 )
 O = namespace("O", OUT_NAMES)
 OUT = dict(O._asdict())
