@@ -383,7 +383,7 @@ class EVColdCycleEnv(gym.Env):
     | dt_s                   | 1.0           | step (s); cycles are resampled if their step differs      |
     | soc_floor              | 0.1           | SOC below which the episode terminates                    |
     | reward_weights         | None          | RewardWeights or a dict of its fields                     |
-    | config                 | None          | ModelConfig, or a config name/path (default "i3_stock")   |
+    | config                 | None          | ModelConfig, or a config name/path (default "i3_tum")     |
     | thermal_mode           | None          | None = lumped for preheat/both, the config's mode for     |
     |                        |               | regen_blend; or "isothermal" / "lumped"                   |
 
