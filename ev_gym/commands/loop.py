@@ -1,4 +1,5 @@
-"""`ev-gym loop TRIP [TRIP ...] [--holdout TRIP ...] [--withhold heater,aircon] --report report.json`."""
+"""`ev-gym loop TRIP [TRIP ...] [--holdout TRIP ...] [--withhold heater,aircon] --report report.json
+[--write-config model.toml]`."""
 
 from __future__ import annotations
 
@@ -14,11 +15,17 @@ def add_arguments(parser) -> None:
     parser.add_argument("--report", required=True,
                         help="JSON report path (a .md is written beside it; both replaced if they exist)")
     parser.add_argument("--plots", default=None, help="directory for PNG plots (created if missing)")
+    parser.add_argument("--exclude", default="",
+                        help="comma list of library effects that are not candidates (e.g. auxiliary_load: keep the "
+                             "base's value)")
+    parser.add_argument("--write-config", default=None, metavar="FILE.toml",
+                        help="write the calibrated model as a complete config (effects folded in, provenance)")
     parser.add_argument("--quiet", action="store_true")
 
 
 def run(args) -> int:
     from ev_gym.commands.common import withhold_channels
+    from ev_gym.measured import effects as fx
     from ev_gym.measured.load import load_trip
     from ev_gym.measured.model import load_model
     from ev_gym.measured.plausibility import check_distinct, check_holdout_disjoint
@@ -28,9 +35,16 @@ def run(args) -> int:
     report = check_file("--report", args.report)        # every output checked before any work
     md_path = check_file("--report (its .md)", Path(args.report).with_suffix(".md"))
     plots = check_dir("--plots", args.plots)
+    config_path = check_file("--write-config", args.write_config)
+    if config_path is not None and config_path.suffix != ".toml":
+        from ev_gym.errors import ConfigError
+
+        raise ConfigError(f"--write-config {str(config_path)!r}: must be a .toml path (a model config file)")
     withhold = withhold_channels(args.withhold)
     progress = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
     base = load_model(args.config)
+    excluded = [fx.get(n).name for n in args.exclude.split(",") if n]
+    candidates = [e.name for e in fx.LIBRARY if e.name not in excluded]
     fit_trips = [load_trip(t, withhold=withhold) for t in args.trips]
     hold = [load_trip(t, withhold=withhold) for t in args.holdout]
     check_distinct(fit_trips, args.trips, what="fit set")
@@ -41,12 +55,21 @@ def run(args) -> int:
         print(f"warning: {w}", file=sys.stderr)
     from ev_gym.measured.loop import run_loop
 
-    rep = run_loop(fit_trips, hold, base=base, progress=progress)
+    rep = run_loop(fit_trips, hold, base=base, candidates=candidates, progress=progress)
+    config_text = None
+    if config_path is not None:   # built before anything is written: an unfoldable effect is an error
+        from ev_gym.measured.write_config import base_stages, config_toml, stage_record
+
+        command = "ev-gym loop " + " ".join(getattr(args, "_argv", None) or sys.argv[2:])
+        stage = stage_record(rep, command=command, trip_args=args.trips, holdout_args=args.holdout)
+        config_text = config_toml(rep["_model"], [*base_stages(args.config), stage], name=config_path.stem)
     public = {k: v for k, v in rep.items() if not k.startswith("_")}
     public["input_warnings"] = warnings      # plausibility findings of the trips (ev_gym.measured.plausibility)
     with OutputSet() as outputs:       # the JSON, the Markdown and the plots together, or none of them
         outputs.write_json(report, public)
         write_markdown(rep, md_path, plots_dir=plots, output=outputs)
+        if config_text is not None:
+            outputs.write_text(config_path, config_text)
     print(f"report: {report}, {md_path}")
     for phase in ("before", "after"):
         for block in ("fit", "holdout"):
@@ -56,4 +79,6 @@ def run(args) -> int:
                       f"power_rmse {m['power_rmse_w']:.0f} W soc_mae {m['soc_mae_pct']:.2f} %")
     print("effects:", [e["name"] for e in rep["effects"]] or "none",
           "| unexplained structure:", rep["unexplained"]["structured"])
+    if config_path is not None:
+        print(f"config: {config_path}")
     return 0

@@ -288,7 +288,7 @@ class Run:
 _STEP_INFO = ("speed_mps", "target_speed_mps", "battery_power_w", "battery_chem_power_w", "battery_current_a",
               "battery_voltage_v", "battery_loss_w", "power_motor_elec_w", "power_motor_loss_w",
               "power_friction_brake_w", "power_heater_w", "power_grid_w", "regen_available_nm", "limiter_state",
-              "soc", "battery_temp_c")
+              "soc", "battery_temp_c", "power_aux_w", "power_cabin_heater_w", "power_aircon_w", "cabin_temp_c")
 _STEP_INFO_IDX = np.array([OUT[k] for k in _STEP_INFO])
 
 
@@ -387,7 +387,7 @@ class EVColdCycleEnv(gym.Env):
     | dt_s                   | 1.0           | step (s); cycles are resampled if their step differs      |
     | soc_floor              | 0.1           | SOC below which the episode terminates                    |
     | reward_weights         | None          | RewardWeights or a dict of its fields                     |
-    | config                 | None          | ModelConfig, or a config name/path (default "i3_stock")   |
+    | config                 | None          | ModelConfig, or a config name/path (default "i3_tum")     |
     | thermal_mode           | None          | None = lumped for preheat/both, the config's mode for     |
     |                        |               | regen_blend; or "isothermal" / "lumped"                   |
     | step_info              | True          | False: no per-step `info["step"]` / `info["reward_terms"]`|
