@@ -8,6 +8,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from ev_gym.envs.observation import N_OBS
 from ev_gym.errors import ConfigError
 
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
@@ -35,7 +38,23 @@ class TrainedAgent:
         """The SB3 model (CPU); has `predict(obs, state, episode_start, deterministic)`."""
         from agents.config import algo_class
 
-        return algo_class(self.algo).load(self.zip_path, device="cpu")
+        model = algo_class(self.algo).load(self.zip_path, device="cpu")
+        n_model = model.observation_space.shape[-1]
+        return ObservationPrefix(model, n_model) if n_model < N_OBS else model
+
+
+class ObservationPrefix:
+    """An agent trained before the observation grew (19 entries; the cabin entries were appended after them):
+    `predict` passes it the first `n_obs` entries of today's observation, which mean what they meant then.
+    Retrained agents (issue 14) see the whole observation and need no adapter."""
+
+    def __init__(self, model, n_obs: int):
+        self.model, self.n_obs = model, int(n_obs)
+        self.observation_space, self.action_space = model.observation_space, model.action_space
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation)[..., :self.n_obs]
+        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
 def find(directory: Path = TRAINED_DIR) -> dict[str, list[TrainedAgent]]:

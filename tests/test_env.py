@@ -33,7 +33,7 @@ def test_registered_and_spaces():
     assert env.spec.id == "EVColdCycle-v0"
     assert env.action_space.shape == (2,) and env.action_space.dtype == np.float32
     assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
-    assert env.observation_space.shape == (19,) and env.observation_space.dtype == np.float32
+    assert env.observation_space.shape == (22,) and env.observation_space.dtype == np.float32
     assert gym.make("EVColdCycle-v0", task="preheat").action_space.shape == (1,)
 
 
@@ -92,7 +92,7 @@ def test_episode_metrics_keys_and_truncation_at_cycle_end():
 
 def test_reward_is_weighted_sum_of_terms():
     weights = {"battery_per_wh": 0.02, "grid_per_wh": 0.005, "plating_per_as": 0.01, "shortfall_per_m": 0.3,
-               "soc_floor": 10.0}
+               "soc_floor": 10.0, "comfort_per_ks": 0.002}
     env = gym.make("EVColdCycle-v0", task="both", cycle="us06", ambient_temp_c=-20.0, reward_weights=weights,
                    preconditioning_s=20.0)
     env.reset(seed=1)
@@ -102,7 +102,7 @@ def test_reward_is_weighted_sum_of_terms():
         _, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
         t = info["reward_terms"]
         expected = (0.02 * t["battery_energy"] + 0.005 * t["grid_energy"] + 0.01 * t["plating"]
-                    + 0.3 * t["trace_shortfall"] + 10.0 * t["soc_floor"])
+                    + 0.3 * t["trace_shortfall"] + 10.0 * t["soc_floor"] + 0.002 * t["comfort"])
         assert reward == pytest.approx(expected, rel=1e-12, abs=1e-15)
         seen_plating |= t["plating"] < 0
     assert seen_plating  # at -20 degC regen charging exceeds the derated current
@@ -181,7 +181,7 @@ def test_bad_actions():
 
 @pytest.mark.parametrize("kwargs,match", [
     (dict(tsak="preheat"), r"unknown argument\(s\) \['tsak'\].*allowed arguments"),
-    (dict(task="heat"), r"task = 'heat': allowed values \('regen_blend', 'preheat', 'both'\)"),
+    (dict(task="heat"), r"task = 'heat': allowed values \('regen_blend', 'preheat', 'both', 'cabin', 'all'\)"),
     (dict(cycle="nope"), r"cycle = 'nope'.*shipped cycles"),
     (dict(cycle=3), r"cycle = 3"),
     (dict(ambient_temp_c=-60.0), r"ambient_temp_c = -60.0.*\[-25.0, 45.0\]"),
@@ -221,7 +221,7 @@ def test_sb3_make_vec_env_works_without_a_render_mode_workaround():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # gym.make warns about the mode before the env refuses it
         venv = make_vec_env("EVColdCycle-v0", n_envs=2, env_kwargs={"task": "preheat"})
-    assert venv.reset().shape == (2, 19)
+    assert venv.reset().shape == (2, 22)
 
 
 @pytest.mark.parametrize("ambient_c, allowed_a", [(-20.0, 0.05 * 60.0), (-15.0, 0.075 * 60.0), (0.0, 0.2 * 60.0),

@@ -29,7 +29,7 @@ def test_env_docstring_lists_every_observation_and_reward_term():
     doc = EVColdCycleEnv.__doc__
     for i, row in enumerate(OBS_TABLE):
         assert f"| {i} | {row[0]} | {row[1]} |" in doc
-    assert len(OBS_NAMES) == 19
+    assert len(OBS_NAMES) == 22  # 19 + cabin temperature, set-point, time to departure
     for term in REWARD_TERMS:
         assert f"| {term} |" in doc
 

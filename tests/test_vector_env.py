@@ -130,11 +130,11 @@ def test_sb3_adapter_runs_ppo_and_reports_terminal_observation():
     adapter = SB3VecEnvAdapter(EVColdCycleVectorEnv(8, task="preheat", cycle="us06", preconditioning_s=0.0))
     adapter.seed(0)
     obs = adapter.reset()
-    assert obs.shape == (8, 19)
+    assert obs.shape == (8, 22)
     for _ in range(599):
         obs, rewards, dones, infos = adapter.step(np.zeros((8, 1), dtype=np.float32))
     obs, rewards, dones, infos = adapter.step(np.zeros((8, 1), dtype=np.float32))
-    assert dones.all() and infos[0]["TimeLimit.truncated"] and infos[0]["terminal_observation"].shape == (19,)
+    assert dones.all() and infos[0]["TimeLimit.truncated"] and infos[0]["terminal_observation"].shape == (22,)
     assert "battery_wh_per_km" in infos[0]["episode_metrics"] and rewards.dtype == np.float32
     model = PPO("MlpPolicy", adapter, n_steps=32, batch_size=64, n_epochs=1, policy_kwargs={"net_arch": [16]},
                 seed=0, device="cpu")

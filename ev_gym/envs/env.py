@@ -37,9 +37,13 @@ from ev_gym.simulate import packed_model
 
 __all__ = ["EVColdCycleEnv", "EnvOptions", "RewardWeights", "CYCLE_SPLITS", "TASKS", "decode_observation"]
 
-TASKS = ("regen_blend", "preheat", "both")
-# action columns per task: (regen column, heater column); -1 = not controlled (regen 1, heater 0)
-_ACTION_COLUMNS = {"regen_blend": (0, -1), "preheat": (-1, 0), "both": (0, 1)}
+TASKS = ("regen_blend", "preheat", "both", "cabin", "all")
+# action columns per task: (regen, battery heater, cabin heater); -1 = not controlled (regen 1, battery heater 0,
+# cabin heater: the stock climate controller)
+_ACTION_COLUMNS = {"regen_blend": (0, -1, -1), "preheat": (-1, 0, -1), "both": (0, 1, -1), "cabin": (-1, -1, 0),
+                   "all": (0, 1, 2)}
+BATTERY_HEATER_TASKS = ("preheat", "both", "all")   # lumped thermal mode by default
+CABIN_TASKS = ("cabin", "all")                      # need a config with the cabin climate enabled
 CYCLE_SPLITS = {"train": ("udds", "hwfet", "wltc3b", "nedc"), "test": ("us06", "cadc_urban", "munich_urban")}
 DEFAULT_PRECONDITIONING_S = 1800.0  # tasks with a heater: 30 min plugged window by default
 
@@ -54,6 +58,7 @@ class RewardWeights:
     plating_per_as: float = 0.001   # per A s of charge current above the derating table
     shortfall_per_m: float = 0.1    # per m of lag behind the trace beyond the speed tolerance
     soc_floor: float = 100.0        # once, when SOC falls below the floor (episode terminated)
+    comfort_per_ks: float = 1e-3    # per K s of cabin temperature outside the comfort band (driving)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -64,7 +69,7 @@ class RewardWeights:
     def as_array(self) -> np.ndarray:
         """Weights in the order of env_obs.REWARD_TERMS."""
         return np.array([self.battery_per_wh, self.grid_per_wh, self.plating_per_as, self.shortfall_per_m,
-                         self.soc_floor])
+                         self.soc_floor, self.comfort_per_ks])
 
 
 def _range(name: str, value, lo: float, hi: float) -> tuple[float, float]:
@@ -90,7 +95,9 @@ class EnvOptions:
     ambient_temp_c: float | tuple = -7.0
     initial_soc: float | tuple = 0.9
     initial_battery_temp_c: float | None = None
-    preconditioning_s: float | None = None
+    preconditioning_s: float | tuple | None = None
+    comfort_band_k: float = 2.0
+    comfort_grace_s: float = 0.0
     dt_s: float = 1.0
     soc_floor: float = 0.1
     reward_weights: RewardWeights | dict | None = None
@@ -104,6 +111,10 @@ class EnvOptions:
             raise ConfigError(f"dt_s = {self.dt_s!r}: must be a number within [0.05, 10] s")
         if not (isinstance(self.soc_floor, int | float) and 0.0 <= self.soc_floor < 1.0):
             raise ConfigError(f"soc_floor = {self.soc_floor!r}: must be within [0, 1)")
+        for name in ("comfort_band_k", "comfort_grace_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ConfigError(f"{name} = {value!r}: must be a finite number >= 0")
         if self.thermal_mode not in (None, "isothermal", "lumped"):
             raise ConfigError(f"thermal_mode = {self.thermal_mode!r}: allowed values (None, 'isothermal', 'lumped')")
 
@@ -139,7 +150,7 @@ class ResolvedOptions:
     weights: RewardWeights
     ambient_range_c: tuple[float, float]     # (low, high) drawn uniformly on reset, degC
     soc_range: tuple[float, float]           # (low, high) drawn uniformly on reset
-    preconditioning_s: float                 # plugged window (s)
+    preconditioning_range_s: tuple[float, float]  # plugged window (s), (low, high) drawn on reset
     cycles: tuple[Cycle, ...]                # on the env's step dt_s
 
     @classmethod
@@ -152,16 +163,18 @@ class ResolvedOptions:
         pre = o.preconditioning_s
         if pre is None:
             pre = 0.0 if o.task == "regen_blend" else DEFAULT_PRECONDITIONING_S
-        if not (isinstance(pre, int | float) and math.isfinite(pre) and 0.0 <= pre <= 86400.0):
-            raise ConfigError(f"preconditioning_s = {o.preconditioning_s!r}: must be within [0, 86400] s")
-        if pre > 0 and o.task == "regen_blend":
-            raise ConfigError("preconditioning_s > 0 needs a heater action: task must be 'preheat' or 'both', "
-                              f"got task = {o.task!r}")
+        pre = _range("preconditioning_s", pre, 0.0, 86400.0)
+        if pre[1] > 0 and o.task == "regen_blend":
+            raise ConfigError("preconditioning_s > 0 needs a heater action: task must be one of "
+                              f"{TASKS[1:]}, got task = {o.task!r}")
         try:
             cfg = load_config(o.config)
         except ConfigError as err:
             raise ConfigError(f"config = {o.config!r}: {err}") from None
-        mode = o.thermal_mode or ("lumped" if o.task != "regen_blend" else cfg.thermal.mode)
+        if o.task in CABIN_TASKS and not cfg.cabin.enabled:
+            raise ConfigError(f"task = {o.task!r} controls the cabin heater: config {cfg.name!r} has [cabin] "
+                              "enabled = false (no climate); use a config with the cabin climate, e.g. 'i3_tum'")
+        mode = o.thermal_mode or ("lumped" if o.task in BATTERY_HEATER_TASKS else cfg.thermal.mode)
         if mode != cfg.thermal.mode:
             cfg = dataclasses.replace(cfg, thermal=dataclasses.replace(cfg.thermal, mode=mode))
         weights = _reward_weights(o.reward_weights)
@@ -171,7 +184,7 @@ class ResolvedOptions:
             _range("initial_battery_temp_c", o.initial_battery_temp_c, t_lo, t_hi)
             if isinstance(o.initial_battery_temp_c, tuple | list):
                 raise ConfigError("initial_battery_temp_c: expected a number or None (soaked at ambient)")
-        return cls(config=cfg, weights=weights, ambient_range_c=amb, soc_range=soc, preconditioning_s=float(pre),
+        return cls(config=cfg, weights=weights, ambient_range_c=amb, soc_range=soc, preconditioning_range_s=pre,
                    cycles=tuple(_resolve_cycles(o.cycle, float(o.dt_s))))
 
 
@@ -213,7 +226,12 @@ class Run:
 
     @property
     def n_actions(self) -> int:
-        return 2 if self.options.task == "both" else 1
+        return sum(col >= 0 for col in _ACTION_COLUMNS[self.options.task])
+
+    @property
+    def n_draws(self) -> int:
+        """Uniform draws per reset: cycle, ambient, SOC, and the plugged window when it is a range."""
+        return 4 if self.arrays.n_pre_hi > self.arrays.n_pre else 3
 
     @classmethod
     def build(cls, options: EnvOptions) -> Run:
@@ -233,9 +251,10 @@ class Run:
         G = env_obs.G
         g[G.dt_s], g[G.soc_floor] = dt_s, float(options.soc_floor)
         g[G.tolerance_mps], g[G.capacity_ah] = cfg.driver.missed_trace_tolerance_mps, cfg.battery.pack_capacity_ah
+        g[G.comfort_band_k], g[G.comfort_grace_s] = float(options.comfort_band_k), float(options.comfort_grace_s)
         g[G.w_battery_per_wh:G.w_battery_per_wh + len(REWARD_TERMS)] = r.weights.as_array()
         derating = load_derating()
-        regen_col, heater_col = _ACTION_COLUMNS[options.task]
+        regen_col, heater_col, cabin_col = _ACTION_COLUMNS[options.task]
         (amb_lo, amb_hi), (soc_lo, soc_hi) = r.ambient_range_c, r.soc_range
         tb = options.initial_battery_temp_c
         arrays = RunArrays(
@@ -245,7 +264,10 @@ class Run:
             plating_c_rate=derating.c_rate_per_h,
             preview_steps=np.array([max(1, round(t / dt_s)) for t in env_obs.PREVIEW_S], dtype=np.int64),
             regen_col=regen_col, heater_col=heater_col, heater_max_w=float(cfg.thermal.heater_power_max_w),
-            n_pre=int(round(r.preconditioning_s / dt_s)), ambient_lo_c=float(amb_lo), ambient_hi_c=float(amb_hi),
+            cabin_col=cabin_col, cabin_heater_max_w=float(cfg.cabin.ptc_power_max_w),
+            n_pre=int(round(r.preconditioning_range_s[0] / dt_s)),
+            n_pre_hi=int(round(r.preconditioning_range_s[1] / dt_s)),
+            ambient_lo_c=float(amb_lo), ambient_hi_c=float(amb_hi),
             soc_lo=float(soc_lo), soc_hi=float(soc_hi), battery_temp_fixed_c=float("nan") if tb is None else float(tb))
         return cls(options=options, resolved=r, config=cfg, arrays=arrays, cycle_names=tuple(c.name for c in cycs),
                    weights=r.weights)
@@ -275,6 +297,8 @@ class Run:
             "initial_battery_temp_c": float(ep[EP["initial_battery_temp_c"]]),
             "final_battery_temp_c": float(s[S.battery_temp_c]),
             "heater_energy_wh": float(ep[EP["heater_j"]]) / 3600.0,
+            "cabin_heater_energy_wh": float(ep[EP["cabin_heater_j"]]) / 3600.0,
+            "comfort_ks": float(ep[EP["comfort_ks"]]), "final_cabin_temp_c": float(s[S.cabin_temp_c]),
             "regen_recovered_wh": float(ep[EP["regen_j"]]) / 3600.0,
             "trace_shortfall_m": float(ep[EP["shortfall_m"]]),
             "preconditioning_s": float(ep[EP["n_pre"]]) * self.options.dt_s,
@@ -308,14 +332,22 @@ class EVColdCycleEnv(gym.Env):
       driving, the heater draws from the battery. Trade-off: heating energy vs. lower resistance, lower
       losses and more available power (fewer missed trace points at -20 degC).
     * `"both"`: both actions.
+    * `"cabin"`: the cabin PTC heater power (share of `[cabin] ptc_power_max_w`, 5.5 kW), from the grid in the
+      plugged window and from the battery while driving. The action replaces the stock climate controller's
+      heater command (the A/C stays with the controller: it runs only when the cabin is well above the
+      set-point); in the other tasks the stock controller heats the cabin, in the plugged window too.
+      Trade-off: grid vs. battery energy vs. comfort (the `comfort` reward term). Needs a config with the cabin
+      climate enabled (the default `i3_tum`).
+    * `"all"`: regen share, battery heater and cabin heater.
 
     Thermal model: the study's default `isothermal` mode holds the battery at ambient, which makes
-    pre-heating meaningless; tasks `preheat` and `both` therefore use the `lumped` mode by default
-    (`thermal_mode=None`); `regen_blend` keeps the config's mode (isothermal for `i3_stock`).
+    pre-heating meaningless; tasks with a battery heater (`preheat`, `both`, `all`) therefore use the `lumped`
+    mode by default (`thermal_mode=None`); `regen_blend` and `cabin` keep the config's mode (lumped for
+    `i3_tum`, isothermal for `i3_stock`).
 
     ## Action Space
 
-    `Box(-1, 1, shape=(n,), float32)`; n = 1 for `regen_blend` and `preheat`, 2 for `both`.
+    `Box(-1, 1, shape=(n,), float32)`; n = 1 for `regen_blend`, `preheat` and `cabin`, 2 for `both`, 3 for `all`.
     Each component x maps linearly onto [0, 1] as (x + 1) / 2. Out-of-box values are clipped to
     [-1, 1]; a wrong shape or NaN/inf raises ValueError.
 
@@ -324,12 +356,15 @@ class EVColdCycleEnv(gym.Env):
     | regen_blend | 0     | regen fraction     | 0 (all friction) | 1 (stock: all available regen) |
     | preheat     | 0     | heater power       | 0 W            | heater_power_max_w (3 kW)  |
     | both        | 0, 1  | regen, heater      | as above       | as above                   |
+    | cabin       | 0     | cabin heater power | 0 W            | ptc_power_max_w (5.5 kW)   |
+    | all         | 0,1,2 | regen, heater, cabin heater | as above | as above              |
 
-    Without a regen action regen is 1 (stock); without a heater action the heater is off.
+    Without a regen action regen is 1 (stock); without a heater action the heater is off; without a cabin
+    action the stock climate controller sets the cabin heater.
 
     ## Observation Space
 
-    `Box(float32, shape=(19,))`; each entry is `clip((x - offset) / scale, low, high)` of the physical
+    `Box(float32, shape=(22,))`; each entry is `clip((x - offset) / scale, low, high)` of the physical
     value x below (`ev_gym.envs.env.decode_observation(obs)` returns the physical values).
 
     {observation_table}
@@ -345,15 +380,17 @@ class EVColdCycleEnv(gym.Env):
     {reward_table}
 
     `info["step"]` carries the physical step breakdown (powers in W, current in A, ...) plus the applied
-    `regen_frac` and `heater_w`.
+    `regen_frac`, `heater_w` and `cabin_heater_command_w` (< 0: the stock controller decided;
+    `power_cabin_heater_w` is what the PTC drew).
 
     ## Starting State
 
     On reset a cycle is drawn uniformly from `cycle`, the ambient temperature uniformly from
-    `ambient_temp_c` and the SOC from `initial_soc` (a number: fixed), all with `self.np_random`. The
+    `ambient_temp_c`, the SOC from `initial_soc` and the plugged window (time to departure) from
+    `preconditioning_s` (whole steps; a number: fixed), all with `self.np_random`. The
     vehicle stands at the cycle's first sample, the RC branch is relaxed, and the battery is soaked at
-    ambient unless `initial_battery_temp_c` is given. With a pre-conditioning window the episode starts
-    plugged in.
+    ambient unless `initial_battery_temp_c` is given; the cabin is soaked at ambient. With a pre-conditioning
+    window the episode starts plugged in.
 
     ## Episode End
 
@@ -364,13 +401,14 @@ class EVColdCycleEnv(gym.Env):
     At the end `info["episode_metrics"]` holds `battery_wh_per_km`, `battery_energy_wh`, `grid_energy_wh`,
     `total_energy_wh`, `plating_metric_as`, `final_soc`, `estimated_range_km` (= (initial_soc - soc_floor)
     x capacity x nominal voltage / battery_wh_per_km), `missed_trace_steps` (|speed error| > 0.894 m/s),
-    `distance_km`, `cycle`, `ambient_temp_c` and more (heater, regen, temperatures).
+    `distance_km`, `cycle`, `ambient_temp_c`, `comfort_ks` (K s outside the comfort band, the comfort term's
+    total), `cabin_heater_energy_wh` and more (heater, regen, temperatures).
 
     ## Arguments
 
     | argument               | default       | meaning                                                   |
     |------------------------|---------------|-----------------------------------------------------------|
-    | task                   | "regen_blend" | "regen_blend", "preheat" or "both"                        |
+    | task                   | "regen_blend" | "regen_blend", "preheat", "both", "cabin" or "all"        |
     | cycle                  | "udds"        | a name (`ev_gym.cycles.available()`), a Cycle, a list     |
     |                        |               | (sampled per episode), or a split: "train" = udds, hwfet, |
     |                        |               | wltc3b, nedc; "test" = us06, cadc_urban, munich_urban     |
@@ -378,14 +416,17 @@ class EVColdCycleEnv(gym.Env):
     |                        |               | within the battery tables (-25..45 for i3_60ah)           |
     | initial_soc            | 0.9           | 0..1, a number or a (low, high) range; above soc_floor    |
     | initial_battery_temp_c | None          | degC; None = soaked at ambient                            |
-    | preconditioning_s      | None          | plugged window (s); None = 1800 for preheat/both, 0 for   |
+    | preconditioning_s      | None          | plugged window (s), a number or a (low, high) range drawn |
+    |                        |               | per episode; None = 1800 for the heater tasks, 0 for      |
     |                        |               | regen_blend (which has no heater, so > 0 is an error)     |
+    | comfort_band_k         | 2.0           | K either side of the set-point without comfort penalty    |
+    | comfort_grace_s        | 0.0           | s after departure before the comfort term counts          |
     | dt_s                   | 1.0           | step (s); cycles are resampled if their step differs      |
     | soc_floor              | 0.1           | SOC below which the episode terminates                    |
     | reward_weights         | None          | RewardWeights or a dict of its fields                     |
     | config                 | None          | ModelConfig, or a config name/path (default "i3_tum")     |
-    | thermal_mode           | None          | None = lumped for preheat/both, the config's mode for     |
-    |                        |               | regen_blend; or "isothermal" / "lumped"                   |
+    | thermal_mode           | None          | None = lumped for preheat/both/all, the config's mode for |
+    |                        |               | regen_blend/cabin; or "isothermal" / "lumped"             |
 
     Unknown arguments and bad values raise `ev_gym.errors.ConfigError` (a ValueError) naming the argument
     and the allowed values.
@@ -429,17 +470,18 @@ class EVColdCycleEnv(gym.Env):
         if options:
             raise ConfigError(f"reset(options={options!r}): EVColdCycle-v0 takes no reset options")
         run, r = self.run, self.run.arrays
-        u = self.np_random.random(3)
+        u = self.np_random.random(run.n_draws)
         index, ambient_c, soc0 = env_obs.sample_episode(u[0], u[1], u[2], len(run.cycle_names), r.ambient_lo_c,
                                                         r.ambient_hi_c, r.soc_lo, r.soc_hi)
+        n_pre = env_obs.sample_n_pre(u[3], r.n_pre, r.n_pre_hi) if run.n_draws > 3 else r.n_pre
         tb0 = ambient_c if self.options.initial_battery_temp_c is None else float(self.options.initial_battery_temp_c)
         env_obs.reset_episode(r.p, r.tab, self._s, self._o, self._ep, r.g, r.target_mps, index,
-                              int(r.offsets[index]), int(r.n_drive[index]), r.n_pre, ambient_c, soc0, tb0)
+                              int(r.offsets[index]), int(r.n_drive[index]), n_pre, ambient_c, soc0, tb0)
         env_obs.encode(r.p, r.tab, self._s, self._o, self._probe_o, self._ep, r.g, r.target_mps, r.grade_rad,
                        r.plating_temp_c, r.plating_c_rate, r.preview_steps, self._obs)
         self._done = False
         return self._obs.copy(), {"cycle": run.cycle_names[index], "ambient_temp_c": ambient_c, "initial_soc": soc0,
-                                  "initial_battery_temp_c": tb0}
+                                  "initial_battery_temp_c": tb0, "preconditioning_s": n_pre * self.options.dt_s}
 
     def step(self, action):
         if self._done:
@@ -450,13 +492,15 @@ class EVColdCycleEnv(gym.Env):
                              f"({self._n_actions},), got {a.shape}")
         run, r = self.run, self.run.arrays
         # simulate -> observe -> reward terms -> terminated/truncated, in one compiled call (env_obs.env_step)
-        ok, reward, terminated, truncated, regen, heater = env_obs.env_step(
+        ok, reward, terminated, truncated, regen, heater, cabin = env_obs.env_step(
             r.p, r.tab, self._s, self._o, self._probe_o, self._ep, r.g, r.target_mps, r.grade_rad, r.plating_temp_c,
-            r.plating_c_rate, r.preview_steps, a, r.regen_col, r.heater_col, r.heater_max_w, self._obs, self._terms)
+            r.plating_c_rate, r.preview_steps, a, r.regen_col, r.heater_col, r.heater_max_w, self._obs, self._terms,
+            r.cabin_col, r.cabin_heater_max_w)
         if not ok:
             raise ValueError(f"EVColdCycle-v0: action contains NaN or inf: {action!r}")
         step_info = dict(zip(_STEP_INFO, self._o[_STEP_INFO_IDX].tolist(), strict=True))
         step_info["regen_frac"], step_info["heater_w"] = regen, heater
+        step_info["cabin_heater_command_w"] = cabin   # < 0: the stock climate controller decided
         step_info["plugged"] = bool(self._ep[EP["k"]] <= self._ep[EP["n_pre"]])
         info = {"reward_terms": dict(zip(REWARD_TERMS, self._terms.tolist(), strict=True)), "step": step_info}
         if terminated or truncated:

@@ -15,10 +15,11 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ev_gym.model.cabin import STOCK_CLIMATE_W
 from ev_gym.model.jit import NO_ALLOC
 from ev_gym.model.kernel import probe_charge_current_a, solve_step
 from ev_gym.model.kernel import step as kernel_step
-from ev_gym.model.layout import O, S, namespace
+from ev_gym.model.layout import O, P, S, namespace
 from ev_gym.model.plating import allowed_charge_current_a, excess_charge_current_a
 
 PREVIEW_S = (1.0, 2.0, 3.0, 5.0, 10.0)  # target-speed preview horizons (s ahead of the current sample)
@@ -45,6 +46,9 @@ OBS_TABLE: tuple[tuple[str, str, float, float, float, float, str], ...] = (
      "(kernel probe, the state not advanced); 0 while plugged and at the episode end"),
     ("plating_free_regen_share", "-", 0.0, 1.0, 0.0, 1.0,
      "min(1, plating_free_charge_current_a / full_regen_charge_current_a); 1 when no charge current"),
+    ("cabin_temp_c", "degC", 10.0, 35.0, -1.0, 1.0, "cabin temperature"),
+    ("cabin_setpoint_c", "degC", 10.0, 35.0, -1.0, 1.0, "climate set-point (config [cabin] setpoint_c)"),
+    ("time_to_departure_s", "s", 0.0, 3600.0, 0.0, 24.0, "time left in the plugged window (0 while driving)"),
 )
 OBS_NAMES = tuple(row[0] for row in OBS_TABLE)
 OBS = namespace("OBS", OBS_NAMES)
@@ -62,6 +66,8 @@ REWARD_TABLE: tuple[tuple[str, str, str, str], ...] = (
     ("trace_shortfall", "m", "-max(0, target - speed - tolerance) x dt (tolerance: driver params, 0.894 m/s)",
      "shortfall_per_m"),
     ("soc_floor", "-", "-1 on the step SOC falls below `soc_floor`", "soc_floor"),
+    ("comfort", "K s", "-max(0, |cabin temperature - set-point| - comfort_band_k) x dt while driving, from "
+     "comfort_grace_s after departure (end-of-step cabin temperature)", "comfort_per_ks"),
 )
 REWARD_TERMS = tuple(row[0] for row in REWARD_TABLE)
 N_TERMS = len(REWARD_TERMS)
@@ -69,13 +75,15 @@ RT = namespace("RT", REWARD_TERMS)
 
 # Per-episode vector (one row per sub-env).
 EP_NAMES = ("cycle_index", "offset", "n_drive", "n_pre", "k", "ambient_c", "initial_soc", "initial_battery_temp_c",
-            "battery_j", "grid_j", "heater_j", "regen_j", "plating_as", "missed", "shortfall_m")
+            "battery_j", "grid_j", "heater_j", "regen_j", "plating_as", "missed", "shortfall_m", "comfort_ks",
+            "cabin_heater_j")
 E = namespace("E", EP_NAMES)
 EP = dict(E._asdict())
 N_EP = len(EP_NAMES)
 # Run-wide settings vector; the reward weights are contiguous from w_battery_per_wh, in REWARD_TERMS order.
-G_NAMES = ("dt_s", "soc_floor", "tolerance_mps", "capacity_ah", "w_battery_per_wh", "w_grid_per_wh",
-           "w_plating_per_as", "w_shortfall_per_m", "w_soc_floor")
+G_NAMES = ("dt_s", "soc_floor", "tolerance_mps", "capacity_ah", "comfort_band_k", "comfort_grace_s",
+           "w_battery_per_wh", "w_grid_per_wh", "w_plating_per_as", "w_shortfall_per_m", "w_soc_floor",
+           "w_comfort_per_ks")
 G = namespace("G", G_NAMES)
 N_G = len(G_NAMES)
 J_PER_WH = 3600.0
@@ -98,7 +106,10 @@ class RunArrays(NamedTuple):
     regen_col: int
     heater_col: int
     heater_max_w: float
-    n_pre: int                    # plugged pre-conditioning steps
+    cabin_col: int                # action column of the cabin heater (-1: the stock climate controller)
+    cabin_heater_max_w: float     # the cabin PTC's rating (W)
+    n_pre: int                    # plugged pre-conditioning steps (the low end when drawn per episode)
+    n_pre_hi: int                 # high end of the plugged window (steps), drawn uniformly on reset
     ambient_lo_c: float           # reset draws: ambient and SOC ranges
     ambient_hi_c: float
     soc_lo: float
@@ -150,6 +161,9 @@ def encode(p, tab, s, o, probe_o, ep, g, target, grade, plating_temp_c, plating_
     _put(obs, OBS.plating_free_charge_current_a, allowed_a)
     _put(obs, OBS.full_regen_charge_current_a, full_a)
     _put(obs, OBS.plating_free_regen_share, 1.0 if full_a <= allowed_a else allowed_a / full_a)
+    _put(obs, OBS.cabin_temp_c, s[S.cabin_temp_c])
+    _put(obs, OBS.cabin_setpoint_c, p[P.cabin.setpoint_c])
+    _put(obs, OBS.time_to_departure_s, max(n_pre - k, 0) * g[G.dt_s])
 
 
 @njit(cache=True, inline="always")
@@ -157,6 +171,12 @@ def sample_episode(u0: float, u1: float, u2: float, n_cycles: int, amb_lo: float
                    soc_hi: float):
     """(cycle index, ambient degC, initial SOC) from three uniform [0, 1) draws."""
     return (min(int(u0 * n_cycles), n_cycles - 1), amb_lo + u1 * (amb_hi - amb_lo), soc_lo + u2 * (soc_hi - soc_lo))
+
+
+@njit(cache=True, inline="always")
+def sample_n_pre(u3: float, n_pre_lo: int, n_pre_hi: int) -> int:
+    """Plugged-window steps drawn uniformly from {n_pre_lo, ..., n_pre_hi} with a uniform [0, 1) draw."""
+    return min(n_pre_lo + int(u3 * (n_pre_hi - n_pre_lo + 1)), n_pre_hi)
 
 
 @njit(**NO_ALLOC)
@@ -178,17 +198,19 @@ def reset_episode(p, tab, s, o, ep, g, target, cycle_index: int, offset: int, n_
 
 @njit(**NO_ALLOC)
 def advance(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, regen_frac: float,
-            heater_w: float, terms):
+            heater_w: float, terms, cabin_heater_w: float = STOCK_CLIMATE_W):
     """One env step through `kernel.step`; accumulates episode totals, writes the unweighted reward
-    terms into `terms` and returns (reward, terminated, truncated)."""
+    terms into `terms` and returns (reward, terminated, truncated). `cabin_heater_w` < 0: the stock climate
+    controller sets the cabin heater; >= 0 replaces its heater command (W)."""
     k, n_pre, n_drive, off = int(ep[E.k]), int(ep[E.n_pre]), int(ep[E.n_drive]), int(ep[E.offset])
     dt, amb, tb_start = g[G.dt_s], ep[E.ambient_c], s[S.battery_temp_c]
     plugged = k < n_pre
     if plugged:  # standing, heater and aux from the grid
-        kernel_step(p, tab, s, o, 0.0, 0.0, 0.0, amb, 0.0, heater_w, regen_frac, 1.0, dt)
+        kernel_step(p, tab, s, o, 0.0, 0.0, 0.0, amb, 0.0, heater_w, regen_frac, 1.0, dt, cabin_heater_w)
     else:
         j = off + k - n_pre
-        kernel_step(p, tab, s, o, target[j], target[j + 1], grade[j], amb, 0.0, heater_w, regen_frac, 0.0, dt)
+        kernel_step(p, tab, s, o, target[j], target[j + 1], grade[j], amb, 0.0, heater_w, regen_frac, 0.0, dt,
+                    cabin_heater_w)
     allowed_a = allowed_charge_current_a(plating_temp_c, plating_c_rate, tb_start, g[G.capacity_ah])
     excess_a = excess_charge_current_a(o[O.battery_current_a], allowed_a)
     err, tol = o[O.speed_error_mps], g[G.tolerance_mps]
@@ -201,6 +223,11 @@ def advance(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, 
     ep[E.shortfall_m] += lag_mps * dt
     if (not plugged) and abs(err) > tol:
         ep[E.missed] += 1.0
+    discomfort_k = 0.0
+    if (not plugged) and (k + 1 - n_pre) * dt > g[G.comfort_grace_s]:
+        discomfort_k = max(0.0, abs(o[O.cabin_temp_c] - p[P.cabin.setpoint_c]) - g[G.comfort_band_k])
+    ep[E.comfort_ks] += discomfort_k * dt
+    ep[E.cabin_heater_j] += o[O.power_cabin_heater_w] * dt
     ep[E.k] = k + 1
     terminated = s[S.soc] < g[G.soc_floor]
     truncated = (not terminated) and k + 1 >= n_pre + n_drive
@@ -209,6 +236,7 @@ def advance(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, 
     terms[RT.plating] = -excess_a * dt
     terms[RT.trace_shortfall] = -lag_mps * dt
     terms[RT.soc_floor] = -1.0 if terminated else 0.0
+    terms[RT.comfort] = -discomfort_k * dt
     reward = 0.0
     for i in range(N_TERMS):
         reward += g[G.w_battery_per_wh + i] * terms[i]
@@ -216,35 +244,45 @@ def advance(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, 
 
 
 @njit(cache=True, inline="always")
-def action_to_controls(action, regen_col: int, heater_col: int, heater_max_w: float):
-    """(regen_frac, heater_w) from an action in [-1, 1] (clipped): x -> (x + 1) / 2 of the range.
+def _share(x: float) -> float:
+    """An action component in [-1, 1] (clipped) -> a share in [0, 1]: (x + 1) / 2."""
+    return 0.5 * (min(max(x, -1.0), 1.0) + 1.0)
 
-    A task without a regen action uses regen 1 (stock); without a heater action, heater 0.
+
+@njit(cache=True, inline="always")
+def action_to_controls(action, regen_col: int, heater_col: int, heater_max_w: float, cabin_col: int = -1,
+                       cabin_max_w: float = 0.0):
+    """(regen_frac, heater_w, cabin_heater_w) from an action in [-1, 1] (clipped): x -> (x + 1) / 2 of the range.
+
+    A task without a regen action uses regen 1 (stock); without a heater action, heater 0; without a cabin
+    action, `STOCK_CLIMATE_W` (the stock climate controller sets the cabin heater).
     """
-    regen, heater = 1.0, 0.0
+    regen, heater, cabin = 1.0, 0.0, STOCK_CLIMATE_W
     if regen_col >= 0:
-        regen = 0.5 * (min(max(float(action[regen_col]), -1.0), 1.0) + 1.0)
+        regen = _share(float(action[regen_col]))
     if heater_col >= 0:
-        heater = 0.5 * (min(max(float(action[heater_col]), -1.0), 1.0) + 1.0) * heater_max_w
-    return regen, heater
+        heater = _share(float(action[heater_col])) * heater_max_w
+    if cabin_col >= 0:
+        cabin = _share(float(action[cabin_col])) * cabin_max_w
+    return regen, heater, cabin
 
 
 @njit(**NO_ALLOC)
 def env_step(p, tab, s, o, probe_o, ep, g, target, grade, plating_temp_c, plating_c_rate, preview_steps, action,
-             regen_col: int, heater_col: int, heater_max_w: float, obs, terms):
-    """Single-env step in one compiled call. Returns (ok, reward, terminated, truncated, regen, heater);
+             regen_col: int, heater_col: int, heater_max_w: float, obs, terms, cabin_col: int, cabin_max_w: float):
+    """Single-env step in one compiled call. Returns (ok, reward, terminated, truncated, regen, heater, cabin);
     ok is False (and nothing advanced) when the action holds NaN or inf.
 
     Arrays are passed flat, not as a NamedTuple: unboxing a NamedTuple of arrays costs ~1.4 us more per call
     (measured), which a single env pays every step (the vector env pays it once per batch)."""
     for i in range(action.size):
         if not np.isfinite(action[i]):
-            return False, 0.0, False, False, 0.0, 0.0
-    regen, heater = action_to_controls(action, regen_col, heater_col, heater_max_w)
+            return False, 0.0, False, False, 0.0, 0.0, 0.0
+    regen, heater, cabin = action_to_controls(action, regen_col, heater_col, heater_max_w, cabin_col, cabin_max_w)
     reward, terminated, truncated = advance(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate,
-                                            regen, heater, terms)
+                                            regen, heater, terms, cabin)
     encode(p, tab, s, o, probe_o, ep, g, target, grade, plating_temp_c, plating_c_rate, preview_steps, obs)
-    return True, reward, terminated, truncated, regen, heater
+    return True, reward, terminated, truncated, regen, heater, cabin
 
 
 def decode_observation(obs) -> dict[str, float]:

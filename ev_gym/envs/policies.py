@@ -1,9 +1,13 @@
 """Baseline policies for EVColdCycle-v0 with the SB3 `predict` interface.
 
 `StockPolicy`: the stock controls — all available regen (the kernel's rule-based regen and power
-limiter do the rest) and no battery heating. `ThermostatPolicy`: stock regen plus a hysteresis
-thermostat on the battery heater. Both read only the observation (battery temperature decoded with
-`ev_gym.envs.env.decode_observation`) and work on a single observation (19,) or a batch (n, 19), so a
+limiter do the rest), no battery heating and, in the cabin tasks, the stock climate controller while driving
+with no pre-conditioning. `ThermostatPolicy`: stock regen plus a hysteresis thermostat on the battery heater.
+`ClimatePolicy`: the stock climate controller's heater command from the observation, optionally started
+`precondition_min` minutes before departure from the grid and aimed `setpoint_offset_k` below the set-point
+while driving (`PreconditionPolicy(task, minutes)` is the "pre-condition from the grid for N minutes" rule).
+All read only the observation (decoded with the observation table's offsets and scales) and work on a single
+observation (N_OBS,) or a batch (n, N_OBS), so a
 benchmark treats them like an SB3 model: `action, _ = policy.predict(obs, deterministic=True)`.
 """
 
@@ -11,12 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ev_gym.envs.env import TASKS
+from ev_gym.envs.env import CABIN_TASKS, TASKS
 from ev_gym.envs.observation import N_OBS, OBS_NAMES, OBS_OFFSET, OBS_SCALE
 from ev_gym.errors import ConfigError
+from ev_gym.model.cabin import climate_demand_w, hvac_electric_w
 
 _I_TEMP = OBS_NAMES.index("battery_temp_c")
 _I_PLUGGED = OBS_NAMES.index("plugged")
+_CABIN_OBS = ("cabin_temp_c", "cabin_setpoint_c", "ambient_temp_c", "time_to_departure_s")
 
 
 def _check_task(task: str) -> str:
@@ -34,20 +40,85 @@ def _batch(obs) -> tuple[np.ndarray, bool]:
     return x, single
 
 
-def _assemble(task: str, regen_frac: np.ndarray, heater_frac: np.ndarray, single: bool) -> np.ndarray:
+def _assemble(task: str, regen_frac: np.ndarray, heater_frac: np.ndarray, single: bool,
+              cabin_frac: np.ndarray | None = None) -> np.ndarray:
     """Actions in [-1, 1] from fractions in [0, 1] (inverse of the env's (x + 1) / 2 mapping)."""
-    cols = {"regen_blend": [regen_frac], "preheat": [heater_frac], "both": [regen_frac, heater_frac]}[task]
+    cols = {"regen_blend": [regen_frac], "preheat": [heater_frac], "both": [regen_frac, heater_frac],
+            "cabin": [cabin_frac], "all": [regen_frac, heater_frac, cabin_frac]}[task]
     action = (2.0 * np.stack(cols, axis=1) - 1.0).astype(np.float32)
     return action[0] if single else action
 
 
-class StockPolicy:
-    """Stock BMW i3 behaviour: regen fraction 1 (the kernel's regen rule and limiter), heater off."""
+def _decode_columns(x: np.ndarray, names) -> list[np.ndarray]:
+    """Physical values of observation columns `names` for a batch (n, N_OBS)."""
+    return [x[:, OBS_NAMES.index(n)] * OBS_SCALE[OBS_NAMES.index(n)] + OBS_OFFSET[OBS_NAMES.index(n)] for n in names]
 
-    def __init__(self, task: str = "regen_blend"):
+
+class ClimatePolicy:
+    """The stock climate controller as a policy on the cabin heater (tasks `cabin` and `all`).
+
+    Cabin heater share = the controller's heater command (`ev_gym.model.cabin.climate_demand_w` and
+    `hvac_electric_w`, the kernel's functions, with the config's [cabin] parameters) at the observed cabin
+    temperature, ambient and set-point minus `setpoint_offset_k`, divided by the PTC rating. While plugged in,
+    the same command (at the set-point) once the time to departure is at most `precondition_min` minutes, off
+    before. With `precondition_min = 0` and offset 0 this is the stock car (no pre-conditioning); it reproduces
+    the kernel's controller up to the float32 rounding of the observation. Regen 1 and battery heater off
+    (task `all`).
+    """
+
+    def __init__(self, task: str = "cabin", *, precondition_min: float = 0.0, setpoint_offset_k: float = 0.0,
+                 config=None):
+        from ev_gym.config import load_config
+
         self.task = _check_task(task)
+        if self.task not in CABIN_TASKS:
+            raise ConfigError(f"ClimatePolicy needs a cabin heater action: task must be one of {CABIN_TASKS}")
+        for name, value in (("precondition_min", precondition_min), ("setpoint_offset_k", setpoint_offset_k)):
+            if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
+                raise ConfigError(f"{name} = {value!r}: must be a finite number >= 0")
+        self.precondition_min, self.setpoint_offset_k = float(precondition_min), float(setpoint_offset_k)
+        self.cabin = load_config(config).cabin
+
+    def heater_frac(self, x: np.ndarray) -> np.ndarray:
+        """Cabin heater share (0..1) per observation row."""
+        c = self.cabin
+        temp_c, setpoint_c, ambient_c, to_departure_s = _decode_columns(x, _CABIN_OBS)
+        plugged = x[:, _I_PLUGGED] > 0.5
+        out = np.zeros(x.shape[0])
+        for i in range(x.shape[0]):
+            if plugged[i] and to_departure_s[i] > self.precondition_min * 60.0 + 1e-3:  # float32 obs
+                continue
+            target_c = setpoint_c[i] - (0.0 if plugged[i] else self.setpoint_offset_k)
+            demand = climate_demand_w(temp_c[i], ambient_c[i], target_c, c.conductance_w_per_k,
+                                      c.controller_gain_w_per_k, c.solar_load_w)
+            heater_w, _ = hvac_electric_w(demand, c.ptc_power_max_w, c.ptc_efficiency_frac, c.aircon_power_max_w,
+                                          c.aircon_cop)
+            out[i] = heater_w / c.ptc_power_max_w if c.ptc_power_max_w > 0 else 0.0
+        return out
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        x, single = _batch(observation)
+        n = x.shape[0]
+        return _assemble(self.task, np.ones(n), np.zeros(n), single, self.heater_frac(x)), None
+
+
+def PreconditionPolicy(task: str = "cabin", minutes: float = 30.0, *, config=None) -> ClimatePolicy:
+    """The "pre-condition from the grid for N minutes" rule: the stock controller from `minutes` before
+    departure (grid), then while driving (battery)."""
+    return ClimatePolicy(task, precondition_min=minutes, config=config)
+
+
+class StockPolicy:
+    """Stock BMW i3 behaviour: regen fraction 1 (the kernel's regen rule and limiter), heater off; in the cabin
+    tasks the stock climate controller while driving, no pre-conditioning (`ClimatePolicy(task)`)."""
+
+    def __init__(self, task: str = "regen_blend", *, config=None):
+        self.task = _check_task(task)
+        self._climate = ClimatePolicy(task, config=config) if task in CABIN_TASKS else None
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        if self._climate is not None:
+            return self._climate.predict(observation, state, episode_start, deterministic)
         x, single = _batch(observation)
         n = x.shape[0]
         return _assemble(self.task, np.ones(n), np.zeros(n), single), None
@@ -64,8 +135,8 @@ class ThermostatPolicy:
     def __init__(self, task: str = "preheat", *, on_below_c: float = 5.0, off_above_c: float = 10.0,
                  heater_frac: float = 1.0, plugged_only: bool = False):
         self.task = _check_task(task)
-        if self.task == "regen_blend":
-            raise ConfigError("ThermostatPolicy needs a heater action: task must be 'preheat' or 'both'")
+        if self.task not in ("preheat", "both"):
+            raise ConfigError("ThermostatPolicy needs a battery heater action: task must be 'preheat' or 'both'")
         if not on_below_c <= off_above_c:
             raise ConfigError(f"on_below_c = {on_below_c!r} must be <= off_above_c = {off_above_c!r}")
         if not 0.0 <= heater_frac <= 1.0:

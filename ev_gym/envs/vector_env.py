@@ -8,7 +8,7 @@ compiled functions as the single env (`ev_gym.envs.observation`) do the step, th
 the reset, so a sub-env follows exactly the trajectory of `EVColdCycleEnv` given the same start.
 
 Randomness: every step draws the start conditions a sub-env would use if it resets (three uniforms per
-sub-env) from `self.np_random`; same seed -> same trajectories.
+sub-env, a fourth when the plugged window is a range) from `self.np_random`; same seed -> same trajectories.
 
 SB3: `SB3VecEnvAdapter(vec_env)` is a `stable_baselines3.common.vec_env.VecEnv` with SB3's conventions
 (`dones`, a list of info dicts with `terminal_observation` and `TimeLimit.truncated`).
@@ -63,22 +63,25 @@ def _encode(r, b, i: int, obs) -> None:
 
 
 @njit(cache=True, inline="always")
-def _reset_one(r, b, i: int, u0: float, u1: float, u2: float) -> None:
-    """Sub-env i: draw a start from three uniforms and reset it in place (the single env's reset)."""
-    c, amb, soc0 = env_obs.sample_episode(u0, u1, u2, r.offsets.size, r.ambient_lo_c, r.ambient_hi_c, r.soc_lo,
-                                          r.soc_hi)
+def _reset_one(r, b, i: int, u) -> None:
+    """Sub-env i: draw a start from its row of uniforms (3, or 4 with a plugged-window range) and reset it in
+    place (the single env's reset)."""
+    c, amb, soc0 = env_obs.sample_episode(u[i, 0], u[i, 1], u[i, 2], r.offsets.size, r.ambient_lo_c, r.ambient_hi_c,
+                                          r.soc_lo, r.soc_hi)
+    n_pre = env_obs.sample_n_pre(u[i, 3], r.n_pre, r.n_pre_hi) if u.shape[1] > 3 else r.n_pre
     tb0 = amb if np.isnan(r.battery_temp_fixed_c) else r.battery_temp_fixed_c
     env_obs.reset_episode(r.p, r.tab, b.s[i], b.o[i], b.ep[i], r.g, r.target_mps, c, r.offsets[c], r.n_drive[c],
-                          r.n_pre, amb, soc0, tb0)
+                          n_pre, amb, soc0, tb0)
 
 
 @njit(cache=True, inline="always")
 def _step_one(r, b, i: int, actions, u) -> None:
     """Sub-env i: step (same compiled functions as the single env), and on episode end keep its last
     observation/episode/state rows and reset it in place."""
-    regen, heater = env_obs.action_to_controls(actions[i], r.regen_col, r.heater_col, r.heater_max_w)
+    regen, heater, cabin = env_obs.action_to_controls(actions[i], r.regen_col, r.heater_col, r.heater_max_w,
+                                                      r.cabin_col, r.cabin_heater_max_w)
     rew, te, tr = env_obs.advance(r.p, r.tab, b.s[i], b.o[i], b.ep[i], r.g, r.target_mps, r.grade_rad,
-                                  r.plating_temp_c, r.plating_c_rate, regen, heater, b.terms[i])
+                                  r.plating_temp_c, r.plating_c_rate, regen, heater, b.terms[i], cabin)
     b.rewards[i], b.terminated[i], b.truncated[i] = rew, te, tr
     if te or tr:
         _encode(r, b, i, b.final_obs[i])
@@ -86,7 +89,7 @@ def _step_one(r, b, i: int, actions, u) -> None:
             b.final_ep[i, j] = b.ep[i, j]
         for j in range(b.s.shape[1]):
             b.final_s[i, j] = b.s[i, j]
-        _reset_one(r, b, i, u[i, 0], u[i, 1], u[i, 2])
+        _reset_one(r, b, i, u)
     _encode(r, b, i, b.obs[i])
 
 
@@ -112,7 +115,7 @@ def _loop_parallel(r, b, actions, u) -> None:
 @njit(**NO_ALLOC)
 def _reset_all(r, b, u) -> None:
     for i in range(b.s.shape[0]):
-        _reset_one(r, b, i, u[i, 0], u[i, 1], u[i, 2])
+        _reset_one(r, b, i, u)
         _encode(r, b, i, b.obs[i])
 
 
@@ -126,7 +129,7 @@ class EVColdCycleVectorEnv(VectorEnv):
         **kwargs: the keyword arguments of EVColdCycle-v0 (same validation).
 
     Actions: (num_envs, n) in [-1, 1] (clipped); wrong shape or NaN raises ValueError. Observations:
-    (num_envs, 19) float32.
+    (num_envs, N_OBS) float32 (`ev_gym.envs.observation.N_OBS`).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
@@ -152,7 +155,7 @@ class EVColdCycleVectorEnv(VectorEnv):
     @property
     def bytes_per_env(self) -> int:
         """Memory of the per-sub-env arrays (state, records, episode, observations, terms, finals), bytes."""
-        return sum(a.nbytes for a in self._b) // self.num_envs + 3 * 8  # + the per-step uniforms
+        return sum(a.nbytes for a in self._b) // self.num_envs + self.run.n_draws * 8  # + the per-step uniforms
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if isinstance(seed, list):
@@ -160,7 +163,7 @@ class EVColdCycleVectorEnv(VectorEnv):
         super().reset(seed=seed)
         if options:
             raise ConfigError(f"reset(options={options!r}): EVColdCycleVectorEnv takes no reset options")
-        _reset_all(self._r, self._b, self.np_random.random((self.num_envs, 3)))
+        _reset_all(self._r, self._b, self.np_random.random((self.num_envs, self.run.n_draws)))
         self._needs_reset = False
         return self._b.obs.copy(), {}
 
@@ -176,7 +179,7 @@ class EVColdCycleVectorEnv(VectorEnv):
             bad = tuple(int(j) for j in np.argwhere(~np.isfinite(a))[0])
             raise ValueError(f"EVColdCycleVectorEnv: actions contain NaN or inf (first at {bad})")
         b = self._b
-        self._loop(self._r, b, a, self.np_random.random((self.num_envs, 3)))
+        self._loop(self._r, b, a, self.np_random.random((self.num_envs, self.run.n_draws)))
         info = {"reward_terms": {name: b.terms[:, j].copy() for j, name in enumerate(REWARD_TERMS)}}
         mask = b.terminated | b.truncated
         if mask.any():

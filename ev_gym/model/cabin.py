@@ -32,6 +32,8 @@ from numba import njit
 
 from ev_gym.model.layout import O, P, S
 
+STOCK_CLIMATE_W = -1.0  # cabin heater command meaning "the stock climate controller decides"
+
 
 @njit(cache=True)
 def climate_demand_w(cabin_temp_c: float, ambient_temp_c: float, setpoint_c: float, conductance_w_per_k: float,
@@ -69,15 +71,22 @@ def cabin_advance_c(cabin_temp_c: float, ambient_temp_c: float, heat_in_w: float
 @njit(cache=True)
 def cabin_step(cabin_temp_c: float, ambient_temp_c: float, setpoint_c: float, enabled: bool,
                heat_capacity_j_per_k: float, conductance_w_per_k: float, gain_w_per_k: float, solar_load_w: float,
-               heater_max_w: float, heater_eff_frac: float, aircon_max_w: float, aircon_cop: float, dt_s: float):
+               heater_max_w: float, heater_eff_frac: float, aircon_max_w: float, aircon_cop: float, dt_s: float,
+               heater_command_w: float = -1.0):
     """One step of controller + plant. Returns (cabin_temp_end_c, heater_w, aircon_w, heat_loss_w):
     electrical powers over the step (W) and the mean heat lost to ambient (W, + out of the cabin), so that
-    C (T_end - T) / dt = heat in - heat_loss exactly. Disabled: no HVAC, the cabin drifts passively."""
+    C (T_end - T) / dt = heat in - heat_loss exactly. Disabled: no HVAC, the cabin drifts passively.
+
+    `heater_command_w` < 0 (default, `STOCK_CLIMATE_W`): the stock controller sets the heater. A value >= 0 (e.g.
+    an agent's action): it replaces the controller's heater command, clipped to [0, heater_max_w]; the A/C stays
+    with the controller (it runs only when the controller's demand is negative: the cabin well above the set-point)."""
     heater_w, aircon_w = 0.0, 0.0
     if enabled:
         demand = climate_demand_w(cabin_temp_c, ambient_temp_c, setpoint_c, conductance_w_per_k, gain_w_per_k,
                                   solar_load_w)
         heater_w, aircon_w = hvac_electric_w(demand, heater_max_w, heater_eff_frac, aircon_max_w, aircon_cop)
+        if heater_command_w >= 0.0:
+            heater_w = min(max(heater_command_w, 0.0), heater_max_w)
     heat_in = cabin_heat_in_w(heater_w, aircon_w, heater_eff_frac, aircon_cop, solar_load_w)
     t_end = cabin_advance_c(cabin_temp_c, ambient_temp_c, heat_in, conductance_w_per_k, heat_capacity_j_per_k,
                             dt_s)
@@ -105,12 +114,13 @@ def run_cabin(initial_cabin_temp_c: float, ambient_temp_c, setpoint_c: float, en
 @njit(cache=True, inline="always")
 def cabin_climate(p, tab, s, o) -> None:
     """Stage: the climate controller's heater and A/C electrical power over the step (W, from the start-of-step
-    cabin temperature), the end-of-step cabin temperature (degC) and the mean heat lost to ambient (W)."""
+    cabin temperature; the input `cabin_heater_request_w`, when >= 0, replaces the heater command), the end-of-step
+    cabin temperature (degC) and the mean heat lost to ambient (W)."""
     c = P.cabin
     t_end, heater_w, aircon_w, loss_w = cabin_step(
         s[S.cabin_temp_c], o[O.ambient_temp_c], p[c.setpoint_c], p[c.enabled] > 0.5, p[c.cabin_heat_capacity_j_per_k],
         p[c.conductance_w_per_k], p[c.controller_gain_w_per_k], p[c.solar_load_w], p[c.ptc_power_max_w],
-        p[c.ptc_efficiency_frac], p[c.aircon_power_max_w], p[c.aircon_cop], o[O.dt_s])
+        p[c.ptc_efficiency_frac], p[c.aircon_power_max_w], p[c.aircon_cop], o[O.dt_s], o[O.cabin_heater_request_w])
     o[O.cabin_temp_c], o[O.power_cabin_heater_w], o[O.power_aircon_w] = t_end, heater_w, aircon_w
     o[O.power_cabin_hvac_w], o[O.cabin_heat_loss_w] = heater_w + aircon_w, loss_w
 

@@ -37,11 +37,13 @@ ADVANCES = ("driver_advance", "vehicle_advance", "battery_advance", "thermal_adv
 
 @njit(cache=True, inline="always")
 def record_inputs(o, target_now_mps: float, target_next_mps: float, grade_rad: float, ambient_temp_c: float,
-                  extra_load_w: float, heater_w: float, regen_frac: float, grid_supply: float, dt_s: float) -> None:
+                  extra_load_w: float, heater_w: float, regen_frac: float, grid_supply: float, dt_s: float,
+                  cabin_heater_w: float) -> None:
     """Write the step's inputs into the step record `o` (see `step` for their meaning)."""
     o[O.target_now_mps], o[O.target_speed_mps], o[O.grade_rad] = target_now_mps, target_next_mps, grade_rad
     o[O.ambient_temp_c], o[O.extra_load_w], o[O.heater_request_w] = ambient_temp_c, extra_load_w, heater_w
     o[O.regen_frac_request], o[O.grid_supply], o[O.dt_s] = regen_frac, grid_supply, dt_s
+    o[O.cabin_heater_request_w] = cabin_heater_w
 
 
 @njit(cache=True, inline="always")
@@ -80,7 +82,7 @@ def advance_state(p, s, o) -> None:
 @njit(**NO_ALLOC)
 def step(p, tab, s, o, target_now_mps: float, target_next_mps: float, grade_rad: float,
          ambient_temp_c: float, extra_load_w: float, heater_w: float, regen_frac: float,
-         grid_supply: float, dt_s: float) -> None:
+         grid_supply: float, dt_s: float, cabin_heater_w: float = -1.0) -> None:
     """Advance state `s` by dt_s (s) in place and write the step's quantities into `o` (layout.O).
 
     target_now_mps, target_next_mps: target speed at the start and end of the step (m/s).
@@ -89,9 +91,11 @@ def step(p, tab, s, o, target_now_mps: float, target_next_mps: float, grade_rad:
     battery unless `grid_supply` > 0.5 (plugged in: aux and heater come from the grid).
     heater_w: battery heater electrical power (W), clipped to [0, heater_power_max_w].
     regen_frac: fraction (0..1) of the available regenerative torque used; friction brakes the rest.
+    cabin_heater_w: cabin PTC heater command (W, clipped to the PTC's rating); < 0 (default -1,
+    `cabin.STOCK_CLIMATE_W`) = the stock climate controller decides.
     """
     record_inputs(o, target_now_mps, target_next_mps, grade_rad, ambient_temp_c, extra_load_w, heater_w,
-                  regen_frac, grid_supply, dt_s)
+                  regen_frac, grid_supply, dt_s, cabin_heater_w)
     demand_stages(p, tab, s, o)
     response_stages(p, tab, s, o)
     advance_state(p, s, o)
@@ -100,10 +104,10 @@ def step(p, tab, s, o, target_now_mps: float, target_next_mps: float, grade_rad:
 @njit(**NO_ALLOC)
 def solve_step(p, tab, s, o, target_now_mps: float, target_next_mps: float, grade_rad: float,
                ambient_temp_c: float, extra_load_w: float, heater_w: float, regen_frac: float,
-               grid_supply: float, dt_s: float) -> None:
+               grid_supply: float, dt_s: float, cabin_heater_w: float = -1.0) -> None:
     """`step` without advancing the state: the step's quantities in `o`, `s` untouched (a probe)."""
     record_inputs(o, target_now_mps, target_next_mps, grade_rad, ambient_temp_c, extra_load_w, heater_w,
-                  regen_frac, grid_supply, dt_s)
+                  regen_frac, grid_supply, dt_s, cabin_heater_w)
     demand_stages(p, tab, s, o)
     response_stages(p, tab, s, o)
 
@@ -111,7 +115,7 @@ def solve_step(p, tab, s, o, target_now_mps: float, target_next_mps: float, grad
 @njit(**NO_ALLOC)
 def probe_charge_current_a(p, tab, s, o, target_now_mps: float, target_next_mps: float, grade_rad: float,
                            ambient_temp_c: float, extra_load_w: float, heater_w: float, regen_frac: float,
-                           grid_supply: float, dt_s: float) -> float:
+                           grid_supply: float, dt_s: float, cabin_heater_w: float = -1.0) -> float:
     """Charge current (A, >= 0; 0 when discharging) of `solve_step` with these inputs; `s` untouched.
 
     Exact shortcut: when the driver holds or demands traction (torque demand >= 0) the motor's electrical
@@ -119,7 +123,7 @@ def probe_charge_current_a(p, tab, s, o, target_now_mps: float, target_next_mps:
     charge current is 0; only braking steps run the response stages (`o` is then complete).
     """
     record_inputs(o, target_now_mps, target_next_mps, grade_rad, ambient_temp_c, extra_load_w, heater_w,
-                  regen_frac, grid_supply, dt_s)
+                  regen_frac, grid_supply, dt_s, cabin_heater_w)
     demand_stages(p, tab, s, o)
     if o[O.driver_hold] > 0.5 or o[O.torque_demand_nm] >= 0.0:
         return 0.0

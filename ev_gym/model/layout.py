@@ -113,7 +113,7 @@ OUT_NAMES = (
     "unmet_power_w",
     # step inputs (kernel.record_inputs); target_speed_mps and grade_rad above
     "target_now_mps", "ambient_temp_c", "extra_load_w", "heater_request_w", "regen_frac_request",
-    "grid_supply", "dt_s",
+    "grid_supply", "dt_s", "cabin_heater_request_w",
     # vehicle.road_conditions
     "air_density_kgpm3", "cos_grade", "sin_grade",
     # driver.driver_demand
