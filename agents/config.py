@@ -4,7 +4,7 @@ A file has four parts, each mapped 1:1 onto the thing it configures:
 
 ```toml
 name = "preheat-ppo"        # agent name (directory under agents/trained/)
-task = "preheat"            # env task: preheat | regen_blend | both
+task = "preheat"            # env task: preheat | regen_blend | both | cabin | all
 algo = "ppo"                # ppo | sac
 
 [train]                     # TrainParams fields (this module)
@@ -42,7 +42,7 @@ from ev_gym.config import resolve_toml
 from ev_gym.errors import ConfigError
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "agents"
-TASKS = ("preheat", "regen_blend", "both")
+TASKS = ("preheat", "regen_blend", "both", "cabin", "all")
 ALGOS = ("ppo", "sac")
 TOP_LEVEL = ("name", "task", "algo", "train", "env", "eval_env", *ALGOS)
 # SB3 constructor arguments the training script sets itself.

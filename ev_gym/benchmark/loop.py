@@ -9,10 +9,11 @@ import numpy as np
 ENV_ID = "EVColdCycle-v0"
 # The episode metrics the benchmark reports (from info["episode_metrics"]) plus the episode reward.
 METRICS = ("battery_wh_per_km", "grid_energy_wh", "total_energy_wh", "plating_metric_as", "final_soc",
-           "estimated_range_km", "missed_trace_steps")
+           "estimated_range_km", "missed_trace_steps", "comfort_ks")
 EXTRA_METRICS = ("episode_reward", "battery_energy_wh", "distance_km")
 # per-step values kept in traces from info["step"] (the applied controls and the battery current)
-STEP_COLUMNS = ("heater_w", "regen_frac", "battery_current_a", "battery_temp_c", "soc")
+STEP_COLUMNS = ("heater_w", "regen_frac", "battery_current_a", "battery_temp_c", "soc", "cabin_temp_c",
+                "power_cabin_heater_w")
 
 
 def make_env(env_kwargs: dict[str, Any]):

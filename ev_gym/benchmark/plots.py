@@ -1,4 +1,5 @@
-"""Benchmark figures: energy vs ambient temperature per policy, and SOC / battery-temperature traces."""
+"""Benchmark figures: energy (cabin tasks: range and comfort) vs ambient temperature per policy, and one episode's
+traces (SOC, battery / cabin temperature, heater powers)."""
 
 from __future__ import annotations
 
@@ -12,14 +13,21 @@ import pandas as pd  # noqa: E402
 
 ENERGY_PANELS = (("battery_wh_per_km", "battery Wh/km"), ("total_energy_wh", "total energy (Wh)"),
                  ("plating_metric_as", "plating risk (A s)"), ("episode_reward", "episode reward"))
+CABIN_PANELS = (("estimated_range_km", "range (km)"), ("comfort_ks", "comfort: K s outside the band"),
+                ("battery_wh_per_km", "battery Wh/km"), ("grid_energy_wh", "grid energy (Wh)"),
+                ("episode_reward", "episode reward"))
 
 
-def plot_energy_vs_temperature(rows: pd.DataFrame, path: Path, *, task: str) -> Path:
+def plot_energy_vs_temperature(rows: pd.DataFrame, path: Path, *, task: str, panels=None) -> Path:
     """One panel per metric: seed-and-cycle mean vs ambient temperature, one line per policy (error bar: std
-    over seeds of the cycle-mean)."""
+    over seeds of the cycle-mean). `panels`: (metric, label) pairs; default ENERGY_PANELS, CABIN_PANELS for the
+    cabin tasks."""
+    from ev_gym.envs.env import CABIN_TASKS
+
+    panels = panels or (CABIN_PANELS if task in CABIN_TASKS else ENERGY_PANELS)
     data = rows[rows["task"] == task]
-    fig, axes = plt.subplots(1, len(ENERGY_PANELS), figsize=(4.2 * len(ENERGY_PANELS), 3.8))
-    for ax, (metric, label) in zip(axes, ENERGY_PANELS, strict=True):
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8))
+    for ax, (metric, label) in zip(axes, panels, strict=True):
         for policy, group in data.groupby("policy", sort=False):
             per_seed = group.groupby(["ambient_temp_c", "seed"])[metric].mean().reset_index()
             stats = per_seed.groupby("ambient_temp_c")[metric].agg(["mean", "std"]).fillna(0.0)

@@ -1,13 +1,16 @@
 """Benchmark policy names -> objects with an SB3-style `predict`.
 
-Built-in names (run on every benchmarked task):
+Built-in names (run on every benchmarked task they apply to, `builtin_applies`):
 
-| name              | what                                                                          |
-|-------------------|-------------------------------------------------------------------------------|
-| `baseline`        | `ev_gym.envs.policies.StockPolicy(task)`: the stock controls (full regen, heater off) |
-| `thermostat`      | `ev_gym.envs.policies.ThermostatPolicy(task)` with its default threshold            |
-| `tuned-heuristic` | reference heuristic with its parameter tuned on the TRAINING split (references.py) |
-| `open-loop-bound` | best open-loop schedule on a coarse grid, searched per episode (references.py) |
+| name                 | what                                                                             |
+|----------------------|----------------------------------------------------------------------------------|
+| `baseline`           | `ev_gym.envs.policies.StockPolicy(task)`: the stock controls (full regen, heater |
+|                      | off; cabin tasks: the stock climate controller while driving, no pre-conditioning) |
+| `thermostat`         | `ev_gym.envs.policies.ThermostatPolicy(task)`, default threshold (preheat, both) |
+| `precondition-20min` | `ev_gym.envs.policies.PreconditionPolicy(task, 20)`: the stock climate controller |
+|                      | from 20 min before departure (grid), then driving (cabin, all)                   |
+| `tuned-heuristic`    | reference heuristic with its parameters tuned on the TRAINING split (references.py) |
+| `open-loop-bound`    | best open-loop schedule on a coarse grid, searched per episode (references.py)   |
 
 Any other name is a trained agent in agents/trained/ (e.g. `preheat-ppo`); its task comes from its metadata,
 and benchmark seed i uses its i-th training seed (cycling when fewer were shipped).
@@ -20,7 +23,9 @@ from pathlib import Path
 
 from ev_gym.errors import ConfigError
 
-BUILTIN = ("baseline", "thermostat", "tuned-heuristic", "open-loop-bound")
+BUILTIN = ("baseline", "thermostat", "precondition-20min", "tuned-heuristic", "open-loop-bound")
+PRECONDITION = "precondition-20min"
+PRECONDITION_MIN = 20.0
 HEURISTIC = "tuned-heuristic"
 BOUND = "open-loop-bound"
 
@@ -37,9 +42,25 @@ def builtin_policy(name: str, task: str, tuned: dict | None = None):
         from ev_gym.envs.policies import ThermostatPolicy
 
         return ThermostatPolicy(task)
+    if name == PRECONDITION:
+        from ev_gym.envs.policies import PreconditionPolicy
+
+        return PreconditionPolicy(task, PRECONDITION_MIN)
     if name == HEURISTIC:
         return tuned_heuristic(task, tuned)
     raise ConfigError(f"no built-in policy {name!r}; built-ins: {BUILTIN}")
+
+
+def builtin_applies(name: str, task: str) -> bool:
+    """Whether a built-in runs on a task: the thermostat needs a battery heater, the pre-conditioning rule a
+    cabin heater action."""
+    from ev_gym.envs.env import CABIN_TASKS
+
+    if name == "thermostat":
+        return task in ("preheat", "both")
+    if name == PRECONDITION:
+        return task in CABIN_TASKS
+    return True
 
 
 def learned_agents(directory: str | None = None) -> dict:

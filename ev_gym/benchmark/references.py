@@ -18,6 +18,19 @@
   steps later), hence the open-loop search. The bound bounds what the searched family achieves with
   perfect knowledge of the trip; a closed-loop policy can still beat it off the grid, and the table says
   so when it happens (position > 1).
+
+Cabin tasks (`cabin`, `all`):
+
+* **Tuned heuristic**: `cabin`: the stock climate controller as a policy (`ev_gym.envs.policies.ClimatePolicy`)
+  started `precondition_min` minutes before departure from the grid and aimed `setpoint_offset_k` below the
+  set-point while driving (inside the comfort band that costs no comfort and saves holding power), both tuned on
+  the TRAINING cycles like the others. `all`: the per-task tuned heuristics side by side (regen: the tuned
+  current cap; battery heater: the tuned preheat thermostat; cabin: the tuned cabin rule), not re-tuned jointly.
+* **Bound**: an open-loop cabin schedule (`CabinSchedule`) searched on the evaluated episode: heater share
+  `plugged_frac` for the last `precondition_min` minutes of the plugged window, then full power for `warmup_s`
+  after departure, then a constant `drive_frac` (5 x 2 x 4 = 40 schedules; the ambient is constant in an
+  episode, so a constant holding share is what a hindsight schedule can tune). For `all` the same 60 x the
+  battery heater off / full while plugged (off driving), regen stock (80 schedules).
 """
 
 from __future__ import annotations
@@ -144,6 +157,78 @@ def lookahead_episode(env, *, seed: int, levels=REGEN_LEVELS, trace: bool = Fals
             return metrics, rows
 
 
+@dataclass
+class CabinSchedule:
+    """Open-loop cabin heater schedule (shares of the PTC rating): `plugged_frac` once the time to departure is
+    at most `precondition_min` minutes (0 before), then `1` for the first `warmup_s` after departure, then
+    `drive_frac`. `prefix` holds the other actions of task `all` (regen, battery heater while plugged); the
+    battery heater is off while driving. Time after departure counts this policy's driving calls x `dt_s`."""
+
+    precondition_min: float
+    plugged_frac: float
+    warmup_s: float
+    drive_frac: float
+    prefix: tuple[float, ...] = ()
+    dt_s: float = 1.0
+    _driving_steps: int = 0
+
+    def reset(self) -> None:
+        self._driving_steps = 0
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        from ev_gym.envs.env import decode_observation
+
+        d = decode_observation(obs)
+        if d["plugged"] > 0.5:
+            frac = self.plugged_frac if d["time_to_departure_s"] <= self.precondition_min * 60.0 + 1e-3 else 0.0
+            prefix = self.prefix
+        else:
+            frac = 1.0 if self._driving_steps * self.dt_s < self.warmup_s else self.drive_frac
+            self._driving_steps += 1
+            prefix = self.prefix[:1] + (-1.0,) if self.prefix else ()
+        return np.asarray((*prefix, 2.0 * frac - 1.0), dtype=np.float32), None
+
+    @property
+    def plugged_action(self) -> str:  # for the benchmark's bound_choice column
+        return f"cabin {self.plugged_frac:g} for {self.precondition_min:g} min{self._prefix_text()}"
+
+    @property
+    def drive_action(self) -> str:
+        return f"cabin 1 for {self.warmup_s:g} s then {self.drive_frac:g}"
+
+    def _prefix_text(self) -> str:
+        return f", battery heater {0.5 * (self.prefix[1] + 1):g}" if self.prefix else ""
+
+
+CABIN_PRE = ((0.0, 0.0), (15.0, 0.5), (15.0, 1.0), (30.0, 0.5), (30.0, 1.0))   # (minutes, share) while plugged
+CABIN_WARMUP_S = (0.0, 180.0)
+CABIN_DRIVE = (0.15, 0.3, 0.45, 0.6)   # holding share: 77.6 W/K x (22 - T) / 5.5 kW = 0.17 (10 degC) .. 0.59 (-20)
+
+
+def _cabin_candidates(prefixes) -> list[CabinSchedule]:
+    return [CabinSchedule(m, f, w, d, prefix) for prefix in prefixes for (m, f) in CABIN_PRE
+            for w in CABIN_WARMUP_S for d in CABIN_DRIVE]
+
+
+@dataclass
+class SideBySide:
+    """Task `all` from one-column policies: regen (task regen_blend), battery heater (preheat), cabin (cabin)."""
+
+    regen: object
+    heater: object
+    cabin: object
+
+    def reset(self) -> None:
+        for part in (self.regen, self.heater, self.cabin):
+            if callable(getattr(part, "reset", None)):
+                part.reset()
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        cols = [np.asarray(p.predict(obs, episode_start=episode_start)[0], dtype=np.float32).reshape(-1)[0]
+                for p in (self.regen, self.heater, self.cabin)]
+        return np.asarray(cols, dtype=np.float32), None
+
+
 def open_loop_candidates(task: str) -> list[OpenLoopSchedule]:
     """The open-loop grid searched by the bound for one task."""
     if task == "preheat":
@@ -153,6 +238,10 @@ def open_loop_candidates(task: str) -> list[OpenLoopSchedule]:
     if task == "both":
         return [OpenLoopSchedule((1.0, p), (r, d)) for r, p, d in
                 itertools.product(REGEN_LEVELS[::2], PREHEAT_LEVELS[::2], PREHEAT_LEVELS[::2])]
+    if task == "cabin":
+        return _cabin_candidates([()])
+    if task == "all":
+        return _cabin_candidates([(1.0, -1.0), (1.0, 1.0)])
     raise ValueError(f"unknown task {task!r}")
 
 
@@ -168,6 +257,13 @@ def tuned_heuristic(task: str, tuned: dict | None = None):
     params = (tuned if tuned is not None else load_tuned()).get(task, {})
     if task == "regen_blend":
         return CurrentCapRegen(cap_frac=float(params.get("cap_frac", 1.0)), task=task)
+    if task == "cabin":
+        from ev_gym.envs.policies import ClimatePolicy
+
+        return ClimatePolicy("cabin", **params)
+    if task == "all":
+        return SideBySide(tuned_heuristic("regen_blend", tuned), tuned_heuristic("preheat", tuned),
+                          tuned_heuristic("cabin", tuned))
     return thermostat(task, **params) if task == "preheat" else CurrentCapRegen(task=task, **params)
 
 
@@ -184,4 +280,6 @@ TUNING_GRID = {
     "preheat": [{"on_below_c": t, "plugged_only": p} for p in (True, False)
                 for t in (-25.0, -20.0, -15.0, -10.0, -5.0, 0.0, 5.0, 10.0, 15.0)],
     "regen_blend": [{"cap_frac": c} for c in (0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 5.0, 1e6)],
+    "cabin": [{"precondition_min": m, "setpoint_offset_k": k} for m in (0.0, 5.0, 10.0, 20.0, 30.0, 45.0)
+              for k in (0.0, 1.0, 1.5)],
 }

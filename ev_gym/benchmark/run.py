@@ -25,13 +25,17 @@ from ev_gym.benchmark.loop import make_env, run_episode
 from ev_gym.errors import ConfigError
 
 SEED_BASE = 1000
-TRACE_COLUMNS = ("soc", "battery_temp_c", "heater_w", "regen_frac", "battery_current_a", "speed_mps")
+TRACE_COLUMNS = ("soc", "battery_temp_c", "heater_w", "regen_frac", "battery_current_a", "speed_mps", "cabin_temp_c",
+                 "power_cabin_heater_w")
 _PANELS = {"SOC": "soc", "battery temp (degC)": "battery_temp_c", "heater (W)": "heater_w",
-           "regen share": "regen_frac", "battery current (A)": "battery_current_a", "speed (m/s)": "speed_mps"}
+           "regen share": "regen_frac", "battery current (A)": "battery_current_a", "speed (m/s)": "speed_mps",
+           "cabin temp (degC)": "cabin_temp_c", "cabin heater (W)": "power_cabin_heater_w"}
 TRACE_PANELS = {task: {k: _PANELS[k] for k in keys} for task, keys in (
     ("preheat", ("SOC", "battery temp (degC)", "heater (W)", "speed (m/s)")),
     ("regen_blend", ("SOC", "regen share", "battery current (A)", "speed (m/s)")),
-    ("both", ("SOC", "battery temp (degC)", "heater (W)", "regen share", "battery current (A)")))}
+    ("both", ("SOC", "battery temp (degC)", "heater (W)", "regen share", "battery current (A)")),
+    ("cabin", ("cabin temp (degC)", "cabin heater (W)", "SOC", "speed (m/s)")),
+    ("all", ("cabin temp (degC)", "cabin heater (W)", "SOC", "battery temp (degC)", "heater (W)", "regen share")))}
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,7 +149,7 @@ def build_jobs(*, tasks: list[str], policies: list[str], cycles: list[str], temp
         for policy in policies:
             if policy not in pol.BUILTIN and pol.learned_task(policy, agents_dir) != task:
                 continue
-            if policy == "thermostat" and task == "regen_blend":  # a heater controller: no heater there
+            if policy in pol.BUILTIN and not pol.builtin_applies(policy, task):  # e.g. no heater, no cabin action
                 continue
             for cycle in cycles:
                 for temp in temps:
@@ -180,7 +184,7 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     from ev_gym.benchmark import plots as plot_mod
     from ev_gym.benchmark import table
     from ev_gym.benchmark.references import load_tuned
-    from ev_gym.envs.env import CYCLE_SPLITS
+    from ev_gym.envs.env import CABIN_TASKS, CYCLE_SPLITS
 
     start = time.perf_counter()
     agents_dir = str(agents_dir) if agents_dir else None
@@ -190,6 +194,7 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     learned = [p for p in policies if p not in pol.BUILTIN]
     if tasks is None:
         tasks = sorted({pol.learned_task(p, agents_dir) for p in learned}) or ["preheat", "regen_blend"]
+        tasks += [t for t in CABIN_TASKS if t not in tasks]   # the cabin tasks: heuristic vs bound without agents
     cycles = list(cycles or CYCLE_SPLITS["test"])
     expanded = []
     for c in cycles:
@@ -208,15 +213,16 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     position = table.position_table(rows, learned=learned, heuristic=pol.HEURISTIC, bound=pol.BOUND) \
         if pol.HEURISTIC in policies and pol.BOUND in policies and learned else pd.DataFrame()
     equal = table.equal_energy_table(rows)
+    headroom = table.headroom_table(rows) if pol.HEURISTIC in policies and pol.BOUND in policies else pd.DataFrame()
     wall = time.perf_counter() - start
     md = _report(summary, diff, position, equal, tasks=tasks, cycles=cycles, temps=temps, seeds=seeds, wall_s=wall,
-                 tuned=tuned, rows=rows)
+                 tuned=tuned, rows=rows, headroom=headroom)
     files: dict[str, Path] = {}
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
         for name, frame in (("rows", rows), ("summary", summary), ("diff", diff), ("position", position),
-                            ("equal_energy", equal)):
+                            ("equal_energy", equal), ("headroom", headroom)):
             frame.to_csv(out / f"{name}.csv", index=False)
             files[f"{name}.csv"] = out / f"{name}.csv"
         (out / "report.md").write_text(md + "\n")
@@ -240,7 +246,8 @@ def _cycle_duration(name: str) -> float:
     return load(name).duration_s
 
 
-def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall_s, tuned, rows) -> str:
+def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall_s, tuned, rows,
+            headroom=None) -> str:
     from ev_gym.benchmark import table
 
     parts = [f"# ev-gym benchmark\n\ntasks {', '.join(tasks)}; held-out cycles {', '.join(cycles)}; ambient "
@@ -250,6 +257,19 @@ def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall
              "\n## Policy minus baseline (paired by seed): mean [95 % CI], verdict\n",
              "'better'/'worse': the CI excludes 0; 'n.s.': it does not (no significant difference).\n",
              table.diff_markdown(diff)]
+    from ev_gym.envs.env import CABIN_TASKS
+
+    cabin_rows = rows[rows["task"].isin(CABIN_TASKS)]
+    if not cabin_rows.empty:
+        parts += ["\n## Cabin tasks: policy minus baseline (stock climate controller, no pre-conditioning), paired "
+                  "by seed: mean [95 % CI], verdict\n",
+                  table.diff_markdown(table.diff_table(cabin_rows, metrics=table.CABIN_DIFF_METRICS),
+                                      metrics=table.CABIN_DIFF_METRICS)]
+    if headroom is not None and not headroom.empty:
+        parts += ["\n## Headroom: open-loop bound minus tuned heuristic, per cell (paired by seed)\n",
+                  "Where it is large, a learning agent can gain over the simple rule; where it is ~0 or negative "
+                  "the rule already sits at (or above) the bound's search family.\n",
+                  table.headroom_markdown(headroom)]
     counts = table.significance_counts(diff)
     if not counts.empty:
         parts += ["\n## Reward vs baseline: number of (cycle, temperature) cells\n", _frame_md(counts)]

@@ -20,12 +20,16 @@ KEYS = ["task", "cycle", "ambient_temp_c", "policy"]
 TABLE_METRICS = (*METRICS, "episode_reward")
 # +1: larger is better, -1: smaller is better, 0: no preferred direction
 DIRECTION = {"battery_wh_per_km": -1, "grid_energy_wh": 0, "total_energy_wh": -1, "plating_metric_as": -1,
-             "final_soc": 1, "estimated_range_km": 1, "missed_trace_steps": -1, "episode_reward": 1}
+             "final_soc": 1, "estimated_range_km": 1, "missed_trace_steps": -1, "episode_reward": 1,
+             "comfort_ks": -1}
 LABELS = {"battery_wh_per_km": "battery Wh/km", "grid_energy_wh": "grid Wh", "total_energy_wh": "total Wh",
           "plating_metric_as": "plating A*s", "final_soc": "final SOC", "estimated_range_km": "range km",
-          "missed_trace_steps": "missed steps", "episode_reward": "reward"}
+          "missed_trace_steps": "missed steps", "episode_reward": "reward", "comfort_ks": "comfort K*s"}
 DIFF_METRICS = ("battery_wh_per_km", "total_energy_wh", "plating_metric_as", "estimated_range_km",
                 "missed_trace_steps", "episode_reward")
+# the cabin tasks' table: battery Wh/km, grid Wh, comfort, plating, range (paired CIs against the baseline)
+CABIN_DIFF_METRICS = ("battery_wh_per_km", "grid_energy_wh", "comfort_ks", "plating_metric_as", "estimated_range_km",
+                      "episode_reward")
 CONFIDENCE = 0.95
 BASELINE = "baseline"
 
@@ -208,3 +212,38 @@ def significance_counts(diff: pd.DataFrame, metric: str = "episode_reward") -> p
         return pd.DataFrame()
     counts = diff.groupby(["task", "policy"])[col].value_counts().unstack(fill_value=0)
     return counts.reindex(columns=sorted(counts.columns)).reset_index()
+
+
+def headroom_table(rows: pd.DataFrame, *, heuristic: str = "tuned-heuristic", bound: str = "open-loop-bound",
+                   metric: str = "episode_reward") -> pd.DataFrame:
+    """Per (task, cycle, temperature): bound minus tuned heuristic of `metric`, paired by seed (mean [95 % CI]).
+
+    Large headroom = where a learning agent can gain over the simple rule; ~0 = the rule is already at the bound.
+    """
+    h = rows[rows["policy"] == heuristic].set_index(["task", "cycle", "ambient_temp_c", "seed"])[metric]
+    b = rows[rows["policy"] == bound].set_index(["task", "cycle", "ambient_temp_c", "seed"])[metric]
+    cells: dict[tuple, list] = {}
+    for key in h.index.intersection(b.index):
+        cells.setdefault(key[:3], []).append(key)
+    records = []
+    for (task, cycle, temp), keys in cells.items():
+        d = b.loc[keys].to_numpy(float) - h.loc[keys].to_numpy(float)
+        n = d.size
+        mean = float(d.mean())
+        half = t_critical(n) * float(d.std(ddof=1)) / math.sqrt(n) if n > 1 else float("nan")
+        records.append({"task": task, "cycle": cycle, "ambient_temp_c": temp, "n_seeds": n,
+                        f"heuristic_{metric}": float(h.loc[keys].mean()), f"bound_{metric}": float(b.loc[keys].mean()),
+                        "headroom": mean, "headroom_ci_lo": mean - half, "headroom_ci_hi": mean + half})
+    return pd.DataFrame.from_records(records)
+
+
+def headroom_markdown(headroom: pd.DataFrame, metric: str = "episode_reward") -> str:
+    """Markdown of `headroom_table`."""
+    head = ["task", "cycle", "T (degC)", "n", "tuned heuristic", "open-loop bound", "headroom (bound - heuristic) "
+            "[95 % CI]"]
+    lines = [f"Seed-mean {LABELS.get(metric, metric)}.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for _, r in headroom.iterrows():
+        lines.append(f"| {r['task']} | {r['cycle']} | {r['ambient_temp_c']:g} | {int(r['n_seeds'])} | "
+                     f"{_fmt(r[f'heuristic_{metric}'])} | {_fmt(r[f'bound_{metric}'])} | {_fmt(r['headroom'], 3)} "
+                     f"[{_fmt(r['headroom_ci_lo'], 3)}, {_fmt(r['headroom_ci_hi'], 3)}] |")
+    return "\n".join(lines)
