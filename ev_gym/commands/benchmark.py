@@ -35,10 +35,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     # test knows single numbers only). Private attribute, stable since Python 3.2; `--temps=-20,...` also works.
     parser._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?[\d.]+(,-?[\d.]+)+$")
     parser.add_argument("--policies", type=_csv, default=None,
-                        help="comma-separated: baseline, thermostat, tuned-heuristic, open-loop-bound and/or "
+                        help="comma-separated: baseline, thermostat, precondition-20min, tuned-heuristic, "
+                             "open-loop-bound and/or "
                              "trained agent names (e.g. preheat-ppo); default: all built-ins + shipped agents")
     parser.add_argument("--tasks", type=_csv, default=None,
-                        help="tasks to benchmark (default: those of the learned policies)")
+                        help="tasks to benchmark (default: those of the learned policies, plus cabin and all)")
     parser.add_argument("--cycles", type=_csv, default=None,
                         help="cycle names or a split (default: the held-out split 'test')")
     parser.add_argument("--temps", type=_temps, default=[-20.0, -10.0, 0.0, 10.0, 25.0],
