@@ -7,9 +7,13 @@
 
 import gymnasium as _gymnasium
 
-from ev_gym import cycles
-from ev_gym.config import load_config
-from ev_gym.simulate import SimResult, simulate
+from ev_gym.numba_cache import invalidate_if_stale as _invalidate_if_stale
+
+_invalidate_if_stale()  # before anything compiled is loaded: a stale cache would keep old layout indices
+
+from ev_gym import cycles  # noqa: E402
+from ev_gym.config import load_config  # noqa: E402
+from ev_gym.simulate import SimResult, simulate  # noqa: E402
 
 __version__ = "0.1.0"
 __all__ = ["SimResult", "cycles", "load_config", "make_vec", "simulate", "__version__"]
