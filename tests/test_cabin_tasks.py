@@ -246,3 +246,15 @@ def test_climate_policy_arguments_are_checked():
         ClimatePolicy("preheat")
     with pytest.raises(ConfigError, match="precondition_min"):
         ClimatePolicy("cabin", precondition_min=-1.0)
+
+
+def test_comfort_is_not_scored_without_a_cabin_climate():
+    """i3_stock (the study's car, no HVAC): the comfort term is 0, so the existing tasks' rewards are unchanged."""
+    env = gym.make("EVColdCycle-v0", task="preheat", cycle="us06", ambient_temp_c=-20.0, config="i3_stock",
+                   preconditioning_s=10.0)
+    _, rows = _episode(env, lambda env, obs: np.array([0.0], dtype=np.float32))
+    assert all(r[2]["reward_terms"]["comfort"] == 0.0 for r in rows)
+    assert rows[-1][2]["episode_metrics"]["comfort_ks"] == 0.0
+    tum = gym.make("EVColdCycle-v0", task="preheat", cycle="us06", ambient_temp_c=-20.0, preconditioning_s=10.0)
+    _, rows = _episode(tum, lambda env, obs: np.array([0.0], dtype=np.float32))
+    assert rows[-1][2]["episode_metrics"]["comfort_ks"] > 1000.0   # the stock controller's warm-up counts

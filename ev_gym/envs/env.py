@@ -252,6 +252,7 @@ class Run:
         g[G.dt_s], g[G.soc_floor] = dt_s, float(options.soc_floor)
         g[G.tolerance_mps], g[G.capacity_ah] = cfg.driver.missed_trace_tolerance_mps, cfg.battery.pack_capacity_ah
         g[G.comfort_band_k], g[G.comfort_grace_s] = float(options.comfort_band_k), float(options.comfort_grace_s)
+        g[G.comfort_on] = 1.0 if cfg.cabin.enabled else 0.0   # no climate in the model: no comfort to score
         g[G.w_battery_per_wh:G.w_battery_per_wh + len(REWARD_TERMS)] = r.weights.as_array()
         derating = load_derating()
         regen_col, heater_col, cabin_col = _ACTION_COLUMNS[options.task]

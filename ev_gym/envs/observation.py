@@ -67,7 +67,8 @@ REWARD_TABLE: tuple[tuple[str, str, str, str], ...] = (
      "shortfall_per_m"),
     ("soc_floor", "-", "-1 on the step SOC falls below `soc_floor`", "soc_floor"),
     ("comfort", "K s", "-max(0, |cabin temperature - set-point| - comfort_band_k) x dt while driving, from "
-     "comfort_grace_s after departure (end-of-step cabin temperature)", "comfort_per_ks"),
+     "comfort_grace_s after departure (end-of-step cabin temperature); 0 when the config has no cabin climate "
+     "(`[cabin] enabled = false`, e.g. i3_stock)", "comfort_per_ks"),
 )
 REWARD_TERMS = tuple(row[0] for row in REWARD_TABLE)
 N_TERMS = len(REWARD_TERMS)
@@ -81,7 +82,7 @@ E = namespace("E", EP_NAMES)
 EP = dict(E._asdict())
 N_EP = len(EP_NAMES)
 # Run-wide settings vector; the reward weights are contiguous from w_battery_per_wh, in REWARD_TERMS order.
-G_NAMES = ("dt_s", "soc_floor", "tolerance_mps", "capacity_ah", "comfort_band_k", "comfort_grace_s",
+G_NAMES = ("dt_s", "soc_floor", "tolerance_mps", "capacity_ah", "comfort_on", "comfort_band_k", "comfort_grace_s",
            "w_battery_per_wh", "w_grid_per_wh", "w_plating_per_as", "w_shortfall_per_m", "w_soc_floor",
            "w_comfort_per_ks")
 G = namespace("G", G_NAMES)
@@ -224,7 +225,7 @@ def advance(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, 
     if (not plugged) and abs(err) > tol:
         ep[E.missed] += 1.0
     discomfort_k = 0.0
-    if (not plugged) and (k + 1 - n_pre) * dt > g[G.comfort_grace_s]:
+    if (not plugged) and g[G.comfort_on] > 0.5 and (k + 1 - n_pre) * dt > g[G.comfort_grace_s]:
         discomfort_k = max(0.0, abs(o[O.cabin_temp_c] - p[P.cabin.setpoint_c]) - g[G.comfort_band_k])
     ep[E.comfort_ks] += discomfort_k * dt
     ep[E.cabin_heater_j] += o[O.power_cabin_heater_w] * dt
