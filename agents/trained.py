@@ -13,6 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from ev_gym.envs.observation import N_OBS
 from ev_gym.errors import ConfigError
 
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
@@ -51,10 +54,12 @@ class TrainedAgent:
             raise ConfigError(f"{self.zip_path}: loading a trained agent needs stable-baselines3 and torch "
                               f"(pip install 'ev_gym[rl]'): {err}") from err
         try:
-            return cls.load(self.zip_path, device="cpu")
+            model = cls.load(self.zip_path, device="cpu")
         except Exception as err:  # any SB3/zip/pickle failure: re-raised naming the file
             raise ConfigError(f"{self.zip_path}: cannot load the {self.algo} agent: {type(err).__name__}: {err}") \
                 from err
+        n_model = model.observation_space.shape[-1]
+        return ObservationPrefix(model, n_model) if n_model < N_OBS else model
 
 
 def _read_meta(path: Path) -> dict[str, Any]:
@@ -68,6 +73,20 @@ def _read_meta(path: Path) -> dict[str, Any]:
     if missing:
         raise ConfigError(f"{path}: agent metadata lacks {missing} (written by agents.train)")
     return meta
+
+
+class ObservationPrefix:
+    """An agent trained before the observation grew (19 entries; the cabin entries were appended after them):
+    `predict` passes it the first `n_obs` entries of today's observation, which mean what they meant then.
+    Retrained agents (issue 14) see the whole observation and need no adapter."""
+
+    def __init__(self, model, n_obs: int):
+        self.model, self.n_obs = model, int(n_obs)
+        self.observation_space, self.action_space = model.observation_space, model.action_space
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation)[..., :self.n_obs]
+        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
 def find(directory: Path = TRAINED_DIR) -> dict[str, list[TrainedAgent]]:

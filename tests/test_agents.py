@@ -273,6 +273,7 @@ def test_a_corrupt_agent_zip_is_an_error_naming_it_in_the_benchmark(tmp_path):
 @pytest.mark.skipif(not SHIPPED, reason="no shipped agents in agents/trained")
 def test_the_trained_provider_is_installed_and_serves_every_seed():
     from ev_gym.benchmark.policies import installed_providers
+    from ev_gym.envs.observation import N_OBS
     from ev_gym_agents.trained import TrainedAgents
 
     provider = installed_providers()["trained"]
@@ -280,7 +281,7 @@ def test_the_trained_provider_is_installed_and_serves_every_seed():
     assert provider.tasks() == {name: group[0].task for name, group in find().items()}
     seeds = [a.seed for a in find()["regen_blend-ppo"]]
     model, seed = provider.load("regen_blend-ppo", len(seeds) + 1)  # cycles through the shipped seeds
-    assert seed == seeds[1] and model.predict(np.zeros(19, dtype=np.float32), deterministic=True)[0].shape == (1,)
+    assert seed == seeds[1] and model.predict(np.zeros(N_OBS, dtype=np.float32), deterministic=True)[0].shape == (1,)
 
 
 def _pyproject() -> dict:

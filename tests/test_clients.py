@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import ev_gym
+from ev_gym.envs.observation import N_OBS
 from ev_gym.envs.vector_env import EVColdCycleVectorEnv
 from ev_gym.errors import ConfigError, UnsupportedRenderModeError
 
@@ -168,12 +169,12 @@ def test_sb3_adapter_fills_episode_info_like_vec_monitor_and_ppo_logs_it():
     adapter = SB3VecEnvAdapter(ev_gym.make_vec(8, task="preheat", cycle="us06", preconditioning_s=0.0, dt_s=10.0))
     adapter.seed(0)
     obs = adapter.reset()
-    assert obs.shape == (8, 19)
+    assert obs.shape == (8, N_OBS)
     returns = np.zeros(8)
     for _ in range(60):
         obs, rewards, dones, infos = adapter.step(np.zeros((8, 1), dtype=np.float32))
         returns += rewards
-    assert dones.all() and infos[0]["TimeLimit.truncated"] and infos[0]["terminal_observation"].shape == (19,)
+    assert dones.all() and infos[0]["TimeLimit.truncated"] and infos[0]["terminal_observation"].shape == (N_OBS,)
     assert "battery_wh_per_km" in infos[0]["episode_metrics"] and rewards.dtype == np.float32
     assert [i["episode"]["l"] for i in infos] == [60] * 8
     np.testing.assert_allclose([i["episode"]["r"] for i in infos], returns, rtol=1e-5)
@@ -233,7 +234,7 @@ def test_rl_zoo_trains_ppo_with_gym_packages(tmp_path):
     from stable_baselines3 import PPO
 
     model = PPO.load(run_dir / f"{ENV_ID}.zip", device="cpu")
-    assert model.predict(np.zeros(19, dtype=np.float32), deterministic=True)[0].shape == (1,)
+    assert model.predict(np.zeros(N_OBS, dtype=np.float32), deterministic=True)[0].shape == (1,)
 
 
 def test_readme_client_paragraph_commands_are_the_tested_ones():

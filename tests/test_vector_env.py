@@ -119,4 +119,3 @@ def test_bad_actions_and_arguments():
     with pytest.raises(ConfigError, match=r"unknown argument\(s\) \['colour'\]"):
         ev_gym.make_vec(2, colour="red")
     assert venv.bytes_per_env > 0
-

@@ -29,6 +29,7 @@ from ev_gym.errors import ConfigError
 PROTOCOL_PATH = CONFIG_DIR / "benchmark.toml"
 TOP_LEVEL = ("held_out_cycles", "temps_c", "seeds", "tasks")
 GRID_KEYS = ("task", "cycle", "ambient_temp_c")  # set per episode by the grid, never in [tasks.<task>]
+EVAL_AMBIENT = "eval_ambient_temp_c"  # optional in [tasks.<task>]: training's held-out ambient range (degC)
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,6 +41,7 @@ class Protocol:
     seeds: int
     task_env: dict[str, dict[str, Any]]
     source: str
+    eval_ambient_c: dict[str, tuple[float, float]]  # per task, when given; else (min(temps_c), max(temps_c))
 
     def env_kwargs(self, task: str) -> dict[str, Any]:
         """gym.make kwargs of every benchmark episode of `task` (with `task`; the grid adds cycle and
@@ -50,9 +52,11 @@ class Protocol:
 
     def held_out_env_kwargs(self, task: str) -> dict[str, Any]:
         """gym.make kwargs of a held-out evaluation during training: the task's settings on the held-out
-        cycles, ambient drawn uniformly over [min(temps_c), max(temps_c)] on each reset."""
+        cycles, ambient drawn uniformly over the task's `eval_ambient_temp_c` (default [min(temps_c),
+        max(temps_c)]) on each reset."""
         cycles = self.held_out_cycles if isinstance(self.held_out_cycles, str) else list(self.held_out_cycles)
-        return {**self.env_kwargs(task), "cycle": cycles, "ambient_temp_c": [min(self.temps_c), max(self.temps_c)]}
+        lo, hi = self.eval_ambient_c.get(task, (min(self.temps_c), max(self.temps_c)))
+        return {**self.env_kwargs(task), "cycle": cycles, "ambient_temp_c": [lo, hi]}
 
 
 def load(path: str | Path | None = None) -> Protocol:
@@ -102,20 +106,29 @@ def protocol_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> Proto
     if not isinstance(tasks, dict) or not tasks:
         raise ConfigError(f"{origin}: [tasks] must hold one table per task, e.g. [tasks.preheat]")
     temps = tuple(float(t) for t in temps)
-    for task, kwargs in tasks.items():
+    eval_ambient: dict[str, tuple[float, float]] = {}
+    task_env: dict[str, dict[str, Any]] = {}
+    for task, table in tasks.items():
         where = f"{origin}: [tasks.{task}]"
         if task not in TASKS:
             raise ConfigError(f"{where}: unknown task {task!r}; allowed {TASKS}")
-        if not isinstance(kwargs, dict):
+        if not isinstance(table, dict):
             raise ConfigError(f"{where} must be a table of gym.make keyword arguments")
+        kwargs = {k: v for k, v in table.items() if k != EVAL_AMBIENT}
+        if EVAL_AMBIENT in table:
+            pair = table[EVAL_AMBIENT]
+            if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(v, int | float) for v in pair)):
+                raise ConfigError(f"{where}.{EVAL_AMBIENT} = {pair!r}: expected [low, high] in degC")
+            eval_ambient[task] = (float(pair[0]), float(pair[1]))
+        task_env[task] = kwargs
         for key in GRID_KEYS:
             if key in kwargs:
                 raise ConfigError(f"{where}.{key}: set by the benchmark grid, not in the protocol")
         try:  # the same validation gym.make applies, on the held-out episodes of the protocol
             ResolvedOptions.build(EnvOptions.from_kwargs({
                 **kwargs, "task": task, "cycle": list(cycles) if isinstance(cycles, tuple) else cycles,
-                "ambient_temp_c": (min(temps), max(temps))}))
+                "ambient_temp_c": eval_ambient.get(task, (min(temps), max(temps)))}))
         except ConfigError as err:
             raise ConfigError(f"{where}: {err}") from None
-    return Protocol(held_out_cycles=cycles, temps_c=temps, seeds=int(seeds),
-                    task_env={task: dict(kwargs) for task, kwargs in tasks.items()}, source=origin)
+    return Protocol(held_out_cycles=cycles, temps_c=temps, seeds=int(seeds), task_env=task_env, source=origin,
+                    eval_ambient_c=eval_ambient)
