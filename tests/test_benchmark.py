@@ -194,7 +194,8 @@ def test_policies_from_a_provider_argument_run_on_their_task_with_their_seed(tmp
                            seeds=2, workers=1, progress=False, plots=False,
                            providers={"variants": ThermostatVariants()})
     rows = result.rows[result.rows["policy"] == "warm-thermostat"]
-    assert set(result.rows["task"]) == {"preheat"} and rows["agent_seed"].tolist() == [100, 101]
+    assert set(rows["task"]) == {"preheat"} and "preheat" in set(result.rows["task"])  # task from the provider
+    assert rows["agent_seed"].tolist() == [100, 101]
     assert "variants (thermostats switching on below 15.0 degC: warm-thermostat)" in result.markdown
     env = make_env({**task_env_kwargs("preheat"), "cycle": "us06", "ambient_temp_c": -10.0})
     direct, _ = run_episode(ThermostatPolicy("preheat", on_below_c=15.0, off_above_c=20.0), env, seed=1001)
