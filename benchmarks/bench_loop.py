@@ -11,6 +11,6 @@ if __name__ == "__main__":
              "TripA31"]
     t0 = time.perf_counter()
     trips = [load_trip(n) for n in names]
-    rep = run_loop(trips[:5], trips[5:], base=load_model(), progress=lambda s: None)
+    rep = run_loop(trips[:5], trips[5:], base=load_model(), progress=lambda s: None).report
     print(f"loop over {len(names)} trips: {time.perf_counter() - t0:.1f} s (effects: "
           f"{[e['name'] for e in rep['effects']]})")

@@ -26,28 +26,29 @@ def summer():
 
 
 def test_summer_calibration_improves_holdout(summer):
-    b, a = summer["before"]["holdout"], summer["after"]["holdout"]
+    b, a = summer.report["before"]["holdout"], summer.report["after"]["holdout"]
     assert a["energy_error_abs_mean_frac"] < b["energy_error_abs_mean_frac"]
     assert a["power_rmse_w"] < b["power_rmse_w"]
-    for e in summer["effects"]:
+    for e in summer.report["effects"]:
         assert e["name"] in fx.BY_NAME and set(e["parameters"]) == set(e["uncertainty"])
 
 
 def test_summer_calibration_improves_holdout_soc(summer):
-    assert summer["after"]["holdout"]["soc_mae_pct"] < summer["before"]["holdout"]["soc_mae_pct"]
+    assert summer.report["after"]["holdout"]["soc_mae_pct"] < summer.report["before"]["holdout"]["soc_mae_pct"]
 
 
-def _heater_series(rep, trips):
+def _heater_series(result, trips):
     """Inferred (the model's cabin_heating effects) and measured heater power over `trips`, W."""
-    inferred = np.concatenate([rep["_model"].aux_profile_w(t, ("cabin_heating",)) for t in trips])
+    inferred = np.concatenate([result.model.aux_profile_w(t, ("cabin_heating",)) for t in trips])
     measured = np.concatenate([t.extras["heater_power_measured_w"] for t in trips])
     return inferred, measured
 
 
 def test_winter_heater_withheld_is_named_cabin_heating(winter):
-    rep, trips = winter
+    result, trips = winter
+    rep = result.report
     assert rep["effects"] and rep["effects"][0]["name"] == "cabin_heating"
-    inferred, measured = _heater_series(rep, trips)
+    inferred, measured = _heater_series(result, trips)
     assert np.corrcoef(inferred, measured)[0, 1] > 0.7
     assert rep["heater_check"]["fit"]["correlation"] > 0.7 and rep["heater_check"]["holdout"]["correlation"] > 0.7
     th = rep["battery_temperature"]        # lumped thermal model fitted on the winter fit trips
@@ -57,12 +58,12 @@ def test_winter_heater_withheld_is_named_cabin_heating(winter):
 @pytest.fixture(scope="module")
 def winter(summer):
     trips = [load_trip(n, withhold=["heater", "aircon"]) for n in WINTER]
-    rep = run_loop(trips[:8], trips[8:], base=summer["_model"], progress=lambda s: None)
+    rep = run_loop(trips[:8], trips[8:], base=summer.model, progress=lambda s: None)
     return rep, trips
 
 
 def test_winter_energy_error_drops_70pct(winter):
-    rep, _ = winter
+    rep = winter[0].report
     for block in ("fit", "holdout"):
         before = rep["before"][block]["energy_error_abs_mean_frac"]
         assert rep["after"][block]["energy_error_abs_mean_frac"] <= 0.3 * before
@@ -70,7 +71,7 @@ def test_winter_energy_error_drops_70pct(winter):
 
 def test_winter_power_rmse_at_oracle(winter):
     """The attributed heater is as good, in 1 Hz power RMSE, as declaring the measured heater channel."""
-    rep, _ = winter
+    rep = winter[0].report
     for block in ("fit", "holdout"):
         oracle = rep["heater_check"][block]["power_rmse_with_measured_hvac_w"]
         assert rep["after"][block]["power_rmse_w"] <= 1.05 * oracle
@@ -80,7 +81,7 @@ def test_winter_power_rmse_at_oracle(winter):
 def test_winter_regen_torque_cap_matches_measured_torque(winter):
     """The loop names a regenerative torque cap from battery current/voltage/SOC alone; the motor torque
     channel it never fits to has its floor at the same torque (the i3 generates at most ~85 Nm)."""
-    rep, _ = winter
+    rep = winter[0].report
     names = [e["name"] for e in rep["effects"]]
     assert "regen_torque_limit" in names
     cap = rep["effects"][names.index("regen_torque_limit")]["parameters"]["regen_torque_max_nm"]
@@ -95,9 +96,10 @@ def test_winter_rmse_target_below_regression_floor(winter):
     RMSE on the winter fit set, so no re-parametrisation of this driving physics reaches it there."""
     from ev_gym.measured.studies import floor_study
 
-    rep, _ = winter
+    result = winter[0]
+    rep = result.report
     trips = [load_trip(n) for n in WINTER]
-    per = floor_study.loto_rmse_w(trips, rep["_model"])
+    per = floor_study.loto_rmse_w(trips, result.model)
     fit_floor = floor_study.pooled(per, floor_study.WINTER_FIT, trips)
     assert fit_floor > 0.3 * rep["before"]["fit"]["power_rmse_w"]
     assert rep["after"]["fit"]["power_rmse_w"] < 1.25 * fit_floor
@@ -110,9 +112,10 @@ def test_winter_rmse_target_below_charge_cap_oracle(winter):
     from ev_gym.measured.studies import charge_study
     from ev_gym.measured.studies.floor_study import WINTER_FIT, WINTER_HOLDOUT
 
-    rep, trips = winter
+    result, trips = winter
+    rep = result.report
     for block, names in (("fit", WINTER_FIT), ("holdout", WINTER_HOLDOUT)):
-        studies = [charge_study.trip_study(t, rep["_model"]) for t in trips if t.name in names]
+        studies = [charge_study.trip_study(t, result.model) for t in trips if t.name in names]
         plain = charge_study.pooled(studies, "rmse_w")
         clipped = charge_study.pooled(studies, "oracle_rmse_w")
         assert plain == pytest.approx(rep["after"][block]["power_rmse_w"], rel=1e-6)
@@ -127,14 +130,14 @@ def test_winter_rmse_target_below_charge_cap_oracle(winter):
                    "cap (oracle) reaches 1648 / 1792 W (test_winter_rmse_target_below_charge_cap_oracle): the rest "
                    "is 1 Hz driving dynamics and BMS behaviour the replay inputs do not carry")
 def test_winter_power_rmse_drops_70pct(winter):
-    rep, _ = winter
+    rep = winter[0].report
     for block in ("fit", "holdout"):
         assert rep["after"][block]["power_rmse_w"] <= 0.3 * rep["before"][block]["power_rmse_w"]
 
 
 def test_winter_inferred_heater_energy_ratio(winter):
-    rep, trips = winter
-    inferred, measured = _heater_series(rep, trips)
+    result, trips = winter
+    inferred, measured = _heater_series(result, trips)
     assert 0.8 < inferred.sum() / measured.sum() < 1.25
 
 
@@ -156,7 +159,7 @@ INJECT = [pytest.param(k, n, v, marks=[pytest.mark.xfail(strict=True, reason=KNO
 @pytest.fixture(scope="module")
 def quiet_bases(summer):
     """Model calibrated by the loop on each unmodified injection trip (summer model as the start)."""
-    return {key: study.loop_base(key, summer["_model"]) for key in {k for k, _, _ in study.CASES}}
+    return {key: study.loop_base(key, summer.model) for key in {k for k, _, _ in study.CASES}}
 
 
 @pytest.fixture(scope="module")
@@ -181,14 +184,14 @@ def test_magnitude_error_hand_computed():
 
 
 def test_unmodified_quiet_trip_names_nothing(quiet_bases):
-    rep = run_loop([load_trip(QUIET)], base=quiet_bases[QUIET], progress=lambda s: None, thermal=False)
+    rep = run_loop([load_trip(QUIET)], base=quiet_bases[QUIET], progress=lambda s: None, thermal=False).report
     assert rep["effects"] == [] and rep["ambiguous"] == []
 
 
 def test_effect_outside_library_is_unexplained(injection_bases):
     trip = load_trip(QUIET)
     mod = inject(trip, injection_bases[QUIET], extra_load_w=periodic_load_w(trip, 2000.0))
-    rep = run_loop([mod], base=injection_bases[QUIET], progress=lambda s: None, thermal=False)
+    rep = run_loop([mod], base=injection_bases[QUIET], progress=lambda s: None, thermal=False).report
     assert rep["effects"] == [] and rep["unexplained"]["structured"]
     line = rep["unexplained"]["periodic"][0]
     assert line["trip"] == QUIET and abs(line["period_s"] - 120.0) < 10.0
@@ -197,7 +200,7 @@ def test_effect_outside_library_is_unexplained(injection_bases):
 def test_outside_library_load_leaves_structure_flagged(quiet_bases):
     trip = load_trip(QUIET)
     mod = inject(trip, quiet_bases[QUIET], extra_load_w=periodic_load_w(trip, 2000.0))
-    rep = run_loop([mod], base=quiet_bases[QUIET], progress=lambda s: None, thermal=False)
+    rep = run_loop([mod], base=quiet_bases[QUIET], progress=lambda s: None, thermal=False).report
     assert rep["unexplained"]["structured"]
 
 
@@ -207,7 +210,7 @@ def test_extra_mass_on_trips_with_declared_passengers(winter):
     positive and consistent with the declared mean (its 95 % Welch CI excludes 0 and contains it)."""
     from ev_gym.measured.mass import mass_check
 
-    res = mass_check([load_trip(n) for n in WINTER], base=winter[0]["_model"])
+    res = mass_check([load_trip(n) for n in WINTER], base=winter[0].model)
     assert res["noted"]["n"] == 4 and res["unnoted"]["n"] == 10
     assert abs(res["unnoted"]["mean_kg"]) <= 50.0
     lo, hi = res["difference"]["ci"]
@@ -239,3 +242,26 @@ def test_outlier_trip_rule_hand_computed():
     assert [o["trip"] for o in out] == ["T5"]
     assert np.isclose(out[0]["median_frac"], 0.075) and np.isclose(out[0]["limit_frac"], 5 * 1.4826 * 0.05)
     assert outlier_trips(reps[:3], Criteria()) == [] and outlier_trips(reps, Criteria(outlier_mad=0)) == []
+
+
+def test_loop_command_writes_the_result_report_unchanged(tmp_path, capsys):
+    """`ev-gym loop --report` writes the LoopResult's report dict as it is (plain JSON, no private keys),
+    and the report's model block is the calibrated model's; the same run through the API gives the same
+    report content (wall time aside)."""
+    import json
+
+    from ev_gym.cli import main
+    from ev_gym.measured.loop import LoopResult
+
+    out = tmp_path / "a22.json"
+    assert main(["loop", QUIET, "--report", str(out), "--quiet"]) == 0
+    written = json.loads(out.read_text())
+    result = run_loop([load_trip(QUIET)], base=load_model(), progress=lambda s: None)
+    assert isinstance(result, LoopResult) and not any(k.startswith("_") for k in written)
+    assert result.report["model"] == result.model.to_dict()["model"]
+    assert [t.name for t in result.trips] == written["trips"]["fit"] == [QUIET]
+    assert len(result.replays.before) == len(result.replays.after) == 1 and result.replays.after_holdout == []
+    same = json.loads(json.dumps(result.report, default=float))
+    written.pop("elapsed_s"), same.pop("elapsed_s")
+    assert written == same
+    assert set(result.selection.chosen) == {e["name"] for e in written["effects"]}

@@ -31,13 +31,13 @@ def run(args) -> int:
         base = load_model(args.config)
         from ev_gym.measured.loop import run_loop
 
-        rep = run_loop(fit_trips, hold, base=base, progress=progress)
+        result = run_loop(fit_trips, hold, base=base, progress=progress)
     except EvGymError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    public = {k: v for k, v in rep.items() if not k.startswith("_")}
-    Path(args.report).write_text(json.dumps(public, indent=1, default=float))
-    md = write_markdown(rep, Path(args.report).with_suffix(".md"), plots_dir=args.plots)
+    rep = result.report
+    Path(args.report).write_text(json.dumps(rep, indent=1, default=float))
+    md = write_markdown(result, Path(args.report).with_suffix(".md"), plots_dir=args.plots)
     print(f"report: {args.report}, {md}")
     for phase in ("before", "after"):
         for block in ("fit", "holdout"):

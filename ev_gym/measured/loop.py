@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -12,23 +14,46 @@ from ev_gym.measured import effects as fx
 from ev_gym.measured.checks import heater_check, regen_torque_check
 from ev_gym.measured.model import CalibratedModel
 from ev_gym.measured.residuals import estimate_scales, metrics, structure
-from ev_gym.measured.selection import Criteria, Prepared, fit, select, sse_of
+from ev_gym.measured.selection import Criteria, Prepared, Selection, fit, select, sse_of
+
+
+class Replays(NamedTuple):
+    """Replays (`replay.Replay`, one per trip) of the fit and held-out trips with the base model (before)
+    and the calibrated model (after)."""
+
+    before: list
+    after: list
+    before_holdout: list
+    after_holdout: list
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LoopResult:
+    """What `run_loop` returns: the JSON-ready report (a plain dict built from the parts below; what
+    `ev-gym loop --report` writes), the calibrated model, the replays and the fit trips it used (outlier
+    trips removed), and the selection behind the named effects."""
+
+    report: dict
+    model: CalibratedModel
+    replays: Replays
+    trips: tuple
+    selection: Selection
 
 
 def _effect_entries(sel, prep, base, scales):
     """Named (and tied) effects ordered by importance: the error reduction (share of the starting SSE)
     lost when each is dropped from the final joint fit."""
-    f = sel["fit"]
-    if f is None or not (sel["chosen"] or sel["ambiguous"]):
+    f = sel.fit
+    if not sel.folded:
         return [], []
-    tied = {n for a in sel["ambiguous"] for n in a["names"]}
+    tied = {n for a in sel.ambiguous for n in a["names"]}
     entries = []
     for name in f.names:
         m = base
         for other in f.names:
             if other != name:
                 m = m.with_effect(other, f.values[other])
-        red = (sse_of(prep, m, scales) - f.sse) / sel["sse_start"]
+        red = (sse_of(prep, m, scales) - f.sse) / sel.sse_start
         free = [p.name for p in fx.get(name).params if not p.fixed]
         entries.append({"name": name, "parameters": {k: f.values[name][k] for k in free},
                         "uncertainty": {k: f.stderr[name][k] for k in free},
@@ -36,7 +61,7 @@ def _effect_entries(sel, prep, base, scales):
                         "signature": fx.get(name).signature, "tied": name in tied})
     entries.sort(key=lambda e: -e["error_reduction_frac"])
     named = [e for e in entries if not e["tied"]]
-    ambiguous = [{**a, "fit_in_model": [e for e in entries if e["tied"]]} for a in sel["ambiguous"]]
+    ambiguous = [{**a, "fit_in_model": [e for e in entries if e["tied"]]} for a in sel.ambiguous]
     return named, ambiguous
 
 
@@ -68,8 +93,8 @@ def active_candidates(names, trips) -> tuple[list[str], dict]:
 
 
 def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=None,
-             criteria: Criteria | None = None, thermal: bool = True, progress=print) -> dict:
-    """Run the loop; returns the JSON-ready report dict plus '_model' (CalibratedModel) and '_replays'.
+             criteria: Criteria | None = None, thermal: bool = True, progress=print) -> LoopResult:
+    """Run the loop; returns the report (JSON-ready dict), the calibrated model and the replays.
 
     thermal: also fit the lumped battery thermal model (heat capacity, UA) on the fit trips that have a
     battery temperature channel and fold it into the model (report block "battery_temperature")."""
@@ -92,7 +117,7 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
     scales = estimate_scales(before_fit)
     progress(f"selecting effects among {len(candidates)} candidates")
     sel = select(prep, base, scales, candidates, criteria=crit, progress=progress)
-    model = sel["fit"].model if sel["fit"] is not None and (sel["chosen"] or sel["ambiguous"]) else base
+    model = sel.fit.model if sel.folded else base
     named, ambiguous = _effect_entries(sel, prep, base, scales)
     thermal_block = None
     if thermal and any(t.battery_temp_c is not None for t in prep.trips):
@@ -107,15 +132,15 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
                           "after": metrics(prep_out.replays(model))}
     else:
         excluded_block = {"trips": [], "before": {}, "after": {}}
-    if sel["structured"]:
-        per = sel["periodic"]
+    if sel.structured:
+        per = sel.periodic
         note = "residual left above the noise floor that no candidate explains"
         if per:
             note += (f"; a periodic load the library has no model for (~{per[0]['period_s']:.0f} s on "
                      f"{per[0]['trip']}, p {per[0]['p_value']:.1g})")
-        if sel["partial"]:
-            note += (f"; candidates {sel['partial']} fit only part of it (explained share "
-                     f"{sel['explained_frac']:.0%}) and are not named")
+        if sel.partial:
+            note += (f"; candidates {list(sel.partial)} fit only part of it (explained share "
+                     f"{sel.explained_frac:.0%}) and are not named")
     else:
         note = "residual at the noise floor"
     report = {
@@ -125,11 +150,11 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
         "ambiguous": ambiguous,
         "excluded": excluded_block,
         "unexplained": {
-            "structured": sel["structured"],
-            "structured_excess_frac": sel["structured_excess_frac"],
-            "explained_frac": sel["explained_frac"],
-            "partial_candidates": sel["partial"],
-            "periodic": sel["periodic"],
+            "structured": sel.structured,
+            "structured_excess_frac": sel.structured_excess_frac,
+            "explained_frac": sel.explained_frac,
+            "partial_candidates": list(sel.partial),
+            "periodic": list(sel.periodic),
             "note": note,
             "residual_structure_before": structure(before_fit, prep.trips),
             "residual_structure_after": structure(after_fit, prep.trips),
@@ -139,8 +164,8 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
         "regen_torque_check": regen_torque_check(model, [*prep.trips, *hold.trips]),
         "selection": {"criteria": dataclasses.asdict(crit), "scales": scales.to_dict(),
                       "candidates": candidates, "skipped_declared": skipped,
-                      "sse_start": sel["sse_start"], "sse_end": sel["sse_end"], "n": sel["n"],
-                      "n_eff_start": sel["n_eff_start"], "steps": sel["steps"]},
+                      "sse_start": sel.sse_start, "sse_end": sel.sse_end, "n": sel.n,
+                      "n_eff_start": sel.n_eff_start, "steps": list(sel.steps)},
         "trips": {"fit": [t.name for t in prep.trips], "holdout": [t.name for t in hold.trips],
                   "withheld": sorted({w for t in [*prep.trips, *hold.trips] for w in t.withheld}),
                   "grade_source": {t.name: t.grade_source for t in [*prep.trips, *hold.trips]}},
@@ -148,10 +173,9 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
         "aux_effects": model.to_dict()["aux_effects"],
         "elapsed_s": time.perf_counter() - t0,
     }
-    report["_model"], report["_replays"] = model, {"before": before_fit, "after": after_fit,
-                                                   "before_holdout": before_hold, "after_holdout": after_hold}
-    report["_trips"] = prep.trips
-    return report
+    return LoopResult(report=report, model=model, trips=tuple(prep.trips), selection=sel,
+                      replays=Replays(before=before_fit, after=after_fit, before_holdout=before_hold,
+                                      after_holdout=after_hold))
 
 
 def fit_single(trips, base: CalibratedModel, name: str) -> dict:

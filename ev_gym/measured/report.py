@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 
-def _plots(rep, plots_dir: Path) -> list[str]:
+def _plots(result, plots_dir: Path) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -19,7 +19,7 @@ def _plots(rep, plots_dir: Path) -> list[str]:
     out = []
     fig, ax = plt.subplots(figsize=(9, 3.5))
     for phase, style in (("before", "C3"), ("after", "C0")):
-        y = np.concatenate([block_mean(r.residual("battery_power_w")) for r in rep["_replays"][phase]])
+        y = np.concatenate([block_mean(r.residual("battery_power_w")) for r in getattr(result.replays, phase)])
         ax.plot(np.arange(y.size) * 10 / 60, y / 1000, style, lw=0.8, label=f"{phase} calibration")
     ax.axhline(0, color="k", lw=0.5)
     ax.set(xlabel="time over concatenated fit trips (min)", ylabel="power residual, 10 s mean (kW)")
@@ -29,9 +29,9 @@ def _plots(rep, plots_dir: Path) -> list[str]:
     fig.savefig(p, dpi=110)
     plt.close(fig)
     out.append(str(p))
-    model = rep["_model"]
+    model = result.model
     if any(n == "cabin_heating" for n, _ in model.aux_effects):
-        trips = [t for t in rep["_trips"] if "heater" in t.withheld]
+        trips = [t for t in result.trips if "heater" in t.withheld]
         if trips:
             fig, ax = plt.subplots(figsize=(9, 3.5))
             off = 0.0
@@ -53,7 +53,9 @@ def _plots(rep, plots_dir: Path) -> list[str]:
     return out
 
 
-def write_markdown(rep, path: Path, *, plots_dir=None) -> Path:
+def write_markdown(result, path: Path, *, plots_dir=None) -> Path:
+    """Markdown summary of a `loop.LoopResult` at `path` (plots as PNG files in `plots_dir` if given)."""
+    rep = result.report
     lines = ["# Calibration loop report", "", f"Fit trips: {', '.join(rep['trips']['fit'])}",
              f"Holdout trips: {', '.join(rep['trips']['holdout']) or '-'}",
              f"Withheld channels: {', '.join(rep['trips']['withheld']) or '-'}", "",
@@ -100,7 +102,7 @@ def write_markdown(rep, path: Path, *, plots_dir=None) -> Path:
     u = rep["unexplained"]
     lines += ["", f"Unexplained: {u['note']} (structured excess {u['structured_excess_frac']:.2f} x noise)."]
     if plots_dir:
-        for p in _plots(rep, Path(plots_dir)):
+        for p in _plots(result, Path(plots_dir)):
             lines += ["", f"![plot]({Path(p).resolve()})"]
     path.write_text("\n".join(lines) + "\n")
     return path

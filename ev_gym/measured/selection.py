@@ -186,6 +186,33 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
     return Fit(names=names, values=vals, stderr=stderr, sse=sse, n=n, n_eff=n_eff, model=new)
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Selection:
+    """Result of `select`: named effects, ties, partial explanations and the residual's state.
+
+    SSEs are weighted sums of squares of the normalised residual (dimensionless); n, n_eff_start the
+    effective sample size of the starting residual; fractions are shares of the structured excess."""
+
+    chosen: tuple[str, ...]          # effects named, in order of entry
+    ambiguous: tuple[dict, ...]      # {"names": [...], "dbic": [...]} per tied step (nothing named there)
+    partial: tuple[str, ...]         # candidates that explain only part of the residual (not named)
+    fit: Fit | None                  # joint fit of the last accepted step (None if no step passed)
+    sse_start: float
+    sse_end: float
+    n: float
+    n_eff_start: float
+    explained_frac: float
+    steps: tuple[dict, ...]          # per step: SSE before, n_eff, every candidate's trial (JSON-ready)
+    structured_excess_frac: float    # (SSE_end - n) / n
+    periodic: tuple[dict, ...]       # spectral lines left in a fit trip's power residual (see periodic_line)
+    structured: bool
+
+    @property
+    def folded(self) -> bool:
+        """Whether the joint fit goes into the model: something was named or a tie was fitted."""
+        return self.fit is not None and bool(self.chosen or self.ambiguous)
+
+
 def sse_of(prep: Prepared, model: CalibratedModel, scales: Scales) -> float:
     r = vector(prep.replays(model), scales)
     return float(r @ r)
@@ -200,10 +227,8 @@ def _z(name, f) -> float:
 
 
 def select(prep: Prepared, model: CalibratedModel, scales: Scales, candidates, *,
-           criteria: Criteria | None = None, progress=None) -> dict:
-    """Forward stepwise selection (module docstring). Returns {"chosen", "ambiguous", "partial", "fit",
-    "sse_start", "sse_end", "n", "n_eff_start", "explained_frac", "steps", "structured",
-    "structured_excess_frac"}."""
+           criteria: Criteria | None = None, progress=None) -> Selection:
+    """Forward stepwise selection (module docstring)."""
     crit = criteria or Criteria()
     reps0 = prep.replays(model)
     r0 = vector(reps0, scales)
@@ -278,8 +303,7 @@ def select(prep: Prepared, model: CalibratedModel, scales: Scales, candidates, *
                      f"{periodic[0]['period_s']:.0f} s, p {periodic[0]['p_value']:.1g}): nothing named "
                      f"(partial: {partial})")
     sse_end = sse_cur
-    return {"chosen": chosen, "ambiguous": ambiguous, "partial": partial, "fit": joint,
-            "sse_start": sse0, "sse_end": sse_end, "n": n, "n_eff_start": n,
-            "explained_frac": explained, "steps": steps,
-            "structured_excess_frac": float((sse_end - n) / n), "periodic": periodic,
-            "structured": bool((sse_end - n) / n > crit.structured_frac or periodic)}
+    return Selection(chosen=tuple(chosen), ambiguous=tuple(ambiguous), partial=tuple(partial), fit=joint,
+                     sse_start=sse0, sse_end=sse_end, n=n, n_eff_start=n, explained_frac=explained,
+                     steps=tuple(steps), structured_excess_frac=float((sse_end - n) / n), periodic=tuple(periodic),
+                     structured=bool((sse_end - n) / n > crit.structured_frac or periodic))

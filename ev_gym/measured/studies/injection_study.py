@@ -66,12 +66,12 @@ def summer_model():
     """The documented summer calibration (docs/calibration.md section 1)."""
     fit = [load_trip(n) for n in SUMMER_FIT]
     hold = [load_trip(n) for n in SUMMER_HOLDOUT]
-    return run_loop(fit, hold, base=load_model(), progress=lambda s: None)["_model"]
+    return run_loop(fit, hold, base=load_model(), progress=lambda s: None).model
 
 
 def loop_base(key, start):
     """The loop's model of the unmodified trip."""
-    return run_loop([load_key(key)], base=start, progress=lambda s: None, thermal=False)["_model"]
+    return run_loop([load_key(key)], base=start, progress=lambda s: None, thermal=False).model
 
 
 def run_case(key, name, values, base, tmp_dir) -> dict:
@@ -79,7 +79,7 @@ def run_case(key, name, values, base, tmp_dir) -> dict:
     trip = load_key(key)
     full = {**fx.get(name).null_values(), **values}
     path = write_trip(inject(trip, base, [(name, full)]), Path(tmp_dir) / f"{trip.name}_{name}.csv.gz")
-    rep = run_loop([load_trip(path)], base=base, progress=lambda s: None, thermal=False)
+    rep = run_loop([load_trip(path)], base=base, progress=lambda s: None, thermal=False).report
     mag = fx.get(name).magnitude.name
     first = rep["effects"][0] if rep["effects"] else None
     got = first["parameters"].get(mag) if first and first["name"] == name else None
@@ -99,10 +99,10 @@ def main(out=sys.stdout) -> list[dict]:
     with tempfile.TemporaryDirectory() as tmp:
         for key, name, values in CASES:
             rows.append(run_case(key, name, values, bases[key], tmp))
-    unmod = run_loop([load_trip(QUIET)], base=loop_bases[QUIET], progress=lambda s: None, thermal=False)
+    unmod = run_loop([load_trip(QUIET)], base=loop_bases[QUIET], progress=lambda s: None, thermal=False).report
     trip = load_trip(QUIET)
     sq = run_loop([inject(trip, bases[QUIET], extra_load_w=periodic_load_w(trip, 2000.0))], base=bases[QUIET],
-                  progress=lambda s: None, thermal=False)
+                  progress=lambda s: None, thermal=False).report
     print("| trip | effect | injected | named | recovered | error |", file=out)
     print("|---|---|---|---|---|---|", file=out)
     print(f"| {QUIET} | (none, loop base) | - | {[e['name'] for e in unmod['effects']] or 'nothing'} | - | "
