@@ -265,3 +265,45 @@ def test_loop_command_writes_the_result_report_unchanged(tmp_path, capsys):
     written.pop("elapsed_s"), same.pop("elapsed_s")
     assert written == same
     assert set(result.selection.chosen) == {e["name"] for e in written["effects"]}
+
+
+# Pack voltage with the OCV anchored to the car's rest voltages (ev_gym.fitting.ocv_anchor, set i3_60ah_tum;
+# python -m ev_gym.measured.studies.voltage_study --summer summer.json --winter winter.json).
+def _voltage_rows(model, names, withhold=()):
+    from ev_gym.measured.studies import voltage_study as vs
+
+    trips = [load_trip(n, withhold=withhold) for n in names]
+    return vs.study(trips, model, model, "i3_60ah", "i3_60ah_tum")
+
+
+def test_anchored_ocv_summer_voltage_rmse_at_most_3v_every_trip(summer):
+    """Every shipped summer trip (fit, holdout and the quiet TripA22) replayed with the summer calibration:
+    the interim OCV is >= 10 V off (11.6 V on TripA22), the anchored one <= 3 V on each trip."""
+    rows = _voltage_rows(summer.model, SUMMER)
+    assert len(rows) == 11 and all(r["before"]["rmse_v"] >= 10.0 for r in rows)
+    assert max(r["after"]["rmse_v"] for r in rows) <= 3.0
+
+
+def test_anchored_ocv_winter_voltage_rmse_drops_fourfold(winter):
+    """Winter calibration, heater withheld: pooled voltage RMSE 16.9 -> 3.0 V (fit) and 14.3 -> 3.9 V
+    (holdout); the trips with the battery >= 7 degC at start and SOC >= 40 % (where the anchor rests on >= 5 rest
+    points per knot) are <= 3 V each; the cold ones and the low-SOC TripB26 are not (below)."""
+    from ev_gym.measured.studies import voltage_study as vs
+
+    rows = _voltage_rows(winter[0].model, WINTER, withhold=("heater", "aircon"))
+    for split, bound in (("fit", 3.5), ("holdout", 4.2)):
+        assert vs.pooled_rmse_v(rows, "before", split) >= 12.0
+        assert vs.pooled_rmse_v(rows, "after", split) <= bound
+    warm = [r for r, t in zip(rows, map(load_trip, WINTER), strict=True)
+            if t.battery_temp_c[0] >= 7.0 and t.soc.min() >= 0.4]
+    assert len(warm) >= 6 and max(r["after"]["rmse_v"] for r in warm) <= 3.0
+
+
+@pytest.mark.xfail(strict=True, reason="known: TripB26 (SOC 33 -> 21 %, ~1 rest point per anchor knot there) 4.3 V; "
+                   "the cold trips (battery -1..6 degC: TripB18, B23, B30, B31, B38) "
+                   "stay at 4-5 V, the model ~3 V high at zero current and ~0.04 Ohm short of the sag: after stops in "
+                   "the cold the car's voltage is still 2-3 V below its relaxed value (trip starts there sit +1..+2 V "
+                   "above the anchor): slow polarisation the one-RC cell model (tau 20 s, assumed) does not carry")
+def test_anchored_ocv_winter_voltage_rmse_at_most_3v_every_trip(winter):
+    rows = _voltage_rows(winter[0].model, WINTER, withhold=("heater", "aircon"))
+    assert max(r["after"]["rmse_v"] for r in rows) <= 3.0

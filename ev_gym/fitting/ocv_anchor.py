@@ -1,0 +1,258 @@
+"""Anchor a cell OCV table to the measured rest voltages of a vehicle's trips.
+
+A REST POINT is the last sample of a run of at least `min_rest_s` seconds with |battery current| <=
+`current_max_a` (the car standing with only its auxiliary draw), or a trip's first sample when its current
+is that small (the pack relaxed while parked). Its open-circuit estimate is the measured pack voltage plus
+the ohmic drop of the small current, V + I * R0_pack(SOC, T) (current positive on discharge, R0 from the
+table set, pack = n_series cells); the RC polarisation left after the rest is neglected.
+
+The anchored table is the base OCV plus a per-cell correction delta(SOC) (V) that is piecewise linear on
+`KNOTS_SOC`, the same at every temperature (the base set's temperature shape is kept), fitted by least
+squares to the rest points with a second-difference penalty (each knot triple's curvature weighs as
+much as `SMOOTH_POINTS` rest points) that carries the correction linearly through knots without data.
+Every knot's data count is reported.
+
+    python -m ev_gym.fitting.ocv_anchor [--data ../shared/data/tum_bmw_i3] [--out ev_gym/data/battery/i3_60ah_tum]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ev_gym.model.tables import BATTERY_DATA_DIR, CellTables, load_cell_tables
+
+CURRENT_MAX_A = 5.0        # |I| at rest: the i3's auxiliary draw standing is 1-5 A
+MIN_REST_S = 20.0          # shortest stop counted as a rest (s)
+KNOTS_SOC = np.round(np.arange(0.0, 1.0 + 1e-9, 0.1), 4)
+SMOOTH_POINTS = 10.0       # weight of each second difference of the correction, in rest points
+N_SERIES = 96
+BASE_SET = "i3_60ah"
+# The fit/holdout split of the loop (README "Closing the loop"): holdout trips never enter the anchor; the
+# quiet TripA22, kept out of the summer calibration for the injection tests, neither.
+HOLDOUT = ("TripA17", "TripA24", "TripA27", "TripA29", "TripA31", "TripB25", "TripB26", "TripB30", "TripB31",
+           "TripB35", "TripB38", "TripA22")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RestPoint:
+    """One rest sample: pack voltage (V), current (A, + discharge), SOC (0..1), battery temperature (degC)."""
+
+    trip: str
+    time_s: float
+    rest_s: float              # length of the rest run (s); inf for a trip start
+    soc: float
+    temp_c: float
+    voltage_v: float
+    current_a: float
+
+
+def rest_points(trip, *, current_max_a: float = CURRENT_MAX_A, min_rest_s: float = MIN_REST_S) -> list[RestPoint]:
+    """Rest points of one trip (module docstring); battery temperature from its channel, else ambient."""
+    cur = np.asarray(trip.battery_current_a, float)
+    temp = trip.battery_temp_c if trip.battery_temp_c is not None else trip.ambient_temp_c
+    low = np.abs(cur) <= current_max_a
+    edges = np.flatnonzero(np.diff(np.r_[0, low.astype(int), 0]))
+    out = []
+
+    def point(k, rest_s):
+        return RestPoint(trip=trip.name, time_s=float(trip.time_s[k]), rest_s=rest_s, soc=float(trip.soc[k]),
+                         temp_c=float(temp[k]), voltage_v=float(trip.battery_voltage_v[k]), current_a=float(cur[k]))
+
+    if low[0]:
+        out.append(point(0, float("inf")))
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        if (stop - start) * trip.dt_s >= min_rest_s:
+            out.append(point(stop - 1, float((stop - start) * trip.dt_s)))
+    return out
+
+
+def pack_ocv_v(tables: CellTables, soc, temp_c, n_series: int = N_SERIES) -> np.ndarray:
+    """Pack OCV (V) of a table set, bilinear in (SOC, temperature), clamped to the grid."""
+    return n_series * _bilinear(tables.ocv, "OCV [V]", soc, temp_c)
+
+
+def pack_r0_ohm(tables: CellTables, soc, temp_c, n_series: int = N_SERIES) -> np.ndarray:
+    return n_series * _bilinear(tables.rc, "R0 [Ohm]", soc, temp_c)
+
+
+def _bilinear(grid, key, soc, temp_c) -> np.ndarray:
+    soc, temp_c = np.broadcast_arrays(np.asarray(soc, float), np.asarray(temp_c, float))
+    rows = grid.values[key]
+    at_soc = np.array([np.interp(soc.ravel(), grid.soc_grid, row) for row in rows])   # [nT, n]
+    t = np.clip(temp_c.ravel(), grid.temp_grid_c[0], grid.temp_grid_c[-1])
+    i = np.clip(np.searchsorted(grid.temp_grid_c, t) - 1, 0, grid.temp_grid_c.size - 2)
+    w = (t - grid.temp_grid_c[i]) / (grid.temp_grid_c[i + 1] - grid.temp_grid_c[i])
+    cols = np.arange(t.size)
+    return ((1 - w) * at_soc[i, cols] + w * at_soc[i + 1, cols]).reshape(soc.shape)
+
+
+def rest_ocv_v(points, tables: CellTables, n_series: int = N_SERIES) -> np.ndarray:
+    """Open-circuit estimate (V, pack) of each rest point: V + I * R0_pack."""
+    p = _arrays(points)
+    return p["voltage_v"] + p["current_a"] * pack_r0_ohm(tables, p["soc"], p["temp_c"], n_series)
+
+
+def _arrays(points) -> dict:
+    return {k: np.array([getattr(p, k) for p in points], float) for k in ("soc", "temp_c", "voltage_v", "current_a")}
+
+
+def hat_basis(soc, knots=KNOTS_SOC) -> np.ndarray:
+    """[n, n_knots] piecewise-linear interpolation weights of `soc` on `knots` (clamped at the ends)."""
+    eye = np.eye(knots.size)
+    return np.stack([np.interp(np.asarray(soc, float), knots, eye[j]) for j in range(knots.size)], axis=1)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Anchor:
+    """Fitted per-cell OCV correction on `knots` (V), with per-knot data support and fit statistics."""
+
+    knots_soc: np.ndarray
+    delta_cell_v: np.ndarray
+    support: np.ndarray            # sum of hat weights of the rest points at each knot (~ points there)
+    n_points: int
+    rmse_before_v: float           # pack, rest points: estimate - base table OCV
+    rmse_after_v: float
+
+
+def fit_anchor(points, tables: CellTables, *, knots=KNOTS_SOC, smooth_points: float = SMOOTH_POINTS,
+               n_series: int = N_SERIES) -> Anchor:
+    """Least-squares delta(SOC) per cell (module docstring)."""
+    if len(points) < 3:
+        raise ValueError(f"need >= 3 rest points to anchor an OCV table, got {len(points)}")
+    p = _arrays(points)
+    resid = (rest_ocv_v(points, tables, n_series) - pack_ocv_v(tables, p["soc"], p["temp_c"], n_series)) / n_series
+    basis = hat_basis(p["soc"], knots)
+    d2 = np.diff(np.eye(knots.size), n=2, axis=0)
+    a = np.vstack([basis, np.sqrt(smooth_points) * d2])
+    b = np.r_[resid, np.zeros(d2.shape[0])]
+    delta, *_ = np.linalg.lstsq(a, b, rcond=None)
+    after = resid - basis @ delta
+    return Anchor(knots_soc=np.asarray(knots, float), delta_cell_v=delta, support=basis.sum(axis=0),
+                  n_points=len(points), rmse_before_v=float(n_series * np.sqrt(np.mean(resid**2))),
+                  rmse_after_v=float(n_series * np.sqrt(np.mean(after**2))))
+
+
+def anchored_ocv(tables: CellTables, anchor: Anchor) -> np.ndarray:
+    """Base OCV grid [nT, nSOC] (V per cell) plus the anchor's delta(SOC)."""
+    delta = np.interp(tables.ocv.soc_grid, anchor.knots_soc, anchor.delta_cell_v)
+    return tables.ocv.values["OCV [V]"] + delta[None, :]
+
+
+REST_CSV = "rest_points.csv"                    # the fit trips' rest points
+REST_HOLDOUT_CSV = "rest_points_holdout.csv"    # the held-out trips' (never fitted; for the tests' bounds)
+REST_COLUMNS = ("trip", "time_s", "rest_s", "soc", "temp_c", "voltage_v", "current_a")
+
+
+def write_rest_points(points, path: Path) -> Path:
+    """The rest points as CSV (shipped beside the anchored table: the fit is reproducible without shared/)."""
+    import pandas as pd
+
+    pd.DataFrame([{k: getattr(p, k) for k in REST_COLUMNS} for p in points]).to_csv(path, index=False)
+    return path
+
+
+def read_rest_points(path: Path) -> list[RestPoint]:
+    import pandas as pd
+
+    from ev_gym.errors import DataError
+
+    frame = pd.read_csv(path)
+    for col in REST_COLUMNS:
+        if col not in frame.columns:
+            raise DataError(f"missing column; found {list(frame.columns)}", file=str(path), column=col)
+    return [RestPoint(**{k: (str(r[k]) if k == "trip" else float(r[k])) for k in REST_COLUMNS})
+            for _, r in frame.iterrows()]
+
+
+def collect(data_dir: Path, *, exclude=HOLDOUT) -> tuple[list[RestPoint], list[RestPoint]]:
+    """(rest points of every trip file in `data_dir` not in `exclude`, those of the excluded trips)."""
+    from ev_gym.measured.load import load_trip
+
+    fit_pts, held = [], []
+    for f in sorted(Path(data_dir).glob("Trip*.csv.gz")):
+        pts = rest_points(load_trip(f, dt_s=1.0))
+        (held if f.name.split(".")[0] in exclude else fit_pts).extend(pts)
+    return fit_pts, held
+
+
+def rest_rmse_v(points, tables: CellTables, n_series: int = N_SERIES) -> float:
+    """RMSE (V, pack) of the rest points' open-circuit estimate against a table set's OCV."""
+    p = _arrays(points)
+    r = rest_ocv_v(points, tables, n_series) - pack_ocv_v(tables, p["soc"], p["temp_c"], n_series)
+    return float(np.sqrt(np.mean(r**2)))
+
+
+def build(fit_pts, held_pts, out_dir: Path, *, base: str = BASE_SET, name: str = "i3_60ah_tum") -> Path:
+    """Write the anchored table set (ocv.csv, rc.csv copied from `base`, meta.json, rest_points.csv)."""
+    import pandas as pd
+
+    tables = load_cell_tables(base)
+    anchor = fit_anchor(fit_pts, tables)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ocv = anchored_ocv(tables, anchor)
+    tt, ss = np.meshgrid(tables.ocv.temp_grid_c, tables.ocv.soc_grid, indexing="ij")
+    pd.DataFrame({"SoC": np.round(ss.ravel(), 6), "Temperature [degC]": np.round(tt.ravel(), 6),
+                  "OCV [V]": np.round(ocv.ravel(), 6)}).to_csv(out_dir / "ocv.csv", index=False)
+    shutil.copyfile(BATTERY_DATA_DIR / base / "rc.csv", out_dir / "rc.csv")
+    write_rest_points(fit_pts, out_dir / REST_CSV)
+    if held_pts:
+        write_rest_points(held_pts, out_dir / REST_HOLDOUT_CSV)
+    base_meta = tables.meta
+    new = load_cell_tables(out_dir)
+    meta = {
+        "name": name, "cell_capacity_ah": base_meta.get("cell_capacity_ah"), "chemistry": base_meta.get("chemistry"),
+        "source": f"OCV: {base}'s cell OCV shape anchored to the measured rest voltages of the TUM BMW i3 trips "
+                  "(Steinstraeter et al., IEEE DataPort 2020, doi:10.21227/6jr9-5235); R0, R1, C1: copied from "
+                  f"{base} ({base_meta.get('source', '')})",
+        "licence": base_meta.get("licence", ""),
+        "method": f"ev_gym.fitting.ocv_anchor: rest = |I| <= {CURRENT_MAX_A} A for >= {MIN_REST_S} s (last sample) "
+                  f"or a trip's first sample; OCV estimate V + I*R0_pack; per-cell correction delta(SOC) piecewise "
+                  f"linear on knots {KNOTS_SOC.tolist()}, the same at every temperature, least squares with a "
+                  f"second-difference penalty worth {SMOOTH_POINTS} rest points; holdout trips excluded: "
+                  f"{list(HOLDOUT)}",
+        "fit_date": datetime.date.today().isoformat(),
+        "notes": "pack = 96 cells in series",
+        "anchor": {"knots_soc": anchor.knots_soc.tolist(), "delta_cell_v": [round(float(d), 6) for d in
+                                                                             anchor.delta_cell_v],
+                   "support_points": [round(float(s), 2) for s in anchor.support],
+                   "n_points": anchor.n_points, "fit_trips": sorted({p.trip for p in fit_pts}),
+                   "rest_rmse_v": {"fit_before": rest_rmse_v(fit_pts, tables), "fit_after": rest_rmse_v(fit_pts, new),
+                                   "holdout_before": rest_rmse_v(held_pts, tables) if held_pts else None,
+                                   "holdout_after": rest_rmse_v(held_pts, new) if held_pts else None,
+                                   "n_holdout_points": len(held_pts)}},
+    }
+    (out_dir / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
+    return out_dir
+
+
+def rebuild_from_shipped(out_dir: Path, *, set_dir: Path = BATTERY_DATA_DIR / "i3_60ah_tum") -> Path:
+    """Rebuild the anchored set from its shipped rest-point files (no shared/ needed)."""
+    held = set_dir / REST_HOLDOUT_CSV
+    return build(read_rest_points(set_dir / REST_CSV), read_rest_points(held) if held.exists() else [], out_dir)
+
+
+def main(argv=None) -> Path:
+    root = Path(__file__).resolve().parents[2]
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=root.parent / "shared" / "data" / "tum_bmw_i3")
+    ap.add_argument("--out", type=Path, default=BATTERY_DATA_DIR / "i3_60ah_tum")
+    args = ap.parse_args(argv)
+    fit_pts, held = collect(args.data)
+    out = build(fit_pts, held, args.out)
+    meta = json.loads((out / "meta.json").read_text())["anchor"]
+    print(f"wrote {out}: {meta['n_points']} rest points from {len(meta['fit_trips'])} trips; rest RMSE (V) "
+          f"{meta['rest_rmse_v']}")
+    print("support per knot:", dict(zip(meta["knots_soc"], meta["support_points"], strict=True)))
+    return out
+
+
+if __name__ == "__main__":
+    main()
