@@ -307,3 +307,57 @@ def test_anchored_ocv_winter_voltage_rmse_drops_fourfold(winter):
 def test_anchored_ocv_winter_voltage_rmse_at_most_3v_every_trip(winter):
     rows = _voltage_rows(winter[0].model, WINTER, withhold=("heater", "aircon"))
     assert max(r["after"]["rmse_v"] for r in rows) <= 3.0
+
+
+# The loop on one new trip (issue 13): 250 kg injected into shipped summer trips, the summer calibration as the
+# base (what a new user does: calibrate on the shipped trips, then run the loop on a new trip).
+MASS_KG = 250.0
+
+
+def _mass_injected(summer, name, tmp_path, **loop_kw):
+    from ev_gym.measured.load import write_trip
+
+    trip = load_trip(name)
+    full = {**fx.get("extra_mass").null_values(), "mass_kg": MASS_KG}
+    path = write_trip(inject(trip, summer.model, [("extra_mass", full)]), tmp_path / f"{name}_mass.csv.gz")
+    return run_loop([load_trip(path)], base=summer.model, progress=lambda s: None, thermal=False, **loop_kw)
+
+
+def _mass_pairs(rep):
+    return [p for p in rep["tradeoffs"]["pairs"] if "extra_mass" in p["names"]]
+
+
+@pytest.mark.parametrize("name", ["TripA22", "TripA15", "TripA29", "TripA31"])
+def test_injected_mass_is_named_within_20pct_or_reported_as_tradeoff(summer, name, tmp_path):
+    rep = _mass_injected(summer, name, tmp_path).report
+    named = {e["name"]: e for e in rep["effects"]}
+    assert rep["effects"][0]["name"] == "extra_mass"
+    err = abs(named["extra_mass"]["parameters"]["mass_kg"] - MASS_KG) / MASS_KG
+    assert err <= 0.2 or _mass_pairs(rep)
+    assert "drivetrain_efficiency" not in named
+
+
+def test_mass_efficiency_tradeoff_on_tripa22_reported_with_joint_uncertainty(summer, tmp_path):
+    """TripA22 + 250 kg: extra_mass is named (234 kg), but refitted together with drivetrain_efficiency (the
+    step's passing rival) the pair moves to ~180 kg and -0.024 with correlation ~+0.8: reported as a trade-off,
+    with joint SEs wider than the mass-alone SE."""
+    rep = _mass_injected(summer, "TripA22", tmp_path).report
+    pair = next(p for p in _mass_pairs(rep) if "drivetrain_efficiency" in p["names"])
+    assert pair["correlation"] >= 0.7 and not pair["in_model"]
+    assert pair["values"]["extra_mass"] < rep["effects"][0]["parameters"]["mass_kg"]
+    assert pair["joint_stderr"]["extra_mass"] > rep["tradeoffs"]["stderr"]["extra_mass"]["mass_kg"]
+    assert rep["effects"][0]["tradeoff_with"] == ["drivetrain_efficiency"]
+
+
+def test_mass_and_efficiency_in_the_model_together_are_reported_ambiguous(summer, tmp_path):
+    """The issue's case: with only these two candidates the loop names both (efficiency about -0.04, mass well
+    below 250 kg); the report marks the pair, in the model, as a trade-off whose joint interval is wide."""
+    from ev_gym.measured.report import write_markdown
+
+    res = _mass_injected(summer, "TripA22", tmp_path, candidates=["extra_mass", "drivetrain_efficiency"])
+    rep = res.report
+    assert {e["name"] for e in rep["effects"]} == {"extra_mass", "drivetrain_efficiency"}
+    pair = _mass_pairs(rep)[0]
+    assert pair["in_model"] and pair["correlation"] >= 0.7
+    assert pair["values"]["extra_mass"] < 0.8 * MASS_KG
+    assert "AMBIGUOUS (trade-off" in write_markdown(res, tmp_path / "r.md").read_text()

@@ -14,7 +14,15 @@ from ev_gym.measured import effects as fx
 from ev_gym.measured.checks import heater_check, regen_torque_check
 from ev_gym.measured.model import CalibratedModel
 from ev_gym.measured.residuals import estimate_scales, metrics, structure
-from ev_gym.measured.selection import Criteria, Prepared, Selection, fit, select, sse_of
+from ev_gym.measured.selection import Criteria, Prepared, Selection, fit, joint_covariance, select, sse_of
+
+# Trade-off (ambiguity) between two effects a, b fitted jointly: their estimates correlate (|corr| >=
+# TRADEOFF_CORR: the variance of each is at least doubled by the other's presence) AND each substitutes for the
+# other: fixing b at its null instead of fitting it moves a by -corr * z_b of a's standard errors (the
+# conditional mean of a Gaussian), and vice versa, both by >= TRADEOFF_SHIFT_SE. Such a pair is reported with
+# its joint values and uncertainty: the trips say "a, or b, or both", not which.
+TRADEOFF_CORR = 0.7
+TRADEOFF_SHIFT_SE = 2.0
 
 
 class Replays(NamedTuple):
@@ -63,6 +71,77 @@ def _effect_entries(sel, prep, base, scales):
     named = [e for e in entries if not e["tied"]]
     ambiguous = [{**a, "fit_in_model": [e for e in entries if e["tied"]]} for a in sel.ambiguous]
     return named, ambiguous
+
+
+def _joint(prep, base, f, scales) -> dict:
+    """Magnitudes, joint SEs and correlations of the effects of fit `f` (selection.joint_covariance)."""
+    free, cov = joint_covariance(prep, base, f, scales)
+    se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    idx = {n: free.index((n, fx.get(n).magnitude.name)) for n in f.names}
+
+    def corr(a, b):
+        d = se[idx[a]] * se[idx[b]]
+        return float(cov[idx[a], idx[b]] / d) if d > 0 else 0.0
+
+    return {"value": {n: f.values[n][fx.get(n).magnitude.name] for n in f.names},
+            "se": {n: float(se[idx[n]]) for n in f.names},
+            "stderr": {n: {p: float(se[i]) for i, (m, p) in enumerate(free) if m == n} for n in f.names},
+            "corr": {a: {b: corr(a, b) for b in f.names if b != a} for a in f.names}}
+
+
+def _pairs(j: dict, names, in_model: bool) -> list[dict]:
+    """Pairs of `names` in joint fit `j` that trade against each other (TRADEOFF_CORR, TRADEOFF_SHIFT_SE)."""
+    out = []
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            r = j["corr"][a][b]
+            shift = {a: -r * _z_of(b, j), b: -r * _z_of(a, j)}
+            if abs(r) < TRADEOFF_CORR or min(abs(shift[a]), abs(shift[b])) < TRADEOFF_SHIFT_SE:
+                continue
+            out.append({"names": [a, b], "correlation": r, "values": {a: j["value"][a], b: j["value"][b]},
+                        "joint_stderr": {a: j["se"][a], b: j["se"][b]}, "shift_se_if_other_dropped": shift,
+                        "in_model": in_model,
+                        "note": f"{a} and {b} trade against each other on these trips (correlation {r:+.2f}): "
+                                f"dropping either moves the other by >= {min(abs(shift[a]), abs(shift[b])):.1f} of "
+                                f"its standard errors; each is known only jointly with the other"})
+    return out
+
+
+def _z_of(name: str, j: dict) -> float:
+    mag = fx.get(name).magnitude
+    null = mag.null if mag.lower <= mag.null <= mag.upper else None
+    if null is None or j["se"][name] <= 0:
+        return 0.0            # a cap ('no cap' outside its bounds) has no null to drop to
+    return (j["value"][name] - null) / j["se"][name]
+
+
+def rivals(sel: Selection, crit: Criteria) -> list[str]:
+    """Per naming step, the best other candidate that passed both bars (dBIC, z) and is not in the model."""
+    names = set(sel.fit.names) if sel.fit is not None else set()
+    out = []
+    for step in sel.steps[: len(sel.chosen)]:
+        ok = [t["name"] for t in step["trials"] if t["dbic"] < -crit.bic_min and t["z"] >= crit.min_z
+              and t["name"] not in names and t["name"] not in out]
+        if ok:
+            out.append(ok[0])
+    return out
+
+
+def tradeoffs(sel: Selection, prep, base, scales, crit: Criteria) -> dict:
+    """Joint uncertainty of the effects in the model and their trade-offs (TRADEOFF_CORR, TRADEOFF_SHIFT_SE):
+    {"correlation": {effect: {other: corr}}, "stderr": {effect: {param: joint SE}}, "pairs": [...]}. Pairs
+    come from the calibrated model's joint fit (in_model true) and from refitting it with each step's best
+    passing rival added (in_model false: the values are those of that joint fit, not the model's)."""
+    if not sel.folded:
+        return {"correlation": {}, "stderr": {}, "pairs": []}
+    f = sel.fit
+    j = _joint(prep, base, f, scales)
+    pairs = _pairs(j, f.names, True) if len(f.names) > 1 else []
+    for rival in rivals(sel, crit):
+        f2 = fit(prep, base, [*f.names, rival], scales, init=f.values)
+        j2 = _joint(prep, base, f2, scales)
+        pairs += [p for p in _pairs(j2, f2.names, False) if rival in p["names"]]
+    return {"correlation": j["corr"], "stderr": j["stderr"], "pairs": pairs}
 
 
 def outlier_trips(reps, crit: Criteria) -> list[dict]:
@@ -119,6 +198,10 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
     sel = select(prep, base, scales, candidates, criteria=crit, progress=progress)
     model = sel.fit.model if sel.folded else base
     named, ambiguous = _effect_entries(sel, prep, base, scales)
+    trade = tradeoffs(sel, prep, base, scales, crit)
+    for e in named:
+        e["tradeoff_with"] = sorted({n for p in trade["pairs"] if e["name"] in p["names"] for n in p["names"]}
+                                    - {e["name"]})
     thermal_block = None
     if thermal and any(t.battery_temp_c is not None for t in prep.trips):
         progress("fitting the lumped battery thermal model")
@@ -148,6 +231,7 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
         "after": {"fit": metrics(after_fit), "holdout": metrics(after_hold)},
         "effects": named,
         "ambiguous": ambiguous,
+        "tradeoffs": trade,
         "excluded": excluded_block,
         "unexplained": {
             "structured": sel.structured,

@@ -91,6 +91,12 @@ def write_markdown(result, path: Path, *, plots_dir=None) -> Path:
         lines.append("- none")
     for a in rep.get("ambiguous", []):
         lines.append(f"- TIE (not named): {' / '.join(a['names'])} (dBIC {', '.join(f'{d:.1f}' for d in a['dbic'])})")
+    for p in (rep.get("tradeoffs") or {}).get("pairs", []):
+        a, b = p["names"]
+        lines.append(f"- AMBIGUOUS (trade-off, correlation {p['correlation']:+.2f}): {a} = {p['values'][a]:.4g} ± "
+                     f"{p['joint_stderr'][a]:.2g} and {b} = {p['values'][b]:.4g} ± {p['joint_stderr'][b]:.2g} "
+                     f"(joint{'' if p['in_model'] else ', refitted with the rival; not in the model'}): "
+                     f"{p['note']}")
     th = rep.get("battery_temperature")
     if th:
         hold = (f"; holdout {th['holdout_rmse_before_k']:.2f} -> {th['holdout_rmse_after_k']:.2f} K"

@@ -213,6 +213,38 @@ class Selection:
         return self.fit is not None and bool(self.chosen or self.ambiguous)
 
 
+# Steps of the covariance Jacobian (joint_covariance), in units of each parameter's typical scale: a cap's
+# kinks and the driver's discrete braking make the solver's 1e-3 relative steps unreliable for it.
+COV_STEP = 0.05
+
+
+def joint_covariance(prep: Prepared, model: CalibratedModel, f: Fit, scales: Scales, *,
+                     step: float = COV_STEP) -> tuple[list[tuple[str, str]], np.ndarray]:
+    """([(effect, param)] of the free parameters of `f`, their covariance in physical units).
+
+    Central differences of the weighted residual at f's values with steps of `step` x each parameter's
+    scale (one-sided at a bound), s^2 = SSE / (n_eff - k): the joint uncertainty of effects fitted together
+    on `model`, whose off-diagonal terms say how their estimates trade against each other."""
+    free = _free(f.names)
+    x = np.array([f.values[n][p.name] / p.scale for n, p in free])
+    lo = np.array([p.lower / p.scale for _, p in free])
+    hi = np.array([p.upper / p.scale for _, p in free])
+
+    def fun(u):
+        return vector(prep.replays(model, list(_values(f.names, u, free).items())), scales)
+
+    cols = []
+    for i in range(len(free)):
+        up, dn = x.copy(), x.copy()
+        up[i], dn[i] = min(x[i] + step, hi[i]), max(x[i] - step, lo[i])
+        cols.append((fun(up) - fun(dn)) / (up[i] - dn[i]))
+    jac = np.stack(cols, axis=1)
+    s2 = f.sse / max(f.n_eff - len(free), 1.0)
+    scale = np.array([p.scale for _, p in free])
+    cov = np.linalg.pinv(jac.T @ jac) * s2 * np.outer(scale, scale)
+    return [(n, p.name) for n, p in free], cov
+
+
 def sse_of(prep: Prepared, model: CalibratedModel, scales: Scales) -> float:
     r = vector(prep.replays(model), scales)
     return float(r @ r)
