@@ -361,3 +361,15 @@ def test_mass_and_efficiency_in_the_model_together_are_reported_ambiguous(summer
     assert pair["in_model"] and pair["correlation"] >= 0.7
     assert pair["values"]["extra_mass"] < 0.8 * MASS_KG
     assert "AMBIGUOUS (trade-off" in write_markdown(res, tmp_path / "r.md").read_text()
+
+
+def test_regen_torque_source_note_carries_value_and_measured_floor(winter):
+    from ev_gym.measured.sources import regen_torque_note
+
+    rep = winter[0].report
+    note = regen_torque_note(rep)
+    assert note["key"] == "motor.regen_torque_max_nm"
+    assert note["value"] == pytest.approx(winter[0].model.config.motor.regen_torque_max_nm)
+    assert abs(note["value"] - note["measured_floor_nm"]) <= 0.1 * note["measured_floor_nm"]
+    assert f"{note['measured_floor_nm']:.2f} Nm" in note["text"] and "TripB02" in note["text"]
+    assert regen_torque_note({**rep, "effects": []}) is None
