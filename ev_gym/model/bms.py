@@ -1,0 +1,85 @@
+"""BMS charge envelope: the most charging power the battery accepts, over battery temperature x SOC.
+
+A table `charge_power_max_w[i_temp, i_soc]` (W, charging positive) on ascending temperature (degC) and SOC
+(0..1) axes, bilinear inside, edge values held outside (a documented clamp: the table says what the car did
+at its edges, nothing beyond). The kernel's limiter takes min(its own charge limit, this envelope) as the
+charge-power cap, so regen and charging above it go to the friction brakes / are refused. The default is
+no envelope (a 1 x 1 table of 1e9 W): i3_stock and the study are unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ev_gym.errors import ConfigError
+
+NO_CAP_W = 1e9
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ChargeEnvelope:
+    """Charge-power envelope table (W) on temperature (degC) x SOC (0..1) axes, with its source."""
+
+    temp_c: tuple[float, ...] = (25.0,)
+    soc: tuple[float, ...] = (0.5,)
+    charge_power_max_w: tuple[float, ...] = (NO_CAP_W,)    # temperature-major: [i_temp * n_soc + i_soc]
+    source: str = "none: no envelope"
+
+    def __post_init__(self) -> None:
+        t, s, v = (np.asarray(x, float) for x in (self.temp_c, self.soc, self.charge_power_max_w))
+        if t.size < 1 or s.size < 1 or v.size != t.size * s.size:
+            raise ConfigError(f"ChargeEnvelope: charge_power_max_w needs len(temp_c) x len(soc) = {t.size} x {s.size} "
+                              f"values, got {v.size}")
+        if not (np.all(np.diff(t) > 0) and np.all(np.diff(s) > 0)):
+            raise ConfigError("ChargeEnvelope: temp_c and soc must be strictly ascending")
+        if not (np.all(np.isfinite(v)) and np.all(v >= 0)) or not (s[0] >= 0 and s[-1] <= 1):
+            raise ConfigError("ChargeEnvelope: powers must be finite and >= 0 W, SOC within 0..1 (fraction)")
+
+    def table(self) -> np.ndarray:
+        """[n_temp, n_soc] array (W)."""
+        return np.asarray(self.charge_power_max_w, float).reshape(len(self.temp_c), len(self.soc))
+
+    def limit_w(self, temp_c: float, soc: float) -> float:
+        """Envelope (W, charging positive) at one point."""
+        return charge_limit_w(np.asarray(self.temp_c, float), np.asarray(self.soc, float), self.table(),
+                              float(temp_c), float(soc))
+
+    @property
+    def is_cap(self) -> bool:
+        return min(self.charge_power_max_w) < NO_CAP_W
+
+
+@njit(cache=True, inline="always")
+def _bracket(axis, x):
+    """(index i, weight w) of x on an ascending axis, held at the ends: value = (1-w) a[i] + w a[i+1]."""
+    n = axis.size
+    if n == 1 or x <= axis[0]:
+        return 0, 0.0
+    if x >= axis[n - 1]:
+        return n - 2, 1.0
+    i = 0
+    while axis[i + 1] < x:
+        i += 1
+    return i, (x - axis[i]) / (axis[i + 1] - axis[i])
+
+
+@njit(cache=True)
+def charge_limit_w(temp_axis, soc_axis, table, temp_c: float, soc: float) -> float:
+    """Bilinear envelope (W) at (temp_c, soc), edges held; `table[i_temp, i_soc]`."""
+    if math.isnan(temp_c) or math.isnan(soc):
+        return 0.0
+    it, wt = _bracket(temp_axis, temp_c)
+    js, ws = _bracket(soc_axis, soc)
+    if temp_axis.size == 1:
+        it, wt = 0, 0.0
+    if soc_axis.size == 1:
+        js, ws = 0, 0.0
+    it1 = min(it + 1, temp_axis.size - 1)
+    js1 = min(js + 1, soc_axis.size - 1)
+    lo = (1.0 - ws) * table[it, js] + ws * table[it, js1]
+    hi = (1.0 - ws) * table[it1, js] + ws * table[it1, js1]
+    return (1.0 - wt) * lo + wt * hi
