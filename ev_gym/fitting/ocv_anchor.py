@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ev_gym.fitting.rc_fit import hat_basis
 from ev_gym.model.tables import BATTERY_DATA_DIR, CellTables, load_cell_tables
 
 CURRENT_MAX_A = 5.0        # |I| at rest: the i3's auxiliary draw standing is 1-5 A
@@ -103,12 +104,6 @@ def _arrays(points) -> dict:
     return {k: np.array([getattr(p, k) for p in points], float) for k in ("soc", "temp_c", "voltage_v", "current_a")}
 
 
-def hat_basis(soc, knots=KNOTS_SOC) -> np.ndarray:
-    """[n, n_knots] piecewise-linear interpolation weights of `soc` on `knots` (clamped at the ends)."""
-    eye = np.eye(knots.size)
-    return np.stack([np.interp(np.asarray(soc, float), knots, eye[j]) for j in range(knots.size)], axis=1)
-
-
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Anchor:
     """Fitted per-cell OCV correction on `knots` (V), with per-knot data support and fit statistics."""
@@ -128,7 +123,7 @@ def fit_anchor(points, tables: CellTables, *, knots=KNOTS_SOC, smooth_points: fl
         raise ValueError(f"need >= 3 rest points to anchor an OCV table, got {len(points)}")
     p = _arrays(points)
     resid = (rest_ocv_v(points, tables, n_series) - pack_ocv_v(tables, p["soc"], p["temp_c"], n_series)) / n_series
-    basis = hat_basis(p["soc"], knots)
+    basis = hat_basis(p["soc"], np.asarray(knots, float))
     d2 = np.diff(np.eye(knots.size), n=2, axis=0)
     a = np.vstack([basis, np.sqrt(smooth_points) * d2])
     b = np.r_[resid, np.zeros(d2.shape[0])]
