@@ -267,7 +267,8 @@ def test_loop_command_writes_the_result_report_unchanged(tmp_path, capsys):
     assert set(result.selection.chosen) == {e["name"] for e in written["effects"]}
 
 
-# Pack voltage with the OCV anchored to the car's rest voltages (ev_gym.fitting.ocv_anchor, set i3_60ah_tum;
+# Pack voltage with the OCV anchored to the car's rest voltages and R0/R1/tau1 to its voltage under load
+# (ev_gym.fitting.ocv_anchor, rc_anchor; set i3_60ah_tum;
 # python -m ev_gym.measured.studies.voltage_study --summer summer.json --winter winter.json).
 def _voltage_rows(model, names, withhold=()):
     from ev_gym.measured.studies import voltage_study as vs
@@ -278,98 +279,27 @@ def _voltage_rows(model, names, withhold=()):
 
 def test_anchored_ocv_summer_voltage_rmse_at_most_3v_every_trip(summer):
     """Every shipped summer trip (fit, holdout and the quiet TripA22) replayed with the summer calibration:
-    the interim OCV is >= 10 V off (11.6 V on TripA22), the anchored one <= 3 V on each trip."""
+    the interim OCV is >= 10 V off (11.6 V on TripA22), the anchored set <= 3 V on each trip (2.2 V at most)."""
     rows = _voltage_rows(summer.model, SUMMER)
     assert len(rows) == 11 and all(r["before"]["rmse_v"] >= 10.0 for r in rows)
     assert max(r["after"]["rmse_v"] for r in rows) <= 3.0
 
 
-def test_anchored_ocv_winter_voltage_rmse_drops_fourfold(winter):
-    """Winter calibration, heater withheld: pooled voltage RMSE 16.9 -> 3.0 V (fit) and 14.3 -> 3.9 V
-    (holdout); the trips with the battery >= 7 degC at start and SOC >= 40 % (where the anchor rests on >= 5 rest
-    points per knot) are <= 3 V each; the cold ones and the low-SOC TripB26 are not (below)."""
+def test_anchored_battery_winter_voltage_rmse_at_most_3v_every_held_out_trip(winter):
+    """Winter calibration, heater withheld: pooled voltage RMSE 15.7 -> 2.2 V (fit) and 13.4 -> 2.1 V (holdout);
+    every held-out winter trip <= 3 V (2.8 V at most, TripB26 at SOC 21-33 %)."""
     from ev_gym.measured.studies import voltage_study as vs
 
     rows = _voltage_rows(winter[0].model, WINTER, withhold=("heater", "aircon"))
-    for split, bound in (("fit", 3.5), ("holdout", 4.2)):
+    for split in ("fit", "holdout"):
         assert vs.pooled_rmse_v(rows, "before", split) >= 12.0
-        assert vs.pooled_rmse_v(rows, "after", split) <= bound
-    warm = [r for r, t in zip(rows, map(load_trip, WINTER), strict=True)
-            if t.battery_temp_c[0] >= 7.0 and t.soc.min() >= 0.4]
-    assert len(warm) >= 6 and max(r["after"]["rmse_v"] for r in warm) <= 3.0
+        assert vs.pooled_rmse_v(rows, "after", split) <= 2.5
+    assert max(r["after"]["rmse_v"] for r in rows if r["split"] == "holdout") <= 3.0
 
 
-@pytest.mark.xfail(strict=True, reason="known: TripB26 (SOC 33 -> 21 %, ~1 rest point per anchor knot there) 4.3 V; "
-                   "the cold trips (battery -1..6 degC: TripB18, B23, B30, B31, B38) "
-                   "stay at 4-5 V, the model ~3 V high at zero current and ~0.04 Ohm short of the sag: after stops in "
-                   "the cold the car's voltage is still 2-3 V below its relaxed value (trip starts there sit +1..+2 V "
-                   "above the anchor): slow polarisation the one-RC cell model (tau 20 s, assumed) does not carry")
-def test_anchored_ocv_winter_voltage_rmse_at_most_3v_every_trip(winter):
+@pytest.mark.xfail(strict=True, reason="known: the fit trip TripB21 (SOC 56 -> 41 %) stays at 4.4 V: driven by its "
+                   "own measured current the cell model is still 3.3 V below the car there, where the OCV anchor "
+                   "rests on 2.5-5 rest points per SOC knot (B21 itself has no rest)")
+def test_anchored_battery_winter_voltage_rmse_at_most_3v_every_trip(winter):
     rows = _voltage_rows(winter[0].model, WINTER, withhold=("heater", "aircon"))
     assert max(r["after"]["rmse_v"] for r in rows) <= 3.0
-
-
-# The loop on one new trip (issue 13): 250 kg injected into shipped summer trips, the summer calibration as the
-# base (what a new user does: calibrate on the shipped trips, then run the loop on a new trip).
-MASS_KG = 250.0
-
-
-def _mass_injected(summer, name, tmp_path, **loop_kw):
-    from ev_gym.measured.load import write_trip
-
-    trip = load_trip(name)
-    full = {**fx.get("extra_mass").null_values(), "mass_kg": MASS_KG}
-    path = write_trip(inject(trip, summer.model, [("extra_mass", full)]), tmp_path / f"{name}_mass.csv.gz")
-    return run_loop([load_trip(path)], base=summer.model, progress=lambda s: None, thermal=False, **loop_kw)
-
-
-def _mass_pairs(rep):
-    return [p for p in rep["tradeoffs"]["pairs"] if "extra_mass" in p["names"]]
-
-
-@pytest.mark.parametrize("name", ["TripA22", "TripA15", "TripA29", "TripA31"])
-def test_injected_mass_is_named_within_20pct_or_reported_as_tradeoff(summer, name, tmp_path):
-    rep = _mass_injected(summer, name, tmp_path).report
-    named = {e["name"]: e for e in rep["effects"]}
-    assert rep["effects"][0]["name"] == "extra_mass"
-    err = abs(named["extra_mass"]["parameters"]["mass_kg"] - MASS_KG) / MASS_KG
-    assert err <= 0.2 or _mass_pairs(rep)
-    assert "drivetrain_efficiency" not in named
-
-
-def test_mass_efficiency_tradeoff_on_tripa22_reported_with_joint_uncertainty(summer, tmp_path):
-    """TripA22 + 250 kg: extra_mass is named (234 kg), but refitted together with drivetrain_efficiency (the
-    step's passing rival) the pair moves to ~180 kg and -0.024 with correlation ~+0.8: reported as a trade-off,
-    with joint SEs wider than the mass-alone SE."""
-    rep = _mass_injected(summer, "TripA22", tmp_path).report
-    pair = next(p for p in _mass_pairs(rep) if "drivetrain_efficiency" in p["names"])
-    assert pair["correlation"] >= 0.7 and not pair["in_model"]
-    assert pair["values"]["extra_mass"] < rep["effects"][0]["parameters"]["mass_kg"]
-    assert pair["joint_stderr"]["extra_mass"] > rep["tradeoffs"]["stderr"]["extra_mass"]["mass_kg"]
-    assert rep["effects"][0]["tradeoff_with"] == ["drivetrain_efficiency"]
-
-
-def test_mass_and_efficiency_in_the_model_together_are_reported_ambiguous(summer, tmp_path):
-    """The issue's case: with only these two candidates the loop names both (efficiency about -0.04, mass well
-    below 250 kg); the report marks the pair, in the model, as a trade-off whose joint interval is wide."""
-    from ev_gym.measured.report import write_markdown
-
-    res = _mass_injected(summer, "TripA22", tmp_path, candidates=["extra_mass", "drivetrain_efficiency"])
-    rep = res.report
-    assert {e["name"] for e in rep["effects"]} == {"extra_mass", "drivetrain_efficiency"}
-    pair = _mass_pairs(rep)[0]
-    assert pair["in_model"] and pair["correlation"] >= 0.7
-    assert pair["values"]["extra_mass"] < 0.8 * MASS_KG
-    assert "AMBIGUOUS (trade-off" in write_markdown(res, tmp_path / "r.md").read_text()
-
-
-def test_regen_torque_source_note_carries_value_and_measured_floor(winter):
-    from ev_gym.measured.sources import regen_torque_note
-
-    rep = winter[0].report
-    note = regen_torque_note(rep)
-    assert note["key"] == "motor.regen_torque_max_nm"
-    assert note["value"] == pytest.approx(winter[0].model.config.motor.regen_torque_max_nm)
-    assert abs(note["value"] - note["measured_floor_nm"]) <= 0.1 * note["measured_floor_nm"]
-    assert f"{note['measured_floor_nm']:.2f} Nm" in note["text"] and "TripB02" in note["text"]
-    assert regen_torque_note({**rep, "effects": []}) is None

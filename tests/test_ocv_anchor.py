@@ -60,10 +60,40 @@ def test_anchor_needs_points():
         oa.fit_anchor([], load_cell_tables("i3_60ah"))
 
 
-def test_shipped_anchored_set_rebuilds_from_its_rest_points(tmp_path):
+def test_shipped_anchored_set_rebuilds_from_its_shipped_files(tmp_path):
+    """OCV refitted from the shipped rest points, R0/R1/C1 from the recorded RC factors: the same bytes."""
     out = oa.rebuild_from_shipped(tmp_path / "set")
-    assert (out / "ocv.csv").read_text() == (SET_DIR / "ocv.csv").read_text()
-    assert (out / "rc.csv").read_text() == (BATTERY_DATA_DIR / "i3_60ah" / "rc.csv").read_text()
+    for name in ("ocv.csv", "rc.csv", "meta.json"):
+        assert (out / name).read_text() == (SET_DIR / name).read_text(), name
+
+
+def test_rc_anchor_recovers_known_factors_at_the_trip_temperature():
+    """A trip at 10 degC (a knot) whose voltage is the cell model with R0 x1.3, R1 x2, tau1 x4: the fit returns
+    those factors at 10 degC; the other knots carry no data and stay at 1."""
+    from ev_gym.fitting import rc_anchor as ra
+
+    tab = load_cell_tables("i3_60ah_tum")
+    rng = np.random.default_rng(2)
+    n = 3000
+    current = np.repeat(rng.uniform(-80.0, 150.0, n // 30), 30)
+    trip = SimpleNamespace(name="S", dt_s=1.0, battery_current_a=current, soc=np.linspace(0.8, 0.5, n),
+                           battery_temp_c=np.full(n, 10.0), battery_voltage_v=np.zeros(n))
+    a = ra._trip_arrays(trip, tab)
+    trip.battery_voltage_v = ra.pack_voltage_v(a, 1.3, 2.0, 4.0)
+    fit = ra.fit_rc_anchor([trip], tab)
+    i = int(np.flatnonzero(fit.knots_temp_c == 10.0)[0])
+    assert fit.f0[i] == pytest.approx(1.3, rel=0.02) and fit.f1[i] == pytest.approx(2.0, rel=0.02)
+    assert fit.ft[i] == pytest.approx(4.0, rel=0.02) and fit.rmse_after_v < 0.01 < fit.rmse_before_v
+    assert np.allclose([fit.f0[0], fit.f1[0], fit.ft[0]], 1.0, atol=1e-9)
+
+
+def test_rc_anchor_factors_recorded_with_their_trips():
+    import json
+
+    rec = json.loads((SET_DIR / "meta.json").read_text())["rc_anchor"]
+    assert not set(rec["trips"]) & set(oa.HOLDOUT) and len(rec["trips"]) >= 30
+    assert rec["pack_voltage_rmse_v"]["after"] < rec["pack_voltage_rmse_v"]["before"]
+    assert all(f >= 1.0 for f in rec["r0_factor"])   # the car's resistance is above the interim table's
 
 
 def test_anchored_ocv_matches_held_out_rest_voltages_within_2v():

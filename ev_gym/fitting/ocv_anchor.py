@@ -166,15 +166,19 @@ def read_rest_points(path: Path) -> list[RestPoint]:
             for _, r in frame.iterrows()]
 
 
-def collect(data_dir: Path, *, exclude=HOLDOUT) -> tuple[list[RestPoint], list[RestPoint]]:
-    """(rest points of every trip file in `data_dir` not in `exclude`, those of the excluded trips)."""
+def collect(data_dir: Path, *, exclude=HOLDOUT) -> tuple[list[RestPoint], list[RestPoint], list]:
+    """(rest points of every trip file in `data_dir` not in `exclude`, those of the excluded trips, the
+    non-excluded trips with a battery temperature channel)."""
     from ev_gym.measured.load import load_trip
 
-    fit_pts, held = [], []
+    fit_pts, held, trips = [], [], []
     for f in sorted(Path(data_dir).glob("Trip*.csv.gz")):
-        pts = rest_points(load_trip(f, dt_s=1.0))
-        (held if f.name.split(".")[0] in exclude else fit_pts).extend(pts)
-    return fit_pts, held
+        trip = load_trip(f, dt_s=1.0)
+        excluded = f.name.split(".")[0] in exclude
+        (held if excluded else fit_pts).extend(rest_points(trip))
+        if not excluded and trip.battery_temp_c is not None:
+            trips.append(trip)
+    return fit_pts, held, trips
 
 
 def rest_rmse_v(points, tables: CellTables, n_series: int = N_SERIES) -> float:
@@ -184,19 +188,30 @@ def rest_rmse_v(points, tables: CellTables, n_series: int = N_SERIES) -> float:
     return float(np.sqrt(np.mean(r**2)))
 
 
-def build(fit_pts, held_pts, out_dir: Path, *, base: str = BASE_SET, name: str = "i3_60ah_tum") -> Path:
-    """Write the anchored table set (ocv.csv, rc.csv copied from `base`, meta.json, rest_points.csv)."""
+def _grid_frame(grid, values: dict):
     import pandas as pd
+
+    tt, ss = np.meshgrid(grid.temp_grid_c, grid.soc_grid, indexing="ij")
+    return pd.DataFrame({"SoC": np.round(ss.ravel(), 6), "Temperature [degC]": np.round(tt.ravel(), 6),
+                         **{k: np.round(v.ravel(), 9) for k, v in values.items()}})
+
+
+def build(fit_pts, held_pts, out_dir: Path, *, rc_trips=None, rc=None, base: str = BASE_SET,
+          name: str = "i3_60ah_tum") -> Path:
+    """Write the anchored table set: ocv.csv (OCV anchor), rc.csv (the RC anchor `rc`, or fitted on `rc_trips`
+    with the anchored OCV; copied from `base` if neither), meta.json, the rest points."""
+    from ev_gym.fitting.rc_anchor import anchored_rc, fit_rc_anchor
 
     tables = load_cell_tables(base)
     anchor = fit_anchor(fit_pts, tables)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    ocv = anchored_ocv(tables, anchor)
-    tt, ss = np.meshgrid(tables.ocv.temp_grid_c, tables.ocv.soc_grid, indexing="ij")
-    pd.DataFrame({"SoC": np.round(ss.ravel(), 6), "Temperature [degC]": np.round(tt.ravel(), 6),
-                  "OCV [V]": np.round(ocv.ravel(), 6)}).to_csv(out_dir / "ocv.csv", index=False)
+    _grid_frame(tables.ocv, {"OCV [V]": anchored_ocv(tables, anchor)}).to_csv(out_dir / "ocv.csv", index=False)
     shutil.copyfile(BATTERY_DATA_DIR / base / "rc.csv", out_dir / "rc.csv")
+    if rc is None and rc_trips:
+        rc = fit_rc_anchor(rc_trips, load_cell_tables(out_dir))
+    if rc is not None:
+        _grid_frame(tables.rc, anchored_rc(tables, rc)).to_csv(out_dir / "rc.csv", index=False)
     write_rest_points(fit_pts, out_dir / REST_CSV)
     if held_pts:
         write_rest_points(held_pts, out_dir / REST_HOLDOUT_CSV)
@@ -205,8 +220,10 @@ def build(fit_pts, held_pts, out_dir: Path, *, base: str = BASE_SET, name: str =
     meta = {
         "name": name, "cell_capacity_ah": base_meta.get("cell_capacity_ah"), "chemistry": base_meta.get("chemistry"),
         "source": f"OCV: {base}'s cell OCV shape anchored to the measured rest voltages of the TUM BMW i3 trips "
-                  "(Steinstraeter et al., IEEE DataPort 2020, doi:10.21227/6jr9-5235); R0, R1, C1: copied from "
-                  f"{base} ({base_meta.get('source', '')})",
+                  "(Steinstraeter et al., IEEE DataPort 2020, doi:10.21227/6jr9-5235); R0, R1, C1: "
+                  + (f"{base}'s tables x temperature factors fitted to the measured pack voltage under load of the "
+                     "non-holdout trips (ev_gym.fitting.rc_anchor)" if rc else "copied from")
+                  + f" {base} ({base_meta.get('source', '')})",
         "licence": base_meta.get("licence", ""),
         "method": f"ev_gym.fitting.ocv_anchor: rest = |I| <= {CURRENT_MAX_A} A for >= {MIN_REST_S} s (last sample) "
                   f"or a trip's first sample; OCV estimate V + I*R0_pack; per-cell correction delta(SOC) piecewise "
@@ -224,14 +241,37 @@ def build(fit_pts, held_pts, out_dir: Path, *, base: str = BASE_SET, name: str =
                                    "holdout_after": rest_rmse_v(held_pts, new) if held_pts else None,
                                    "n_holdout_points": len(held_pts)}},
     }
+    if rc is not None:
+        meta["rc_anchor"] = {"knots_temp_c": rc.knots_temp_c.tolist(), "r0_factor": rc.f0.tolist(),
+                             "r1_factor": rc.f1.tolist(), "tau1_factor": rc.ft.tolist(),
+                             "trips": sorted(t.name for t in rc_trips) if rc_trips else meta_trips(out_dir),
+                             "n_samples": rc.n_samples,
+                             "pack_voltage_rmse_v": {"before": rc.rmse_before_v, "after": rc.rmse_after_v}}
     (out_dir / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
     return out_dir
 
 
+def meta_trips(set_dir: Path) -> list[str]:
+    meta = Path(set_dir) / "meta.json"
+    return json.loads(meta.read_text()).get("rc_anchor", {}).get("trips", []) if meta.exists() else []
+
+
 def rebuild_from_shipped(out_dir: Path, *, set_dir: Path = BATTERY_DATA_DIR / "i3_60ah_tum") -> Path:
-    """Rebuild the anchored set from its shipped rest-point files (no shared/ needed)."""
+    """Rebuild the anchored set from its shipped files (no shared/ needed): the OCV anchor refitted on the
+    rest points, the RC factors recorded in meta.json (fitted on trip time series that are not shipped)."""
+    from ev_gym.fitting.rc_anchor import RcAnchor
+
     held = set_dir / REST_HOLDOUT_CSV
-    return build(read_rest_points(set_dir / REST_CSV), read_rest_points(held) if held.exists() else [], out_dir)
+    rec = json.loads((set_dir / "meta.json").read_text())["rc_anchor"]
+    rc = RcAnchor(knots_temp_c=np.array(rec["knots_temp_c"]), f0=np.array(rec["r0_factor"]),
+                  f1=np.array(rec["r1_factor"]), ft=np.array(rec["tau1_factor"]),
+                  rmse_before_v=rec["pack_voltage_rmse_v"]["before"], rmse_after_v=rec["pack_voltage_rmse_v"]["after"],
+                  n_samples=rec["n_samples"])
+    out = build(read_rest_points(set_dir / REST_CSV), read_rest_points(held) if held.exists() else [], out_dir, rc=rc)
+    meta = json.loads((out / "meta.json").read_text())
+    meta["rc_anchor"]["trips"] = rec["trips"]
+    (out / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
+    return out
 
 
 def main(argv=None) -> Path:
@@ -240,8 +280,8 @@ def main(argv=None) -> Path:
     ap.add_argument("--data", type=Path, default=root.parent / "shared" / "data" / "tum_bmw_i3")
     ap.add_argument("--out", type=Path, default=BATTERY_DATA_DIR / "i3_60ah_tum")
     args = ap.parse_args(argv)
-    fit_pts, held = collect(args.data)
-    out = build(fit_pts, held, args.out)
+    fit_pts, held, trips = collect(args.data)
+    out = build(fit_pts, held, args.out, rc_trips=trips)
     meta = json.loads((out / "meta.json").read_text())["anchor"]
     print(f"wrote {out}: {meta['n_points']} rest points from {len(meta['fit_trips'])} trips; rest RMSE (V) "
           f"{meta['rest_rmse_v']}")
