@@ -2,7 +2,8 @@
 
 A file has a top-level `name` and one table per section of `ModelConfig` ([vehicle], [motor], ...).
 Every key of every section must be present; an unknown or missing key is a `ConfigError` naming the
-file, section and key. Shipped configs live in the top-level `configs/` directory.
+file, section and key. Exception: a section in `OPTIONAL_SECTIONS` may be left out as a whole (it then takes
+its neutral defaults: no [bms] = no charge envelope). Shipped configs live in the top-level `configs/` directory.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from ev_gym.errors import ConfigError
 from ev_gym.model.params import SECTION_CLASSES, ModelConfig
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+# Sections a config file may leave out: their defaults are the neutral component ([bms]: no charge envelope).
+OPTIONAL_SECTIONS = frozenset({"bms"})
 DEFAULT_CONFIG = "i3_stock"
 
 
@@ -51,6 +54,9 @@ def config_from_dict(data: dict, *, origin: str = "<dict>") -> ModelConfig:
             raise ConfigError(f"{origin}: unknown top-level key {key!r}; allowed: {sorted(allowed)}")
     sections = {}
     for section, cls in SECTION_CLASSES.items():
+        if section not in data and section in OPTIONAL_SECTIONS:
+            sections[section] = cls()
+            continue
         if section not in data:
             raise ConfigError(f"{origin}: missing section [{section}]")
         values = data[section]
@@ -112,6 +118,8 @@ def to_toml(config: ModelConfig) -> str:
             return "true" if value else "false"
         if isinstance(value, str):
             return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(value, (list, tuple)):     # tables such as [bms] charge_envelope_w
+            return "[" + ", ".join(fmt(v) for v in value) + "]"
         return repr(value)
 
     lines = [f"name = {fmt(config.name)}", ""]

@@ -72,8 +72,52 @@ def test_envelope_nodes_from_binding_rows_accepted_charge_and_scaled_derating():
     assert tab[0, 0] == pytest.approx(k * es.plating_prior_w(5.0, 60.0, 355.2))
 
 
-def test_clipping_limits_charging_only():
-    env = _env()
-    pred = np.array([5000.0, -500.0, -20000.0])
-    out = es.clipped(pred, np.array([0.0, 0.0, 10.0]), np.array([0.2, 0.2, 0.8]), env)
-    assert out.tolist() == [5000.0, -500.0, -13000.0]
+
+
+def _cold_envelope():
+    from ev_gym.model.params import BmsParams
+
+    return BmsParams(charge_envelope_temp_c=(-20.0, 20.0), charge_envelope_soc=(0.5, 1.0),
+                     charge_envelope_w=((8000.0, 2000.0), (30000.0, 10000.0)), charge_envelope_source="test table")
+
+
+def test_kernel_stage_caps_charging_at_the_envelope_of_the_step_start_state():
+    """US06 at -10 degC from 90 % SOC with a 2-8 kW cold envelope: the stage's limit is the table at the
+    battery temperature and SOC at the start of each step (the previous row's end values), the charge limit
+    equals it where it binds, and the battery never charges more than 1 % beyond it."""
+    import dataclasses
+
+    from ev_gym.config import load_config
+    from ev_gym.model.layout import OUT
+    from ev_gym.simulate import simulate
+
+    cfg = dataclasses.replace(load_config("i3_stock"), bms=_cold_envelope())
+    m = simulate("us06", cfg, ambient_temp_c=-10.0, initial_soc=0.9).matrix
+    env = cfg.bms.envelope()
+    lim = m[:, OUT["bms_charge_limit_w"]]
+    start = [env.limit_w(t, s) for t, s in zip(m[:-1, OUT["battery_temp_c"]], m[:-1, OUT["soc"]], strict=True)]
+    assert np.allclose(-lim[1:], start, rtol=1e-12)
+    assert np.all(m[:, OUT["limit_charge_w"]] >= lim)
+    assert np.all(m[:, OUT["battery_power_w"]] >= 1.01 * lim)
+    uncapped = simulate("us06", load_config("i3_stock"), ambient_temp_c=-10.0, initial_soc=0.9).matrix
+    assert uncapped[:, OUT["battery_power_w"]].min() < 3 * lim.min()     # the stock car charges far more
+    assert np.all(uncapped[:, OUT["bms_charge_limit_w"]] == -NO_CAP_W)
+
+
+def test_bms_section_round_trips_through_toml_and_is_optional(tmp_path):
+    import dataclasses
+
+    from ev_gym.config import load_config, to_toml
+
+    cfg = dataclasses.replace(load_config("i3_stock"), bms=_cold_envelope())
+    path = tmp_path / "c.toml"
+    path.write_text(to_toml(cfg))
+    assert load_config(path) == cfg and "[bms]" in path.read_text()
+    assert load_config("i3_stock").bms.envelope().is_cap is False      # i3_stock has no [bms]: no envelope
+
+
+def test_bms_table_shape_errors_name_the_field():
+    from ev_gym.model.params import BmsParams
+
+    with pytest.raises(ConfigError, match="charge_envelope_w"):
+        BmsParams(charge_envelope_temp_c=(0.0, 10.0), charge_envelope_soc=(0.5,), charge_envelope_w=((1.0,),))

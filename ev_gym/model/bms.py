@@ -4,7 +4,8 @@ A table `charge_power_max_w[i_temp, i_soc]` (W, charging positive) on ascending 
 (0..1) axes, bilinear inside, edge values held outside (a documented clamp: the table says what the car did
 at its edges, nothing beyond). The kernel's limiter takes min(its own charge limit, this envelope) as the
 charge-power cap, so regen and charging above it go to the friction brakes / are refused. The default is
-no envelope (a 1 x 1 table of 1e9 W): i3_stock and the study are unchanged.
+no envelope (a 1 x 1 table of 1e9 W): i3_stock and the study are unchanged. Config: `[bms]` (params.BmsParams);
+packed into the kernel's table array `tab` as [temperature axis, SOC axis, table] at `P.bms_envelope.offset`.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import numpy as np
 from numba import njit
 
 from ev_gym.errors import ConfigError
+from ev_gym.model.layout import O, P, S
 
 NO_CAP_W = 1e9
 
@@ -83,3 +85,41 @@ def charge_limit_w(temp_axis, soc_axis, table, temp_c: float, soc: float) -> flo
     lo = (1.0 - ws) * table[it, js] + ws * table[it, js1]
     hi = (1.0 - ws) * table[it1, js] + ws * table[it1, js1]
     return (1.0 - wt) * lo + wt * hi
+
+
+@njit(cache=True, inline="always")
+def _axis_bracket(tab, start: int, n: int, x: float):
+    """`_bracket` on the axis tab[start:start + n] without slicing (the kernel's entry points do not allocate)."""
+    if n == 1 or x <= tab[start]:
+        return 0, 0.0
+    if x >= tab[start + n - 1]:
+        return n - 2, 1.0
+    i = 0
+    while tab[start + i + 1] < x:
+        i += 1
+    return i, (x - tab[start + i]) / (tab[start + i + 1] - tab[start + i])
+
+
+@njit(cache=True, inline="always")
+def packed_charge_limit_w(p, tab, temp_c: float, soc: float) -> float:
+    """The packed envelope (W, charging positive) at (temp_c, soc): bilinear, edges held."""
+    b = P.bms_envelope
+    off, nt, ns = int(p[b.offset]), int(p[b.n_temp]), int(p[b.n_soc])
+    it, wt = _axis_bracket(tab, off, nt, temp_c)
+    js, ws = _axis_bracket(tab, off + nt, ns, soc)
+    it1, js1 = min(it + 1, nt - 1), min(js + 1, ns - 1)
+    base = off + nt + ns
+    lo = (1.0 - ws) * tab[base + it * ns + js] + ws * tab[base + it * ns + js1]
+    hi = (1.0 - ws) * tab[base + it1 * ns + js] + ws * tab[base + it1 * ns + js1]
+    return (1.0 - wt) * lo + wt * hi
+
+
+@njit(cache=True, inline="always")
+def bms_charge_envelope(p, tab, s, o) -> None:
+    """Stage (after `limiter_envelope`): the charge limit (W, <= 0) lowered in magnitude to the BMS envelope
+    at the battery temperature and SOC at the start of the step. `bms_charge_limit_w` records the envelope
+    as a charge limit (-W)."""
+    env_w = packed_charge_limit_w(p, tab, s[S.battery_temp_c], s[S.soc])
+    o[O.bms_charge_limit_w] = -env_w
+    if -env_w > o[O.limit_charge_w]:
+        o[O.limit_charge_w] = -env_w

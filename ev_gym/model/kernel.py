@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit
 
 from ev_gym.model.battery import battery_advance, battery_current, battery_source
+from ev_gym.model.bms import bms_charge_envelope
 from ev_gym.model.braking import braking_split
 from ev_gym.model.driver import driver_advance, driver_demand
 from ev_gym.model.jit import NO_ALLOC
@@ -29,7 +30,8 @@ from ev_gym.model.vehicle import road_conditions, vehicle_advance, vehicle_motio
 
 # The stages in order (documentation; `demand_stages` and `response_stages` call them in this order).
 STAGES = ("road_conditions", "driver_demand", "electrical_loads", "battery_source", "limiter_envelope",
-          "limiter_torque", "braking_split", "vehicle_motion", "motor_power", "battery_current", "thermal_balance")
+          "bms_charge_envelope", "limiter_torque", "braking_split", "vehicle_motion", "motor_power",
+          "battery_current", "thermal_balance")
 ADVANCES = ("driver_advance", "vehicle_advance", "battery_advance", "thermal_advance", "limiter_advance")
 
 
@@ -55,6 +57,7 @@ def response_stages(p, tab, s, o) -> None:
     electrical_loads(p, tab, s, o)       # loads.py: aux, extra and battery-heater power; battery or grid
     battery_source(p, tab, s, o)         # battery.py: OCV, R0, R1, C1 at the state; effective source
     limiter_envelope(p, tab, s, o)       # limiter.py: discharge and charge power limits
+    bms_charge_envelope(p, tab, s, o)    # bms.py: charge limit within the BMS envelope (temperature x SOC)
     limiter_torque(p, tab, s, o)         # limiter.py: motor torque within the envelope, regen available
     braking_split(p, tab, s, o)          # braking.py: the study's regen rule x regen_frac, friction brakes
     vehicle_motion(p, tab, s, o)         # vehicle.py: speed over the step, resistive forces and powers

@@ -57,6 +57,8 @@ PARAM_EXTRA: dict[str, tuple[str, ...]] = {
     "loss_map": ("offset", "speed0_radps", "speed_step_radps", "n_speed", "torque0_nm", "torque_step_nm",
                  "n_torque"),
     # contiguous, in the order `battery.cell_parameters` reads them (CELL_TABLES gives the relative indices)
+    # the BMS charge envelope in `tab`: temperature axis, SOC axis, then the [n_temp, n_soc] table (pack.py)
+    "bms_envelope": ("offset", "n_temp", "n_soc"),
     "cell_tables": ("ocv_offset", "ocv_temp0_c", "ocv_temp_step_c", "ocv_n_temp", "ocv_soc0", "ocv_soc_step",
                     "ocv_n_soc", "r0_offset", "r1_offset", "c1_offset", "rc_temp0_c", "rc_temp_step_c", "rc_n_temp",
                     "rc_soc0", "rc_soc_step", "rc_n_soc"),
@@ -126,6 +128,8 @@ OUT_NAMES = (
     "mean_speed_mps",
     # battery.battery_current
     "v_rc_mean_v", "battery_power_infeasible",
+    # bms.bms_charge_envelope (W, charging negative: the envelope as a charge limit)
+    "bms_charge_limit_w",
 )
 O = namespace("O", OUT_NAMES)
 OUT = dict(O._asdict())

@@ -96,11 +96,15 @@ def pack(config: ModelConfig, cell_tables: CellTables | None = None, *,
     battery, battery_values = _battery_blocks(
         cells, loss_block.size, ocv_scale=float(bat.n_series), r_scale=bat.resistance_scale * bat.resistance_factor,
         c_scale=bat.n_parallel / bat.n_series / bat.resistance_factor)
-    tab = np.concatenate([loss_block, *battery]).astype(np.float64)
+    envelope = config.bms.envelope()
+    env_offset = loss_block.size + sum(b.size for b in battery)
+    env_block = np.concatenate([envelope.temp_c, envelope.soc, envelope.charge_power_max_w])
+    tab = np.concatenate([loss_block, *battery, env_block]).astype(np.float64)
     loss_desc = (0.0, *_axis_desc(loss_map.speed_grid_radps), *_axis_desc(loss_map.torque_grid_nm))
     values = {**config_values(config), "site.pressure_pa": pressure_pa, "site.wind_speed_mps": wind_speed_mps,
               **{f"loss_map.{k}": v for k, v in zip(PARAM_EXTRA["loss_map"], loss_desc, strict=True)},
-              **battery_values}
+              **battery_values, "bms_envelope.offset": float(env_offset),
+              "bms_envelope.n_temp": float(len(envelope.temp_c)), "bms_envelope.n_soc": float(len(envelope.soc))}
     return Packed(p=_fill(values), tab=tab, cell_tables=cells)
 
 

@@ -280,6 +280,41 @@ class AuxParams:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class BmsParams:
+    """BMS charge envelope (`ev_gym.model.bms`, kernel stage `bms_charge_envelope`): the most charging power
+    (W, >= 0) the battery accepts, `charge_envelope_w[i_temp][i_soc]` over battery temperature (degC) x SOC
+    (0..1), both ascending; bilinear, edge values held. Default: no envelope (1e9 W, i3_stock and the study).
+    `charge_envelope_source` says where the table comes from (e.g. ev_gym.measured.studies.envelope_study)."""
+
+    charge_envelope_temp_c: tuple[float, ...] = (25.0,)
+    charge_envelope_soc: tuple[float, ...] = (0.5,)
+    charge_envelope_w: tuple[tuple[float, ...], ...] = ((1e9,),)
+    charge_envelope_source: str = "none: no envelope"
+
+    def __post_init__(self) -> None:
+        def as_tuple(x):
+            return tuple(as_tuple(v) for v in x) if isinstance(x, (list, tuple)) else float(x)
+
+        for name in ("charge_envelope_temp_c", "charge_envelope_soc", "charge_envelope_w"):
+            value = getattr(self, name)
+            _require(isinstance(value, (list, tuple)), "BmsParams", name, value, "a list")
+            object.__setattr__(self, name, as_tuple(value))
+        rows = self.charge_envelope_w
+        _require(len(rows) == len(self.charge_envelope_temp_c) and all(
+            isinstance(r, tuple) and len(r) == len(self.charge_envelope_soc) for r in rows), "BmsParams",
+            "charge_envelope_w", rows, "one row per temperature, one value per SOC")
+        self.envelope()   # validates the table (ConfigError naming the rule)
+
+    def envelope(self):
+        """The table as a `bms.ChargeEnvelope`."""
+        from ev_gym.model.bms import ChargeEnvelope
+
+        return ChargeEnvelope(temp_c=self.charge_envelope_temp_c, soc=self.charge_envelope_soc,
+                              charge_power_max_w=tuple(v for row in self.charge_envelope_w for v in row),
+                              source=self.charge_envelope_source)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class ModelConfig:
     """The whole model: one instance of each component's parameters."""
 
@@ -292,9 +327,10 @@ class ModelConfig:
     regen: RegenParams = field(default_factory=RegenParams)
     limiter: LimiterParams = field(default_factory=LimiterParams)
     aux: AuxParams = field(default_factory=AuxParams)
+    bms: BmsParams = field(default_factory=BmsParams)
 
 
 SECTION_CLASSES: dict[str, type] = {
     "vehicle": VehicleParams, "motor": MotorParams, "battery": BatteryParams, "thermal": ThermalParams,
-    "driver": DriverParams, "regen": RegenParams, "limiter": LimiterParams, "aux": AuxParams,
+    "driver": DriverParams, "regen": RegenParams, "limiter": LimiterParams, "aux": AuxParams, "bms": BmsParams,
 }

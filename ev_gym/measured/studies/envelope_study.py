@@ -10,7 +10,8 @@ Nodes: `TEMP_GRID_C` x `SOC_GRID`, each with a cell of half a grid step each way
    `MIN_CELL_SAMPLES` charging samples, of (accepted power / derating): the derating table's C-rates are
    generic estimates (BU-410); the temperature shape is kept, its magnitude taken from the fit trips.
 Every node's number of rows, binding samples and charging samples is reported. The rows
-come from the winter trips that are not held out; the held-out winter trips decide whether the envelope stays.
+come from the winter trips that are not held out; the held-out winter trips, replayed with the envelope in the
+kernel (stage `bms_charge_envelope`), decide whether the envelope stays.
 
     python -m ev_gym.measured.studies.envelope_study --config winter.json [--data ../shared/data/tum_bmw_i3]
 """
@@ -79,45 +80,35 @@ def build_envelope(rows, *, capacity_ah: float, pack_voltage_v: float, samples=N
                  "derating_scale": k, "derating_scale_cells": int(free.sum())}
 
 
-def clipped(pred_power_w, temp_c, soc, env: ChargeEnvelope) -> np.ndarray:
-    """Predicted battery power (W, + discharge) with charging limited to the envelope at (temp_c, soc)."""
-    lim = np.array([env.limit_w(t, s) for t, s in zip(temp_c, soc, strict=True)])
-    return np.maximum(np.asarray(pred_power_w, float), -lim)
+def bms_params(env: ChargeEnvelope):
+    """The envelope as the config's [bms] section (`params.BmsParams`)."""
+    from ev_gym.model.params import BmsParams
+
+    return BmsParams(charge_envelope_temp_c=env.temp_c, charge_envelope_soc=env.soc,
+                     charge_envelope_w=tuple(tuple(r) for r in env.table().tolist()), charge_envelope_source=env.source)
 
 
-def trip_effect(trip, model, env: ChargeEnvelope) -> dict:
-    """Power RMSE (W), SOC MAE (pp) and trip-energy error of one replay without / with the envelope applied
-    to its predicted charging (at the predicted battery temperature and SOC; the SOC change of the clipped
-    charge integrated at the predicted pack voltage): a first-order stand-in for the kernel stage."""
-    from ev_gym.measured.replay import replay
+def with_envelope(model, env: ChargeEnvelope):
+    """`model` (CalibratedModel) with the envelope in its config: the kernel stage `bms_charge_envelope`."""
+    import dataclasses
 
-    r = replay(trip, model)
-    p, v = r.pred["battery_power_w"], r.pred["battery_voltage_v"]
-    pc = clipped(p, r.pred["battery_temp_c"], r.pred["soc"], env)
-    cap_as = model.config.battery.cell_capacity_ah * model.config.battery.capacity_factor * 3600.0 * \
-        model.config.battery.n_parallel
-    dt = trip.dt_s
-    soc_c = r.pred["soc"] - np.cumsum((pc - p) / v) * dt / cap_as
-    meas_p, meas_s = r.meas["battery_power_w"], r.meas["soc"]
+    from ev_gym.measured.model import CalibratedModel
+
+    return CalibratedModel(config=dataclasses.replace(model.config, bms=bms_params(env)), aux_effects=model.aux_effects)
+
+
+def effect(trips, model, env: ChargeEnvelope) -> dict:
+    """Loop metrics (`residuals.metrics`: pooled power RMSE, SOC MAE, trip-energy errors) of the replays
+    without ("before") and with ("after") the envelope in the kernel, plus the median |trip-energy error|."""
+    from ev_gym.measured.residuals import metrics
+    from ev_gym.measured.selection import Prepared
+
+    prep = Prepared(trips)
     out = {}
-    for key, power, s in (("before", p, r.pred["soc"]), ("after", pc, soc_c)):
-        out[key] = {"power_rmse_w": float(np.sqrt(np.mean((meas_p - power) ** 2))),
-                    "soc_mae_pct": float(100 * np.mean(np.abs(meas_s - s))),
-                    "energy_error_frac": float((power.sum() - meas_p.sum()) / meas_p.sum())}
-    out["steps"] = int(p.size)
-    return out
-
-
-def summary(effects) -> dict:
-    """Pooled power RMSE (W), mean SOC MAE (pp), median |trip-energy error| before and after."""
-    n = np.array([e["steps"] for e in effects], float)
-    out = {}
-    for key in ("before", "after"):
-        rm = np.array([e[key]["power_rmse_w"] for e in effects])
-        out[key] = {"power_rmse_w": float(np.sqrt(np.sum(rm**2 * n) / n.sum())),
-                    "soc_mae_pct": float(np.mean([e[key]["soc_mae_pct"] for e in effects])),
-                    "energy_error_abs_median_frac": float(np.median([abs(e[key]["energy_error_frac"])
-                                                                     for e in effects]))}
+    for key, m in (("before", model), ("after", with_envelope(model, env))):
+        met = metrics(prep.replays(m))
+        met["energy_error_abs_median_frac"] = float(np.median(np.abs(list(met["energy_error_frac_per_trip"].values()))))
+        out[key] = met
     return out
 
 
@@ -135,6 +126,7 @@ def main(argv=None, out=sys.stdout) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=None, help="winter model (loop report JSON)")
     ap.add_argument("--data", type=Path, default=root.parent / "shared" / "data" / "tum_bmw_i3")
+    ap.add_argument("--write", default=None, help="write the model with the envelope (JSON, loadable by --config)")
     args = ap.parse_args(argv)
     model = load_model(args.config)
     files = sorted(args.data.glob("TripB*.csv.gz"))
@@ -159,15 +151,16 @@ def main(argv=None, out=sys.stdout) -> dict:
         print(f"| {t:.0f} | " + " | ".join(cells) + " |", file=out)
     res = {}
     for label, trips in (("fit", fit), ("holdout", hold)):
-        eff = [trip_effect(t, model, env) for t in trips]
-        res[label] = summary(eff)
+        res[label] = effect(trips, model, env)
         b, a = res[label]["before"], res[label]["after"]
         print(f"{label}: power RMSE {b['power_rmse_w']:.0f} -> {a['power_rmse_w']:.0f} W, SOC MAE "
               f"{b['soc_mae_pct']:.2f} -> {a['soc_mae_pct']:.2f} pp, median |energy error| "
               f"{b['energy_error_abs_median_frac']:.3f} -> {a['energy_error_abs_median_frac']:.3f}", file=out)
-        for t, e in zip(trips, eff, strict=True):
-            print(f"  {t.name}: {e['before']['power_rmse_w']:.0f} -> {e['after']['power_rmse_w']:.0f} W, energy "
-                  f"{e['before']['energy_error_frac']:+.3f} -> {e['after']['energy_error_frac']:+.3f}", file=out)
+        for name, e in b["energy_error_frac_per_trip"].items():
+            print(f"  {name}: energy {e:+.3f} -> {a['energy_error_frac_per_trip'][name]:+.3f}", file=out)
+    if args.write:
+        with_envelope(model, env).save(args.write)
+        print(f"wrote {args.write} (the model with the envelope in [bms])", file=out)
     return {"envelope": env, "rows": rows, "counts": counts, **res}
 
 
