@@ -303,3 +303,26 @@ def test_anchored_battery_winter_voltage_rmse_at_most_3v_every_held_out_trip(win
 def test_anchored_battery_winter_voltage_rmse_at_most_3v_every_trip(winter):
     rows = _voltage_rows(winter[0].model, WINTER, withhold=("heater", "aircon"))
     assert max(r["after"]["rmse_v"] for r in rows) <= 3.0
+
+
+def test_charge_envelope_lowers_held_out_power_rmse_but_not_soc_or_energy_error(winter):
+    """The BMS charge envelope (envelope_study) built from the shipped winter FIT trips (3 binding rows, the
+    plating derating scaled x2.3 to what the car took elsewhere), run in the kernel on the held-out winter
+    trips: 1 Hz power RMSE 2245 -> 1802 W, but SOC MAE 0.68 -> 0.81 pp and mean |trip-energy error| 0.050 ->
+    0.051: it does not improve all three, so the calibrated config keeps no envelope (docs/calibration.md 8)."""
+    from ev_gym.measured.studies import envelope_study as es
+
+    model = winter[0].model
+    trips = {n: load_trip(n, withhold=["heater", "aircon"]) for n in WINTER}
+    fit = [trips[n] for n in WINTER[:8]]
+    rows = es.rows_of(fit, model)
+    bat = model.config.battery
+    env, counts = es.build_envelope(rows, capacity_ah=bat.cell_capacity_ah,
+                                    pack_voltage_v=bat.n_series * bat.cell_nominal_voltage_v,
+                                    samples=es.charging_samples(fit))
+    assert counts["rows"].sum() == len(rows) >= 3
+    eff = es.effect([trips[n] for n in es.WINTER_HOLDOUT], model, env)
+    b, a = eff["before"], eff["after"]
+    assert b["power_rmse_w"] == pytest.approx(winter[0].report["after"]["holdout"]["power_rmse_w"], rel=1e-9)
+    assert a["power_rmse_w"] <= 0.85 * b["power_rmse_w"]
+    assert a["soc_mae_pct"] > b["soc_mae_pct"] and a["energy_error_abs_mean_frac"] > b["energy_error_abs_mean_frac"]

@@ -118,7 +118,8 @@ def _aero(cfg, trip, v):
 
 
 def _rolling(cfg, trip, v):
-    return _rep(cfg, "vehicle", rolling_coeff_f=cfg.vehicle.rolling_coeff_f + v["delta_f"]), None
+    # clamped at 0: the search may step below it from a low base (a negative coefficient is not a config)
+    return _rep(cfg, "vehicle", rolling_coeff_f=max(cfg.vehicle.rolling_coeff_f + v["delta_f"], 0.0)), None
 
 
 def _regen(cfg, trip, v):
