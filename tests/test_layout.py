@@ -44,9 +44,11 @@ def test_every_numeric_config_field_is_in_the_parameter_vector_under_its_own_nam
 
 
 def test_string_fields_stay_out_of_the_parameter_vector_and_every_other_field_is_in():
+    # tables (tuple fields, e.g. [bms] charge_envelope_w) are packed into `tab`, not the parameter vector
     for section, cls in SECTION_CLASSES.items():
         for f in dataclasses.fields(cls):
-            assert (f"{section}.{f.name}" in PARAM) == (f.type != "str"), f"{section}.{f.name}"
+            scalar = f.type != "str" and not f.type.startswith("tuple")
+            assert (f"{section}.{f.name}" in PARAM) == scalar, f"{section}.{f.name}"
 
 
 def test_derived_quantities_are_named_properties_of_their_section():
