@@ -15,6 +15,7 @@ from ev_gym.measured.checks import heater_check, regen_torque_check
 from ev_gym.measured.model import CalibratedModel
 from ev_gym.measured.residuals import estimate_scales, metrics, structure
 from ev_gym.measured.selection import Criteria, Prepared, Selection, fit, joint_covariance, select, sse_of
+from ev_gym.measured.sources import regen_torque_note
 
 # Trade-off (ambiguity) between two effects a, b fitted jointly: their estimates correlate (|corr| >=
 # TRADEOFF_CORR: the variance of each is at least doubled by the other's presence) AND each substitutes for the
@@ -257,6 +258,9 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
         "aux_effects": model.to_dict()["aux_effects"],
         "elapsed_s": time.perf_counter() - t0,
     }
+    report["input_warnings"] = [w for t in (*fit_trips, *holdout_trips) for w in getattr(t, "warnings", ())]
+    # source notes of calibrated config values, for a config file's provenance (measured.sources)
+    report["sources"] = [n for n in (regen_torque_note(report),) if n is not None]
     return LoopResult(report=report, model=model, trips=tuple(prep.trips), selection=sel,
                       replays=Replays(before=before_fit, after=after_fit, before_holdout=before_hold,
                                       after_holdout=after_hold))

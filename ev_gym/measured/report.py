@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 
-def _plots(result, plots_dir: Path) -> list[str]:
+def _plots(result, plots_dir: Path, output=None) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -26,7 +26,7 @@ def _plots(result, plots_dir: Path) -> list[str]:
     ax.legend()
     fig.tight_layout()
     p = plots_dir / "loop_residual.png"
-    fig.savefig(p, dpi=110)
+    fig.savefig(output.path_for(p) if output else p, dpi=110)
     plt.close(fig)
     out.append(str(p))
     model = result.model
@@ -47,14 +47,16 @@ def _plots(result, plots_dir: Path) -> list[str]:
                    title="cabin_heating inferred (blue) vs measured heater channel (orange)")
             fig.tight_layout()
             p = plots_dir / "loop_heater.png"
-            fig.savefig(p, dpi=110)
+            fig.savefig(output.path_for(p) if output else p, dpi=110)
             plt.close(fig)
             out.append(str(p))
     return out
 
 
-def write_markdown(result, path: Path, *, plots_dir=None) -> Path:
-    """Markdown summary of a `loop.LoopResult` at `path` (plots as PNG files in `plots_dir` if given)."""
+def write_markdown(result, path: Path, *, plots_dir=None, output=None) -> Path:
+    """The Markdown report of a `loop.LoopResult` (and PNG plots in `plots_dir`). `output`: an
+    `ev_gym.outputs.OutputSet` that replaces the files together when the run's outputs are committed (else
+    they are written directly)."""
     rep = result.report
     lines = ["# Calibration loop report", "", f"Fit trips: {', '.join(rep['trips']['fit'])}",
              f"Holdout trips: {', '.join(rep['trips']['holdout']) or '-'}",
@@ -108,7 +110,10 @@ def write_markdown(result, path: Path, *, plots_dir=None) -> Path:
     u = rep["unexplained"]
     lines += ["", f"Unexplained: {u['note']} (structured excess {u['structured_excess_frac']:.2f} x noise)."]
     if plots_dir:
-        for p in _plots(result, Path(plots_dir)):
+        for p in _plots(result, Path(plots_dir), output):
             lines += ["", f"![plot]({Path(p).resolve()})"]
-    path.write_text("\n".join(lines) + "\n")
+    if output is not None:
+        output.write_text(path, "\n".join(lines) + "\n")
+    else:
+        path.write_text("\n".join(lines) + "\n")
     return path
