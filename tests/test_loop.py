@@ -261,7 +261,9 @@ def test_loop_command_writes_the_result_report_unchanged(tmp_path, capsys):
     assert result.report["model"] == result.model.to_dict()["model"]
     assert [t.name for t in result.trips] == written["trips"]["fit"] == [QUIET]
     assert len(result.replays.before) == len(result.replays.after) == 1 and result.replays.after_holdout == []
-    same = json.loads(json.dumps(result.report, default=float))
+    from ev_gym.outputs import strict_json
+
+    same = json.loads(strict_json(result.report))        # the command's serialiser (non-finite -> null)
     written.pop("elapsed_s"), same.pop("elapsed_s")
     assert written == same
     assert set(result.selection.chosen) == {e["name"] for e in written["effects"]}
