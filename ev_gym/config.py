@@ -1,9 +1,11 @@
 """Configuration files (TOML) mapped 1:1 onto the parameter dataclasses.
 
 A file has a top-level `name` and one table per section of `ModelConfig` ([vehicle], [motor], ...).
-Every key of every section must be present; an unknown or missing key is a `ConfigError` naming the
-file, section and key. Exception: a section in `OPTIONAL_SECTIONS` may be left out as a whole (it then takes
-its neutral defaults: no [bms] = no charge envelope). Shipped configs live in the top-level `configs/` directory.
+An optional `[provenance]` table (written by `ev-gym loop --write-config`) records how the numbers were
+obtained; the loader ignores it. Every key of every section must be present; an unknown or missing key is
+a `ConfigError` naming the file, section and key. Exception: a section in `OPTIONAL_SECTIONS` may be left out
+as a whole (it then takes its neutral defaults: no [bms] = no charge envelope). Shipped configs live in the
+top-level `configs/` directory.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from ev_gym.model.params import SECTION_CLASSES, ModelConfig
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 # Sections a config file may leave out: their defaults are the neutral component ([bms]: no charge envelope).
 OPTIONAL_SECTIONS = frozenset({"bms"})
-DEFAULT_CONFIG = "i3_stock"
+DEFAULT_CONFIG = "i3_tum"   # the i3 as calibrated on the TUM trips; i3_stock / study_96s2p: the study
 
 
 def available() -> list[str]:
@@ -74,7 +76,7 @@ def config_from_dict(data: dict, *, origin: str = "<dict>") -> ModelConfig:
     """Build a `ModelConfig` from nested dicts with exactly the dataclasses' keys (and their types)."""
     if not isinstance(data, dict):
         raise ConfigError(f"{origin}: expected a table of sections, got {type(data).__name__}")
-    allowed = {"name", *SECTION_CLASSES}
+    allowed = {"name", "provenance", *SECTION_CLASSES}
     for key in data:
         if key not in allowed:
             raise ConfigError(f"{origin}: unknown top-level key {key!r}; allowed: {sorted(allowed)}")
