@@ -55,19 +55,18 @@ def run(args) -> int:
         print(f"warning: {w}", file=sys.stderr)
     from ev_gym.measured.loop import run_loop
 
-    rep = run_loop(fit_trips, hold, base=base, candidates=candidates, progress=progress)
+    result = run_loop(fit_trips, hold, base=base, candidates=candidates, progress=progress)
+    rep = result.report                # plain JSON-ready dict, input warnings included (loop.run_loop)
     config_text = None
     if config_path is not None:   # built before anything is written: an unfoldable effect is an error
         from ev_gym.measured.write_config import base_stages, config_toml, stage_record
 
         command = "ev-gym loop " + " ".join(getattr(args, "_argv", None) or sys.argv[2:])
         stage = stage_record(rep, command=command, trip_args=args.trips, holdout_args=args.holdout)
-        config_text = config_toml(rep["_model"], [*base_stages(args.config), stage], name=config_path.stem)
-    public = {k: v for k, v in rep.items() if not k.startswith("_")}
-    public["input_warnings"] = warnings      # plausibility findings of the trips (ev_gym.measured.plausibility)
+        config_text = config_toml(result.model, [*base_stages(args.config), stage], name=config_path.stem)
     with OutputSet() as outputs:       # the JSON, the Markdown and the plots together, or none of them
-        outputs.write_json(report, public)
-        write_markdown(rep, md_path, plots_dir=plots, output=outputs)
+        outputs.write_json(report, rep)
+        write_markdown(result, md_path, plots_dir=plots, output=outputs)
         if config_text is not None:
             outputs.write_text(config_path, config_text)
     print(f"report: {report}, {md_path}")

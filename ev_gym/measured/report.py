@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 
-def _plots(rep, plots_dir: Path, output=None) -> list[str]:
+def _plots(result, plots_dir: Path, output=None) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -19,7 +19,7 @@ def _plots(rep, plots_dir: Path, output=None) -> list[str]:
     out = []
     fig, ax = plt.subplots(figsize=(9, 3.5))
     for phase, style in (("before", "C3"), ("after", "C0")):
-        y = np.concatenate([block_mean(r.residual("battery_power_w")) for r in rep["_replays"][phase]])
+        y = np.concatenate([block_mean(r.residual("battery_power_w")) for r in getattr(result.replays, phase)])
         ax.plot(np.arange(y.size) * 10 / 60, y / 1000, style, lw=0.8, label=f"{phase} calibration")
     ax.axhline(0, color="k", lw=0.5)
     ax.set(xlabel="time over concatenated fit trips (min)", ylabel="power residual, 10 s mean (kW)")
@@ -29,9 +29,9 @@ def _plots(rep, plots_dir: Path, output=None) -> list[str]:
     fig.savefig(output.path_for(p) if output else p, dpi=110)
     plt.close(fig)
     out.append(str(p))
-    model = rep["_model"]
+    model = result.model
     if model.config.cabin.enabled:
-        trips = [t for t in rep["_trips"] if "heater" in t.withheld]
+        trips = [t for t in result.trips if "heater" in t.withheld]
         if trips:
             fig, ax = plt.subplots(figsize=(9, 3.5))
             off = 0.0
@@ -53,9 +53,11 @@ def _plots(rep, plots_dir: Path, output=None) -> list[str]:
     return out
 
 
-def write_markdown(rep, path: Path, *, plots_dir=None, output=None) -> Path:
-    """The Markdown report (and PNG plots in `plots_dir`). `output`: an `ev_gym.outputs.OutputSet` that
-    replaces the files together when the run's outputs are committed (else they are written directly)."""
+def write_markdown(result, path: Path, *, plots_dir=None, output=None) -> Path:
+    """The Markdown report of a `loop.LoopResult` (and PNG plots in `plots_dir`). `output`: an
+    `ev_gym.outputs.OutputSet` that replaces the files together when the run's outputs are committed (else
+    they are written directly)."""
+    rep = result.report
     lines = ["# Calibration loop report", "", f"Fit trips: {', '.join(rep['trips']['fit'])}",
              f"Holdout trips: {', '.join(rep['trips']['holdout']) or '-'}",
              f"Withheld channels: {', '.join(rep['trips']['withheld']) or '-'}", "",
@@ -91,6 +93,12 @@ def write_markdown(rep, path: Path, *, plots_dir=None, output=None) -> Path:
         lines.append("- none")
     for a in rep.get("ambiguous", []):
         lines.append(f"- TIE (not named): {' / '.join(a['names'])} (dBIC {', '.join(f'{d:.1f}' for d in a['dbic'])})")
+    for p in (rep.get("tradeoffs") or {}).get("pairs", []):
+        a, b = p["names"]
+        lines.append(f"- AMBIGUOUS (trade-off, correlation {p['correlation']:+.2f}): {a} = {p['values'][a]:.4g} ± "
+                     f"{p['joint_stderr'][a]:.2g} and {b} = {p['values'][b]:.4g} ± {p['joint_stderr'][b]:.2g} "
+                     f"(joint{'' if p['in_model'] else ', refitted with the rival; not in the model'}): "
+                     f"{p['note']}")
     th = rep.get("battery_temperature")
     if th:
         hold = (f"; holdout {th['holdout_rmse_before_k']:.2f} -> {th['holdout_rmse_after_k']:.2f} K"
@@ -102,7 +110,7 @@ def write_markdown(rep, path: Path, *, plots_dir=None, output=None) -> Path:
     u = rep["unexplained"]
     lines += ["", f"Unexplained: {u['note']} (structured excess {u['structured_excess_frac']:.2f} x noise)."]
     if plots_dir:
-        for p in _plots(rep, Path(plots_dir), output):
+        for p in _plots(result, Path(plots_dir), output):
             lines += ["", f"![plot]({Path(p).resolve()})"]
     if output is not None:
         output.write_text(path, "\n".join(lines) + "\n")
