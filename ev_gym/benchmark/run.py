@@ -10,11 +10,8 @@ seed i is `SEED_BASE + i` (it draws the initial SOC), the same for every policy:
 from __future__ import annotations
 
 import json
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +20,8 @@ import pandas as pd
 from ev_gym.benchmark import policies as pol
 from ev_gym.benchmark.loop import make_env, run_episode
 from ev_gym.errors import ConfigError
+from ev_gym.outputs import OutputSet, check_dir
+from ev_gym.parallel import Backend, Interrupted, run_map
 
 SEED_BASE = 1000
 TRACE_COLUMNS = ("soc", "battery_temp_c", "heater_w", "regen_frac", "battery_current_a", "speed_mps")
@@ -100,39 +99,34 @@ def run_job(job: Job) -> tuple[dict[str, Any], pd.DataFrame | None]:
     return row, trace
 
 
-def _init_worker() -> None:
-    import torch
+def warm_numba(tasks: list[str]) -> None:
+    """Compile (or load from numba's on-disk cache) the kernel in this process before fan-out: one short
+    stock-control episode per task, so workers load the cache instead of each compiling it."""
+    from ev_gym.envs.policies import StockPolicy
 
-    torch.set_num_threads(1)
+    for task in tasks:
+        env = make_env({**task_env_kwargs(task), "cycle": "us06", "ambient_temp_c": -10.0})
+        run_episode(StockPolicy(task), env, seed=SEED_BASE)
+        env.close()
 
 
-def run_jobs(jobs: list[Job], *, workers: int = 0, progress: bool = True) -> tuple[pd.DataFrame, dict]:
-    """All jobs, in `workers` local processes (0 = all cores, 1 = in this process). Returns the rows and the
-    traces by (task, policy)."""
-    workers = workers or os.cpu_count() or 1
-    results = []
-    bar = _progress(len(jobs), progress)
-    if workers == 1:
-        for job in jobs:
-            results.append(run_job(job))
-            bar.update(1)
-    else:
-        # spawn: torch and numba are not fork-safe once initialised; children read numba's on-disk cache
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
-                                 initializer=_init_worker) as pool:
-            for result in pool.map(run_job, jobs, chunksize=max(1, len(jobs) // (8 * workers))):
-                results.append(result)
-                bar.update(1)
-    bar.close()
-    rows = pd.DataFrame([r for r, _ in results])
-    traces = {(job.task, job.policy): t for job, (_, t) in zip(jobs, results, strict=True) if t is not None}
+def run_jobs(jobs: list[Job], *, workers: int = 0, progress: bool = True,
+             backend: Backend | None = None) -> tuple[pd.DataFrame, dict]:
+    """All jobs on `backend` (default: `workers` local processes, 0 = all cores, 1 = in this process). Returns
+    the rows and the traces by (task, policy). Ctrl-C: `parallel.Interrupted` with the finished results."""
+    backend = backend or Backend("local", workers=workers)
+    tasks = sorted({job.task for job in jobs})
+    results = run_map(run_job, jobs, backend=backend, warmup=lambda: warm_numba(tasks),
+                      desc="benchmark episodes", progress=progress)
+    return _frames(jobs, dict(enumerate(results)))
+
+
+def _frames(jobs: list[Job], done: dict[int, tuple]) -> tuple[pd.DataFrame, dict]:
+    """Rows (job order) and traces of the finished jobs `done` (job index -> run_job result)."""
+    finished = sorted(done)
+    rows = pd.DataFrame([done[i][0] for i in finished])
+    traces = {(jobs[i].task, jobs[i].policy): done[i][1] for i in finished if done[i][1] is not None}
     return rows, traces
-
-
-def _progress(total: int, enabled: bool):
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc="benchmark episodes", disable=not enabled, unit="ep")
 
 
 def build_jobs(*, tasks: list[str], policies: list[str], cycles: list[str], temps: list[float], seeds: int,
@@ -165,6 +159,8 @@ class BenchmarkResult:
     files: dict[str, Path]
     wall_time_s: float
     markdown: str
+    n_jobs: int = 0
+    partial: bool = False          # interrupted: `rows` holds the finished episodes only
 
 
 def default_policies(agents_dir: str | None = None) -> list[str]:
@@ -175,9 +171,14 @@ def default_policies(agents_dir: str | None = None) -> list[str]:
 def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None = None,
                   cycles: list[str] | None = None, temps: list[float] = (-20, -10, 0, 10, 25), seeds: int = 5,
                   out: Path | None = None, workers: int = 0, progress: bool = True, plots: bool = True,
-                  tuned: dict | None = None, agents_dir: str | None = None) -> BenchmarkResult:
-    """Run the grid and write rows.csv, summary.{csv,md}, diff.{csv,md}, position.md, report.md and plots."""
-    from ev_gym.benchmark import plots as plot_mod
+                  tuned: dict | None = None, agents_dir: str | None = None,
+                  backend: Backend | None = None) -> BenchmarkResult:
+    """Run the grid and write rows.csv, summary/diff/position/equal_energy.csv, report.md, run.json and plots,
+    all of them or none (`outputs.OutputSet`).
+
+    On `backend` (default: `workers` local processes). Ctrl-C during the episodes: the finished episodes are
+    tabulated and written, marked partial (run.json "partial": true, a PARTIAL line at the top of report.md,
+    no plots); the result has `partial=True`."""
     from ev_gym.benchmark import table
     from ev_gym.benchmark.references import load_tuned
     from ev_gym.envs.env import CYCLE_SPLITS
@@ -202,36 +203,77 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     trace_temp = min(temps)
     jobs = build_jobs(tasks=tasks, policies=policies, cycles=cycles, temps=list(temps), seeds=seeds,
                       trace_cycle=trace_cycle, trace_temp=trace_temp, tuned=tuned, agents_dir=agents_dir)
-    rows, traces = run_jobs(jobs, workers=workers, progress=progress)
-    summary = table.summary_table(rows)
-    diff = table.diff_table(rows)
+    if out is not None:
+        out = check_dir("--out", out)
+    try:
+        rows, traces = run_jobs(jobs, workers=workers, progress=progress, backend=backend)
+        finished = set(range(len(jobs)))
+    except Interrupted as stop:
+        rows, traces = _frames(jobs, stop.done)
+        finished = set(stop.done)
+    partial = len(finished) < len(jobs)
+    empty = pd.DataFrame()
+    summary = table.summary_table(rows) if len(rows) else empty
+    diff = table.diff_table(rows) if len(rows) else empty
     position = table.position_table(rows, learned=learned, heuristic=pol.HEURISTIC, bound=pol.BOUND) \
-        if pol.HEURISTIC in policies and pol.BOUND in policies and learned else pd.DataFrame()
-    equal = table.equal_energy_table(rows)
+        if len(rows) and pol.HEURISTIC in policies and pol.BOUND in policies and learned else empty
+    equal = table.equal_energy_table(rows) if len(rows) else empty
     wall = time.perf_counter() - start
     md = _report(summary, diff, position, equal, tasks=tasks, cycles=cycles, temps=temps, seeds=seeds, wall_s=wall,
-                 tuned=tuned, rows=rows)
+                 tuned=tuned, rows=rows) if len(rows) else "# ev-gym benchmark\n\nNo episode finished."
+    if partial:
+        md = (f"PARTIAL: interrupted after {len(finished)} of {len(jobs)} episodes; the tables below use the "
+              "finished episodes only (run.json lists the missing ones); no plots.\n\n" + md)
     files: dict[str, Path] = {}
     if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        for name, frame in (("rows", rows), ("summary", summary), ("diff", diff), ("position", position),
-                            ("equal_energy", equal)):
-            frame.to_csv(out / f"{name}.csv", index=False)
+        files = _write(out, rows=rows, tables={"summary": summary, "diff": diff, "position": position,
+                                                "equal_energy": equal}, markdown=md,
+                       status=_status(jobs, finished, wall, backend or Backend("local", workers=workers)),
+                       plot=None if partial or not plots else lambda paths: _plots(
+                           paths, rows, traces, tasks, f"{trace_cycle} at {trace_temp:g} degC, seed 0"))
+    return BenchmarkResult(rows, summary, diff, position, traces, files, wall, md, len(jobs), partial)
+
+
+def _status(jobs: list[Job], finished: set[int], wall_s: float, backend: Backend) -> dict[str, Any]:
+    """run.json: complete or partial, and which episodes are missing."""
+    missing = [{"task": j.task, "policy": j.policy, "cycle": j.cycle, "ambient_temp_c": j.ambient_temp_c,
+                "seed": j.seed} for i, j in enumerate(jobs) if i not in finished]
+    return {"partial": bool(missing), "episodes_total": len(jobs), "episodes_finished": len(finished),
+            "missing": missing, "wall_time_s": round(wall_s, 1), "backend": backend.kind,
+            "address": backend.address}
+
+
+def _write(out: Path, *, rows, tables: dict, markdown: str, status: dict, plot) -> dict[str, Path]:
+    """Every output file of the run, all or none (temporaries renamed together at the end)."""
+    files: dict[str, Path] = {}
+    with OutputSet() as outputs:
+        for name, frame in {"rows": rows, **tables}.items():
+            frame.to_csv(outputs.path_for(out / f"{name}.csv"), index=False)
             files[f"{name}.csv"] = out / f"{name}.csv"
-        (out / "report.md").write_text(md + "\n")
-        files["report.md"] = out / "report.md"
-        if plots:
-            for task in tasks:
-                files[f"energy_{task}"] = plot_mod.plot_energy_vs_temperature(
-                    rows, out / f"benchmark_energy_{task}.png", task=task)
-                task_traces = {p: t for (tk, p), t in traces.items() if tk == task}
-                if task_traces:
-                    files[f"traces_{task}"] = plot_mod.plot_traces(
-                        task_traces, out / f"benchmark_traces_{task}.png",
-                        title=f"{task}: {trace_cycle} at {trace_temp:g} degC, seed 0",
-                        columns=TRACE_PANELS[task])
-    return BenchmarkResult(rows, summary, diff, position, traces, files, wall, md)
+        outputs.write_text(out / "report.md", markdown + "\n")
+        outputs.write_json(out / "run.json", status)
+        files["report.md"], files["run.json"] = out / "report.md", out / "run.json"
+        if plot is not None:
+            for key, path in plot(lambda name: (outputs.path_for(out / name), out / name)).items():
+                files[key] = path
+    return files
+
+
+def _plots(paths, rows, traces, tasks, trace_title: str) -> dict[str, Path]:
+    """Energy-vs-temperature and trace plots per task; `paths(name)` -> (temporary to write, final path)."""
+    from ev_gym.benchmark import plots as plot_mod
+
+    files = {}
+    for task in tasks:
+        tmp, final = paths(f"benchmark_energy_{task}.png")
+        plot_mod.plot_energy_vs_temperature(rows, tmp, task=task)
+        files[f"energy_{task}"] = final
+        task_traces = {p: t for (tk, p), t in traces.items() if tk == task}
+        if task_traces:
+            tmp, final = paths(f"benchmark_traces_{task}.png")
+            plot_mod.plot_traces(task_traces, tmp, title=f"{task}: {trace_title}", columns=TRACE_PANELS[task])
+            files[f"traces_{task}"] = final
+    return files
 
 
 def _cycle_duration(name: str) -> float:

@@ -14,9 +14,13 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 from pathlib import Path
 
 from ev_gym.errors import ConfigError
+from ev_gym.parallel import BACKENDS
+
+INTERRUPTED_EXIT = 130  # 128 + SIGINT, the shell's convention
 
 
 def _csv(text: str) -> list[str]:
@@ -45,7 +49,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="ambient temperatures (degC), comma-separated; default -20,-10,0,10,25")
     parser.add_argument("--seeds", type=int, default=5, help="env seeds (and training seeds of learned agents)")
     parser.add_argument("--out", type=Path, default=Path("benchmark_results"), help="output directory")
-    parser.add_argument("--workers", type=int, default=0, help="local processes (0 = all cores, 1 = serial)")
+    parser.add_argument("--workers", type=int, default=0,
+                        help="local processes, or CPUs of a local Ray instance (0 = all cores, 1 = serial)")
+    parser.add_argument("--backend", choices=BACKENDS, default="local",
+                        help="local: spawned local processes (default); ray: Ray tasks (pip install -e '.[ray]')")
+    parser.add_argument("--address", default=None,
+                        help="Ray cluster address (host:port or auto; --backend ray only); default: a local "
+                             "Ray instance")
     parser.add_argument("--agents-dir", type=Path, default=None, help="trained agents (default agents/trained)")
     parser.add_argument("--no-plots", action="store_true")
     parser.add_argument("--no-progress", action="store_true")
@@ -55,12 +65,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ev_gym.benchmark import run_benchmark
+    from ev_gym.parallel import Backend
 
     if args.seeds < 1:
         raise ConfigError(f"--seeds {args.seeds}: must be >= 1")
-    result = run_benchmark(policies=args.policies, tasks=args.tasks, cycles=args.cycles, temps=args.temps,
-                           seeds=args.seeds, out=args.out, workers=args.workers, progress=not args.no_progress,
-                           plots=not args.no_plots, agents_dir=args.agents_dir)
+    backend = Backend(args.backend, address=args.address, workers=args.workers)
+    try:
+        result = run_benchmark(policies=args.policies, tasks=args.tasks, cycles=args.cycles, temps=args.temps,
+                               seeds=args.seeds, out=args.out, workers=args.workers,
+                               progress=not args.no_progress, plots=not args.no_plots, agents_dir=args.agents_dir,
+                               backend=backend)
+    except KeyboardInterrupt:  # outside the episodes (set-up, tables, writing): nothing of this run was written
+        print("ev-gym benchmark: interrupted; no results written", file=sys.stderr)
+        return INTERRUPTED_EXIT
+    if result.partial:
+        print(f"ev-gym benchmark: interrupted: {len(result.rows)} of {result.n_jobs} episodes finished, written "
+              f"to {args.out} marked partial (run.json, report.md)", file=sys.stderr)
+        return INTERRUPTED_EXIT
     print(_short(result.markdown) if args.brief else result.markdown)
     print(f"\nwrote {', '.join(sorted(str(p) for p in result.files.values()))}")
     return 0

@@ -1,0 +1,326 @@
+"""One execution layer for every fan-out of the project: an ordered map over jobs, on local processes or on Ray.
+
+    from ev_gym.parallel import Backend, Executor
+    with Executor(Backend("ray", address="127.0.0.1:6379")) as ex:
+        results = ex.map(run_one, jobs, desc="episodes")    # results[i] belongs to jobs[i]
+
+Backends (`Backend.kind`):
+- ``"local"`` (the default): a pool of `workers` spawned local processes (0 = all cores); ``workers=1`` runs
+  the jobs in this process, one after the other. Starts in ~0.3 s, needs nothing installed.
+- ``"ray"``: `ray.init(address=...)` when an address is given; an address that cannot be reached is a
+  `ConfigError`, never a silent fall-back to local. Without an address a local Ray instance with `workers`
+  CPUs is started (and stopped on `close`). Ray is imported only here, only for this backend
+  (`pip install -e ".[ray]"`).
+
+Threads: every job runs with `threads` OpenMP/MKL/OpenBLAS/numba/torch threads (default 1: one core per job,
+no oversubscription); Ray reserves `cpus_per_job` CPUs per job.
+
+Numba: `Executor(..., warmup=fn)` calls `fn()` in this process before the first fan-out, so the on-disk numba
+cache (`cache=True`) is written once and every worker on this machine loads it instead of compiling
+(`benchmarks/bench_parallel.py` measures the first job with and without it).
+
+Faults: Ray re-runs a job whose worker died (`max_retries`, default 3; jobs must be deterministic, which every
+job of this project is: seeds are part of the job). Locally a dead worker is a `WorkerError`. Ctrl-C
+(KeyboardInterrupt) during `map` cancels the pending jobs, stops the workers and raises `Interrupted`, which
+carries the finished results by job index, so a caller can write them marked as partial.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import socket
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from ev_gym.errors import ConfigError, EvGymError
+
+BACKENDS = ("local", "ray")
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")
+RAY_INSTALL_HINT = 'the ray backend needs Ray: pip install -e ".[ray]"'
+
+
+class Interrupted(EvGymError):
+    """Ctrl-C during a map. `done` maps job index -> result of every job that had finished; `total` jobs."""
+
+    def __init__(self, done: dict[int, Any], total: int):
+        super().__init__(f"interrupted: {len(done)} of {total} jobs finished")
+        self.done = done
+        self.total = total
+
+
+class WorkerError(EvGymError):
+    """A local worker process died (killed, out of memory) while running a job."""
+
+
+@dataclass(frozen=True, slots=True)
+class Backend:
+    """Where jobs run.
+
+    Args:
+        kind: "local" (spawned local processes) or "ray".
+        address: Ray cluster address ("host:port", "auto", "ray://host:port"); None = a local Ray instance.
+            Only for kind="ray".
+        workers: local processes, or the CPUs of a local Ray instance; 0 = all cores; 1 = in this process
+            (local only).
+        threads: OpenMP/numba/torch threads per job.
+        cpus_per_job: CPUs Ray reserves per job.
+        max_retries: Ray re-runs of a job whose worker died.
+    """
+
+    kind: str = "local"
+    address: str | None = None
+    workers: int = 0
+    threads: int = 1
+    cpus_per_job: float = 1.0
+    max_retries: int = 3
+
+    def __post_init__(self) -> None:
+        if self.kind not in BACKENDS:
+            raise ConfigError(f"backend {self.kind!r}: allowed {BACKENDS}")
+        if self.address is not None and self.kind != "ray":
+            raise ConfigError(f"address {self.address!r} given with backend {self.kind!r}: use backend 'ray'")
+        if int(self.workers) < 0:
+            raise ConfigError(f"workers = {self.workers}: must be >= 0 (0 = all cores)")
+        if int(self.threads) < 1:
+            raise ConfigError(f"threads = {self.threads}: must be >= 1")
+        if not float(self.cpus_per_job) > 0:
+            raise ConfigError(f"cpus_per_job = {self.cpus_per_job}: must be > 0")
+
+    @property
+    def n_workers(self) -> int:
+        return int(self.workers) or os.cpu_count() or 1
+
+
+def thread_env(threads: int) -> dict[str, str]:
+    """Environment variables that cap a worker's OpenMP/BLAS/numba threads (torch reads OMP_NUM_THREADS)."""
+    return {name: str(int(threads)) for name in THREAD_VARS}
+
+
+@contextlib.contextmanager
+def _environ(values: dict[str, str]) -> Iterator[None]:
+    """Set environment variables for the duration (spawned processes copy os.environ when they start)."""
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _call(fn: Callable, job: Any, shared: Any, threads: int) -> Any:
+    """Run one job in a worker: torch capped to `threads` if loaded, then fn(job) or fn(shared, job)."""
+    torch = sys.modules.get("torch")
+    if torch is not None and torch.get_num_threads() != threads:
+        torch.set_num_threads(threads)
+    return fn(job) if shared is None else fn(shared, job)
+
+
+def _init_local_worker() -> None:
+    # Ctrl-C in a terminal reaches the whole process group: the parent decides, workers do not die mid-job
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _progress(total: int, desc: str, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, disable=not enabled, unit="job", file=sys.stderr)
+
+
+class Executor:
+    """A backend kept open across maps (one pool / one Ray connection). Use as a context manager."""
+
+    def __init__(self, backend: Backend | None = None, *, warmup: Callable[[], Any] | None = None):
+        self.backend = backend or Backend()
+        self._warmup = warmup
+        self._pool = None
+        self._ray = None
+        self._owns_ray = False
+        self._remote = None
+
+    # -- lifecycle -------------------------------------------------------------------------------------
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def in_process(self) -> bool:
+        return self.backend.kind == "local" and self.backend.n_workers == 1
+
+    def _start(self) -> None:
+        if self._warmup is not None:
+            warm, self._warmup = self._warmup, None
+            if not self.in_process:
+                warm()
+        if self.backend.kind == "ray" and self._ray is None:
+            self._ray, self._owns_ray = _connect_ray(self.backend)
+            self._remote = self._ray.remote(_call).options(num_cpus=self.backend.cpus_per_job,
+                                                          max_retries=self.backend.max_retries)
+        elif self.backend.kind == "local" and not self.in_process and self._pool is None:
+            from concurrent.futures import ProcessPoolExecutor
+            from multiprocessing import get_context
+
+            # spawn: torch and numba are not fork-safe once initialised; children read numba's on-disk cache
+            self._pool = ProcessPoolExecutor(max_workers=self.backend.n_workers, mp_context=get_context("spawn"),
+                                             initializer=_init_local_worker)
+
+    def close(self) -> None:
+        """Stop the local workers / disconnect from Ray (and stop a Ray instance this executor started)."""
+        if self._pool is not None:
+            _stop_pool(self._pool)
+            self._pool = None
+        if self._ray is not None:
+            if self._owns_ray:
+                self._ray.shutdown()
+            self._ray = None
+
+    def put(self, obj: Any) -> Any:
+        """A handle for data every job of one or more maps needs (one copy in Ray's object store)."""
+        self._start()
+        return self._ray.put(obj) if self._ray is not None else obj
+
+    # -- the map ---------------------------------------------------------------------------------------
+    def map(self, fn: Callable, jobs: Sequence, *, shared: Any = None, desc: str = "jobs",
+            progress: bool = False) -> list:
+        """[fn(job) for job in jobs] (or fn(shared, job)) on the backend, in job order.
+
+        Raises `Interrupted` on Ctrl-C (finished results attached), the job's own exception if a job fails
+        (the other jobs are cancelled), `WorkerError` if a local worker process dies."""
+        jobs = list(jobs)
+        self._start()
+        bar = _progress(len(jobs), desc, progress)
+        done: dict[int, Any] = {}
+        try:
+            with _environ(thread_env(self.backend.threads)):
+                if self.in_process:
+                    for i, job in enumerate(jobs):
+                        done[i] = _call(fn, job, shared, self.backend.threads)
+                        bar.update(1)
+                elif self._ray is not None:
+                    self._map_ray(fn, jobs, shared, done, bar)
+                else:
+                    self._map_local(fn, jobs, shared, done, bar)
+        except KeyboardInterrupt:
+            bar.close()
+            self.close()
+            raise Interrupted(done, len(jobs)) from None
+        finally:
+            bar.close()
+        return [done[i] for i in range(len(jobs))]
+
+    def _map_local(self, fn, jobs, shared, done, bar) -> None:
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        futures = {self._pool.submit(_call, fn, job, shared, self.backend.threads): i for i, job in enumerate(jobs)}
+        pending = set(futures)
+        try:
+            while pending:
+                ready, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                for fut in ready:
+                    done[futures[fut]] = fut.result()
+                    bar.update(1)
+        except BrokenProcessPool as err:
+            self.close()
+            missing = len(jobs) - len(done)
+            raise WorkerError(f"a local worker process died ({missing} of {len(jobs)} jobs unfinished): {err}; "
+                              "the ray backend retries such jobs") from None
+        except BaseException:
+            for fut in pending:
+                fut.cancel()
+            raise
+
+    def _map_ray(self, fn, jobs, shared, done, bar) -> None:
+        ray = self._ray
+        refs = [self._remote.remote(fn, job, shared, self.backend.threads) for job in jobs]
+        index = {ref: i for i, ref in enumerate(refs)}
+        pending = list(refs)
+        try:
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=len(pending), timeout=0.5)
+                for ref in ready:
+                    done[index[ref]] = ray.get(ref)
+                    bar.update(1)
+        except BaseException:
+            for ref in pending:
+                with contextlib.suppress(Exception):
+                    ray.cancel(ref, force=True)
+            raise
+
+
+def run_map(fn: Callable, jobs: Sequence, *, backend: Backend | None = None, warmup: Callable | None = None,
+            shared: Any = None, desc: str = "jobs", progress: bool = False) -> list:
+    """One map on a fresh executor (closed afterwards). See `Executor.map`."""
+    with Executor(backend, warmup=warmup) as ex:
+        return ex.map(fn, jobs, shared=shared, desc=desc, progress=progress)
+
+
+def _stop_pool(pool) -> None:
+    """Cancel queued jobs and end the worker processes now (a running episode is not waited for)."""
+    processes = list(getattr(pool, "_processes", {}).values())  # private, stable since 3.2; 3.14 adds terminate
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    deadline = time.monotonic() + 5.0
+    for proc in processes:
+        proc.join(max(0.0, deadline - time.monotonic()))
+        if proc.is_alive():
+            proc.kill()
+            proc.join(1.0)
+
+
+# -- Ray ---------------------------------------------------------------------------------------------------
+def import_ray():
+    """The ray module, or a ConfigError with the install command."""
+    try:
+        import ray
+    except ImportError as err:
+        raise ConfigError(RAY_INSTALL_HINT) from err
+    return ray
+
+
+def check_address(address: str, *, timeout_s: float = 5.0) -> None:
+    """ConfigError unless a TCP connection to a "host:port" (or "ray://host:port") address opens."""
+    host_port = address.removeprefix("ray://")
+    host, sep, port = host_port.rpartition(":")
+    if not sep or not port.isdigit():
+        return  # "auto" and the like: ray.init resolves them and fails itself
+    try:
+        with socket.create_connection((host or "127.0.0.1", int(port)), timeout=timeout_s):
+            pass
+    except OSError as err:
+        raise ConfigError(f"--address {address}: no Ray cluster reachable ({err}); start one with "
+                          "`ray start --head`, or omit --address for a local Ray instance") from None
+
+
+def _connect_ray(backend: Backend):
+    """(ray, owned): ray initialised on the cluster at backend.address, or on a new local instance (owned:
+    stopped by `Executor.close`). An already initialised ray is used as it is (not owned)."""
+    import logging
+
+    ray = import_ray()
+    if ray.is_initialized():
+        return ray, False
+    runtime_env = {"env_vars": thread_env(backend.threads)}
+    common = {"runtime_env": runtime_env, "logging_level": logging.WARNING, "log_to_driver": True}
+    if backend.address is not None:
+        check_address(backend.address)
+        try:
+            ray.init(address=backend.address, **common)
+        except (ConnectionError, RuntimeError, ValueError) as err:
+            raise ConfigError(f"--address {backend.address}: cannot connect to a Ray cluster: {err}") from None
+        return ray, False
+    ray.init(num_cpus=backend.n_workers, include_dashboard=False, **common)
+    return ray, True
