@@ -35,20 +35,14 @@ def _score(args: tuple) -> dict:
 
 def tune(tasks: list[str], *, seeds: int = 2, workers: int = 0, temps=TUNING_TEMPS_C) -> tuple[dict, pd.DataFrame]:
     """Best parameters per task and the full score table."""
-    from concurrent.futures import ProcessPoolExecutor
-    from multiprocessing import get_context
-
-    from ev_gym.benchmark.run import task_env_kwargs
+    from ev_gym.benchmark.run import task_env_kwargs, warm_numba
     from ev_gym.envs.env import CYCLE_SPLITS
+    from ev_gym.parallel import Backend, run_map
 
     jobs = [(task, params, cycle, float(t), s, task_env_kwargs(task)) for task in tasks for params in TUNING_GRID[task]
             for cycle in CYCLE_SPLITS["train"] for t in temps for s in range(seeds)]
-    workers = workers or os.cpu_count() or 1
-    if workers == 1:
-        scores = [_score(j) for j in jobs]
-    else:
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            scores = list(pool.map(_score, jobs, chunksize=8))
+    scores = run_map(_score, jobs, backend=Backend("local", workers=workers), warmup=lambda: warm_numba(tasks),
+                     desc="tuning episodes")
     frame = pd.DataFrame(scores)
     mean = frame.groupby(["task", "params"])["episode_reward"].mean().reset_index()
     best = {task: json.loads(g.loc[g["episode_reward"].idxmax(), "params"]) for task, g in mean.groupby("task")}

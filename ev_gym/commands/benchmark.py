@@ -6,8 +6,10 @@ the baseline with a paired 95 % confidence interval; where the learned agents si
 heuristic and the open-loop bound; and plots (energy vs temperature, SOC/battery temperature traces).
 The grid runs in parallel local processes (--workers, default: all cores).
 
-Defaults (a few minutes on 2 cores): built-ins + every shipped agent in agents/trained, the held-out split
-(us06, cadc_urban, munich_urban), -20,-10,0,10,25 degC, 5 seeds.
+Defaults (the quick grid, about 1-2 min on 2 cores from a fresh clone, see README): built-ins + every shipped
+agent in agents/trained, the held-out split (us06, cadc_urban, munich_urban), -20,0,25 degC, 3 seeds.
+`--full`: the paper-size grid, -20,-10,0,10,25 degC x 5 seeds (about 3x the episodes). Explicit --temps /
+--seeds override either.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ from ev_gym.errors import ConfigError
 from ev_gym.parallel import BACKENDS
 
 INTERRUPTED_EXIT = 130  # 128 + SIGINT, the shell's convention
+# (temperatures degC, seeds) of the default quick grid and of --full
+QUICK_GRID = ([-20.0, 0.0, 25.0], 3)
+FULL_GRID = ([-20.0, -10.0, 0.0, 10.0, 25.0], 5)
 
 
 def _csv(text: str) -> list[str]:
@@ -45,9 +50,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="tasks to benchmark (default: those of the learned policies)")
     parser.add_argument("--cycles", type=_csv, default=None,
                         help="cycle names or a split (default: the held-out split 'test')")
-    parser.add_argument("--temps", type=_temps, default=[-20.0, -10.0, 0.0, 10.0, 25.0],
-                        help="ambient temperatures (degC), comma-separated; default -20,-10,0,10,25")
-    parser.add_argument("--seeds", type=int, default=5, help="env seeds (and training seeds of learned agents)")
+    parser.add_argument("--temps", type=_temps, default=None,
+                        help="ambient temperatures (degC), comma-separated; default -20,0,25 (--full: "
+                             "-20,-10,0,10,25)")
+    parser.add_argument("--seeds", type=int, default=None,
+                        help="env seeds (and training seeds of learned agents); default 3 (--full: 5)")
+    parser.add_argument("--full", action="store_true",
+                        help="the paper-size grid: 5 temperatures x 5 seeds (default: 3 x 3)")
     parser.add_argument("--out", type=Path, default=Path("benchmark_results"), help="output directory")
     parser.add_argument("--workers", type=int, default=0,
                         help="local processes, or CPUs of a local Ray instance (0 = all cores, 1 = serial)")
@@ -67,12 +76,15 @@ def run(args: argparse.Namespace) -> int:
     from ev_gym.benchmark import run_benchmark
     from ev_gym.parallel import Backend
 
-    if args.seeds < 1:
-        raise ConfigError(f"--seeds {args.seeds}: must be >= 1")
+    grid_temps, grid_seeds = FULL_GRID if args.full else QUICK_GRID
+    temps = args.temps if args.temps is not None else grid_temps
+    seeds = args.seeds if args.seeds is not None else grid_seeds
+    if seeds < 1:
+        raise ConfigError(f"--seeds {seeds}: must be >= 1")
     backend = Backend(args.backend, address=args.address, workers=args.workers)
     try:
-        result = run_benchmark(policies=args.policies, tasks=args.tasks, cycles=args.cycles, temps=args.temps,
-                               seeds=args.seeds, out=args.out, workers=args.workers,
+        result = run_benchmark(policies=args.policies, tasks=args.tasks, cycles=args.cycles, temps=temps,
+                               seeds=seeds, out=args.out, workers=args.workers,
                                progress=not args.no_progress, plots=not args.no_plots, agents_dir=args.agents_dir,
                                backend=backend)
     except KeyboardInterrupt:  # outside the episodes (set-up, tables, writing): nothing of this run was written

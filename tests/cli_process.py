@@ -1,0 +1,102 @@
+"""Test helper: an `ev-gym` command in a subprocess, its progress bar read live, its process tree (Linux /proc)."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+PROGRESS = re.compile(rb"(\d+)/(\d+) \[")
+
+
+def _ppid(pid: int) -> int | None:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return int(stat[stat.rindex(")") + 2:].split()[1])
+
+
+def alive(pid: int) -> bool:
+    """Running (not gone, not a zombie)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2] != "Z"
+
+
+def descendants(pid: int) -> set[int]:
+    """Every process below `pid` (children, grandchildren, ...)."""
+    parents = {int(p): _ppid(int(p)) for p in os.listdir("/proc") if p.isdigit()}
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {c for c, parent in parents.items() if parent in frontier and c not in found}
+        found |= frontier
+    return found
+
+
+def cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return ""
+
+
+class CliRun:
+    """`python -m ev_gym.cli ARGS` with stderr collected by a thread (progress: the last `k/N [` of tqdm)."""
+
+    def __init__(self, args: list[str], *, cwd: str | Path | None = None, module: str = "ev_gym.cli"):
+        env = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+        self.proc = subprocess.Popen([sys.executable, "-m", module, *args], cwd=cwd, env=env,
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        self.stderr = b""
+        self.stdout = b""
+        self._threads = [threading.Thread(target=self._read, args=(self.proc.stderr, "stderr"), daemon=True),
+                         threading.Thread(target=self._read, args=(self.proc.stdout, "stdout"), daemon=True)]
+        for t in self._threads:
+            t.start()
+
+    def _read(self, stream, name: str) -> None:
+        for chunk in iter(lambda: stream.read1(4096), b""):
+            setattr(self, name, getattr(self, name) + chunk)
+
+    def finished(self) -> int:
+        hits = PROGRESS.findall(self.stderr)
+        return int(hits[-1][0]) if hits else 0
+
+    def wait_until(self, predicate, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            if self.proc.poll() is not None:
+                return predicate()
+            time.sleep(0.1)
+        return False
+
+    def interrupt(self) -> float:
+        """SIGINT (what Ctrl-C sends); returns the seconds until the process exited."""
+        start = time.monotonic()
+        self.proc.send_signal(signal.SIGINT)
+        self.proc.wait(timeout=60)
+        return time.monotonic() - start
+
+    def wait(self, timeout_s: float) -> int:
+        rc = self.proc.wait(timeout=timeout_s)
+        for t in self._threads:
+            t.join(5)
+        return rc
+
+    def text(self) -> str:
+        return (self.stdout + self.stderr).decode(errors="replace")
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()

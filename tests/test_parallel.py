@@ -1,0 +1,116 @@
+"""The execution layer (ev_gym/parallel.py) on its default local backend: order, threads, errors, Ctrl-C.
+
+Ray itself is tested in tests/test_ray.py (a real local Ray instance)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import time
+
+import pytest
+
+from ev_gym.errors import ConfigError
+from ev_gym.parallel import Backend, Executor, Interrupted, WorkerError, check_address, run_map, thread_env
+
+
+def _slow_square(x: int) -> int:
+    time.sleep(0.05 * (4 - x % 4))  # later jobs finish first
+    return x * x
+
+
+def _worker_threads(_: int) -> tuple[int, str, int]:
+    import numba
+
+    return os.getpid(), os.environ.get("OMP_NUM_THREADS", ""), int(numba.config.NUMBA_NUM_THREADS)
+
+
+def _fails_on_three(x: int) -> int:
+    if x == 3:
+        raise ConfigError("job 3 is bad")
+    return x
+
+
+def _dies(x: int) -> int:
+    if x == 1:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return x
+
+
+def _with_shared(shared: dict, x: int) -> int:
+    return shared["offset"] + x
+
+
+def _interrupt_after_two(x: int) -> int:
+    if x == 2:
+        raise KeyboardInterrupt
+    return x
+
+
+def test_results_come_back_in_job_order_from_two_processes():
+    assert run_map(_slow_square, range(8), backend=Backend("local", workers=2)) == [x * x for x in range(8)]
+
+
+def test_each_local_worker_runs_one_thread_unless_asked():
+    pids = {r[0] for r in run_map(_worker_threads, range(4), backend=Backend("local", workers=2))}
+    assert os.getpid() not in pids
+    one = run_map(_worker_threads, range(2), backend=Backend("local", workers=2))
+    assert all(r[1] == "1" and r[2] == 1 for r in one)
+    two = run_map(_worker_threads, range(2), backend=Backend("local", workers=2, threads=2))
+    assert all(r[1] == "2" and r[2] == 2 for r in two)
+
+
+def test_one_worker_runs_in_this_process_and_restores_the_environment():
+    before = os.environ.get("OMP_NUM_THREADS")
+    result = run_map(_worker_threads, range(2), backend=Backend("local", workers=1))
+    assert {r[0] for r in result} == {os.getpid()}
+    assert os.environ.get("OMP_NUM_THREADS") == before
+
+
+def test_shared_data_reaches_every_job():
+    with Executor(Backend("local", workers=2)) as ex:
+        handle = ex.put({"offset": 10})
+        assert ex.map(_with_shared, [1, 2, 3], shared=handle) == [11, 12, 13]
+        assert ex.map(_with_shared, [4], shared=handle) == [14]  # the pool stays open across maps
+
+
+def test_a_failing_job_raises_its_own_error():
+    with pytest.raises(ConfigError, match="job 3 is bad"):
+        run_map(_fails_on_three, range(6), backend=Backend("local", workers=2))
+
+
+def test_a_killed_local_worker_is_a_clear_error_not_a_hang():
+    with pytest.raises(WorkerError, match="worker process died"):
+        run_map(_dies, range(4), backend=Backend("local", workers=2))
+
+
+def test_ctrl_c_keeps_the_finished_results():
+    with pytest.raises(Interrupted) as info:
+        run_map(_interrupt_after_two, range(5), backend=Backend("local", workers=1))
+    assert info.value.done == {0: 0, 1: 1} and info.value.total == 5
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"kind": "dask"}, "allowed"),
+    ({"kind": "local", "address": "127.0.0.1:6379"}, "use backend 'ray'"),
+    ({"workers": -1}, "must be >= 0"),
+    ({"threads": 0}, "must be >= 1"),
+    ({"cpus_per_job": 0}, "must be > 0"),
+])
+def test_bad_backend_settings_are_config_errors(kwargs, message):
+    with pytest.raises(ConfigError, match=message):
+        Backend(**kwargs)
+
+
+def test_thread_env_caps_every_runtime():
+    assert thread_env(1) == {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+                             "NUMBA_NUM_THREADS": "1"}
+
+
+def test_an_unreachable_address_is_an_error_naming_it():
+    with socket.socket() as sock:  # a port nobody listens on
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    with pytest.raises(ConfigError, match=f"127.0.0.1:{port}: no Ray cluster reachable"):
+        check_address(f"127.0.0.1:{port}", timeout_s=2.0)
