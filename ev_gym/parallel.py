@@ -19,6 +19,10 @@ Numba: `Executor(..., warmup=fn)` calls `fn()` in this process before the first 
 cache (`cache=True`) is written once and every worker on this machine loads it instead of compiling
 (`benchmarks/bench_parallel.py` measures the first job with and without it).
 
+Code deep in a call chain (the calibration loop's per-trip replays) maps through the executor made active
+with `use(executor)`: `active_map(fn, jobs)` runs in this process when none is active. Large inputs go once
+into Ray's object store with `executor.put(obj)`; a job holds the handle and the worker calls `get(handle)`.
+
 Faults: Ray re-runs a job whose worker died (`max_retries`, default 3; jobs must be deterministic, which every
 job of this project is: seeds are part of the job). Locally a dead worker is a `WorkerError`. Ctrl-C
 (KeyboardInterrupt) during `map` cancels the pending jobs, stops the workers and raises `Interrupted`, which
@@ -28,12 +32,14 @@ carries the finished results by job index, so a caller can write them marked as 
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import os
 import socket
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 from ev_gym.errors import ConfigError, EvGymError
@@ -123,6 +129,12 @@ def _call(fn: Callable, job: Any, shared: Any, threads: int) -> Any:
     return fn(job) if shared is None else fn(shared, job)
 
 
+def _call_each(fn: Callable, *args: Any) -> list:
+    """A chunk of jobs in one worker call (fewer round trips for short jobs): args = ([shared,] jobs)."""
+    *shared, jobs = args
+    return [fn(*shared, job) for job in jobs]
+
+
 def _init_local_worker() -> None:
     # Ctrl-C in a terminal reaches the whole process group: the parent decides, workers do not die mid-job
     import signal
@@ -192,12 +204,24 @@ class Executor:
 
     # -- the map ---------------------------------------------------------------------------------------
     def map(self, fn: Callable, jobs: Sequence, *, shared: Any = None, desc: str = "jobs",
-            progress: bool = False) -> list:
+            progress: bool = False, chunks: int | None = None) -> list:
         """[fn(job) for job in jobs] (or fn(shared, job)) on the backend, in job order.
+
+        `chunks`: send the jobs as that many groups (one worker call each) instead of one call per job: for
+        jobs of a few milliseconds, where the round trip (~1-5 ms) would dominate. Progress counts groups.
 
         Raises `Interrupted` on Ctrl-C (finished results attached), the job's own exception if a job fails
         (the other jobs are cancelled), `WorkerError` if a local worker process dies."""
         jobs = list(jobs)
+        if chunks is not None and not self.in_process and len(jobs) > 1:
+            size = -(-len(jobs) // max(1, min(int(chunks), len(jobs))))
+            groups = [jobs[i:i + size] for i in range(0, len(jobs), size)]
+            try:
+                nested = self.map(partial(_call_each, fn), groups, shared=shared, desc=desc, progress=progress)
+            except Interrupted as stop:
+                raise Interrupted({i * size + k: r for i, rs in stop.done.items() for k, r in enumerate(rs)},
+                                  len(jobs)) from None
+            return [r for rs in nested for r in rs]
         self._start()
         bar = _progress(len(jobs), desc, progress)
         done: dict[int, Any] = {}
@@ -257,6 +281,40 @@ class Executor:
                 with contextlib.suppress(Exception):
                     ray.cancel(ref, force=True)
             raise
+
+
+_ACTIVE: contextvars.ContextVar[Executor | None] = contextvars.ContextVar("ev_gym_executor", default=None)
+
+
+@contextlib.contextmanager
+def use(executor: Executor) -> Iterator[Executor]:
+    """Make `executor` the one `active_map` uses inside the block."""
+    token = _ACTIVE.set(executor)
+    try:
+        yield executor
+    finally:
+        _ACTIVE.reset(token)
+
+
+def active() -> Executor | None:
+    """The executor made active by `use`, or None."""
+    return _ACTIVE.get()
+
+
+def active_map(fn: Callable, jobs: Sequence) -> list:
+    """[fn(job) for job in jobs] on the active executor (see `use`), or in this process if none is active."""
+    ex = _ACTIVE.get()
+    if ex is None:
+        return [fn(job) for job in jobs]
+    return ex.map(fn, jobs, chunks=2 * ex.backend.n_workers)
+
+
+def get(handle: Any) -> Any:
+    """The object behind an `Executor.put` handle (a Ray object reference is fetched; anything else is itself)."""
+    ray = sys.modules.get("ray")
+    if ray is not None and isinstance(handle, ray.ObjectRef):
+        return ray.get(handle)
+    return handle
 
 
 def run_map(fn: Callable, jobs: Sequence, *, backend: Backend | None = None, warmup: Callable | None = None,

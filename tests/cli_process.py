@@ -100,3 +100,26 @@ class CliRun:
         if self.proc.poll() is None:
             self.proc.kill()
             self.proc.wait()
+
+
+# a grid of ~40 episodes (~20-40 s on 2 cores): long enough to interrupt after a few have finished
+INTERRUPT_GRID = ["benchmark", "--policies", "baseline,open-loop-bound", "--tasks", "regen_blend", "--cycles",
+                  "munich_urban", "--temps=-20,-10,0,10,25", "--seeds", "4", "--workers", "2", "--no-plots"]
+
+
+def interrupt_benchmark(out: Path, extra: list[str], *, start_timeout_s: float = 240.0) -> dict:
+    """Run INTERRUPT_GRID, send SIGINT once >= 3 episodes finished; returns what a test checks."""
+    run = CliRun([*INTERRUPT_GRID, "--out", str(out), *extra])
+    try:
+        started = run.wait_until(lambda: run.finished() >= 3, start_timeout_s)
+        assert started and run.proc.poll() is None, f"did not get 3 episodes in time: {run.text()[-2000:]}"
+        tree = descendants(run.proc.pid)
+        stop_s = run.interrupt()
+        run.wait(30)
+    finally:
+        run.kill()
+    deadline = time.monotonic() + 15.0
+    while any(alive(p) for p in tree) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return {"rc": run.proc.returncode, "stop_s": stop_s, "text": run.text(), "tree": tree,
+            "left": [(p, cmdline(p)) for p in tree if alive(p)]}

@@ -113,3 +113,31 @@ def test_cli_parses_negative_temperature_lists(tmp_path, capsys):
     equal = pd.read_csv(tmp_path / "equal_energy.csv")  # stock = the blend-1 point of the curve: no difference
     assert (equal["policy"] == "baseline").all()
     np.testing.assert_allclose(equal["plating_vs_blend_diff"], 0.0, atol=1e-6)
+
+
+def check_interrupted_run(out, result) -> None:
+    """Ctrl-C: exit 130 within seconds, one line and no traceback, the finished episodes written and marked
+    partial (run.json, report.md), every file whole (no temporaries left), no worker process left."""
+    import json
+
+    assert result["rc"] == 130, result["text"][-2000:]
+    assert result["stop_s"] < 15.0
+    assert "Traceback" not in result["text"]
+    lines = [line for line in result["text"].splitlines() if "interrupted" in line]
+    assert len(lines) == 1 and "marked partial" in lines[0], lines
+    status = json.loads((out / "run.json").read_text())
+    rows = pd.read_csv(out / "rows.csv")
+    assert status["partial"] is True and status["episodes_total"] == 40
+    assert 3 <= status["episodes_finished"] == len(rows) < 40
+    assert len(status["missing"]) == 40 - len(rows)
+    assert rows[table.TABLE_METRICS[0]].notna().all()
+    assert (out / "report.md").read_text().startswith("PARTIAL: interrupted after")
+    assert not [p.name for p in out.iterdir() if ".tmp" in p.name]
+    assert not result["left"], f"worker processes left: {result['left']}"
+
+
+def test_ctrl_c_keeps_the_finished_episodes_local_backend(tmp_path):
+    from cli_process import interrupt_benchmark
+
+    check_interrupted_run(tmp_path, interrupt_benchmark(tmp_path, []))
+

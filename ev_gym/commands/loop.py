@@ -6,6 +6,9 @@ import json
 import sys
 from pathlib import Path
 
+from ev_gym import parallel
+from ev_gym.parallel import BACKENDS
+
 
 def add_arguments(parser) -> None:
     parser.add_argument("trips", nargs="+", help="trip files or shipped trip names (fit set)")
@@ -15,6 +18,24 @@ def add_arguments(parser) -> None:
     parser.add_argument("--report", required=True, help="JSON report path (a .md is written beside it)")
     parser.add_argument("--plots", default=None, help="directory for PNG plots")
     parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--backend", choices=BACKENDS, default="local",
+                        help="where the per-trip replays run: local processes (default) or ray")
+    parser.add_argument("--address", default=None, help="Ray cluster address (--backend ray); default: local Ray")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="local processes / CPUs of a local Ray instance for the replays (0 = all cores; "
+                             "default: 1 = in this process for local, all cores for ray)")
+
+
+def _replay_executor(args, fit_trips, base):
+    """The executor of the per-trip replays (`Prepared.replays`), the numba kernel warmed here first."""
+    from ev_gym.measured.selection import Prepared
+
+    workers = args.workers if args.workers is not None else (1 if args.backend == "local" else 0)
+    backend = parallel.Backend(args.backend, address=args.address, workers=workers)
+    ex = parallel.Executor(backend)
+    if not ex.in_process:
+        Prepared(fit_trips[:1]).replays(base)  # compile / load the numba cache once, before the fan-out
+    return ex
 
 
 def run(args) -> int:
@@ -31,7 +52,8 @@ def run(args) -> int:
         base = load_model(args.config)
         from ev_gym.measured.loop import run_loop
 
-        rep = run_loop(fit_trips, hold, base=base, progress=progress)
+        with _replay_executor(args, fit_trips, base) as ex, parallel.use(ex):
+            rep = run_loop(fit_trips, hold, base=base, progress=progress)
     except EvGymError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

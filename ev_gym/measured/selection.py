@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from ev_gym import parallel
 from ev_gym.measured import effects as fx
 from ev_gym.measured.model import CalibratedModel
 from ev_gym.measured.replay import replay
@@ -92,23 +93,37 @@ class Prepared:
         self.trips = list(trips)
         self.cycles = [t.to_cycle() for t in self.trips]
         self.meas = [measured_steps(t) for t in self.trips]
+        self._stored: tuple = (None, [])  # (executor, per-trip handles) of the last parallel replays
 
     def replays(self, model: CalibratedModel, effects=()):
         """Replay every trip with `model` plus `effects` = [(name, values)] applied on top."""
-        out = []
         cfg = model.config
         for name, values in effects:
             eff = fx.get(name)
             if eff.kind == "config":
                 cfg, _ = eff.apply(cfg, None, values)
-        for t, c, m in zip(self.trips, self.cycles, self.meas, strict=True):
-            extra = np.zeros(t.n_steps)
-            for name, values in effects:
-                eff = fx.get(name)
-                if eff.kind == "aux":
-                    extra += eff.apply(cfg, t, values)[1]
-            out.append(replay(t, model, config=cfg, extra_aux_w=extra, cycle=c, meas=m))
-        return out
+        return parallel.active_map(_replay_trip, [(h, model, cfg, tuple(effects)) for h in self._handles()])
+
+    def _handles(self) -> list:
+        """Per trip (trip, cycle, measured steps), put once into the active executor's store (parallel.put)."""
+        ex = parallel.active()
+        if ex is None:
+            return list(zip(self.trips, self.cycles, self.meas, strict=True))
+        if self._stored[0] is not ex:
+            self._stored = (ex, [ex.put(item) for item in zip(self.trips, self.cycles, self.meas, strict=True)])
+        return self._stored[1]
+
+
+def _replay_trip(job):
+    """One trip's replay with the config effects already in `cfg` and its aux effects added here."""
+    handle, model, cfg, effects = job
+    t, c, m = parallel.get(handle)
+    extra = np.zeros(t.n_steps)
+    for name, values in effects:
+        eff = fx.get(name)
+        if eff.kind == "aux":
+            extra += eff.apply(cfg, t, values)[1]
+    return replay(t, model, config=cfg, extra_aux_w=extra, cycle=c, meas=m)
 
 
 def _free(names, fixed_values=None):
