@@ -3,6 +3,14 @@
     python -m agents.train --task preheat --algo ppo [--timesteps N] [--seed S]
                            [--config configs/agents/preheat_ppo.toml] [--out agents/trained]
                            [--tensorboard DIR] [--no-progress]
+    python -m agents.train --task preheat --algo ppo --seeds 0-4 [--backend local|ray] [--address ADDR]
+                           [--workers N] [--cpus-per-seed C] [--out STORAGE]
+
+Several seeds (`--seeds 0-4` or `0,2,7`): one job per seed on the execution layer (ev_gym/parallel.py),
+local processes by default or one Ray task per seed with `--cpus-per-seed` CPUs reserved (default: the
+config's torch_threads, or n_envs with subproc). Every job writes its artifacts into `--out`: on a multi-node
+Ray cluster that must be a path every node sees at the same place (shared storage, e.g. NFS); the driver
+checks that each artifact is visible to it and fails naming the missing files otherwise (docs/parallel.md).
 
 Trains on the cycles/temperatures of the config's [env] table, evaluates every `eval_freq` steps on the
 held-out [eval_env] table (EvalCallback, logged only: never used to pick a model), checkpoints every
@@ -174,6 +182,57 @@ def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str
     return model, meta
 
 
+def parse_seeds(text: str) -> list[int]:
+    """'0-4' -> [0, 1, 2, 3, 4]; '0,2,7' -> [0, 2, 7]; ranges and lists mix ('0-2,9')."""
+    seeds: list[int] = []
+    for part in (p.strip() for p in text.split(",") if p.strip()):
+        lo, dash, hi = part.partition("-")
+        try:
+            values = range(int(lo), int(hi) + 1) if dash else [int(lo)]
+        except ValueError:
+            raise ConfigError(f"--seeds {text!r}: expected seeds like 0-4 or 0,2,7") from None
+        if dash and int(hi) < int(lo):
+            raise ConfigError(f"--seeds {text!r}: range {part} is empty")
+        seeds.extend(values)
+    if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
+        raise ConfigError(f"--seeds {text!r}: give distinct non-negative seeds")
+    return seeds
+
+
+def _train_one(job: tuple) -> dict:
+    """One seed in a worker (local process or Ray task): train and return the metadata."""
+    cfg, out_dir, tensorboard_log, command = job
+    _, meta = train(cfg, out_dir=Path(out_dir), tensorboard_log=tensorboard_log, progress_bar=False,
+                    command=command)
+    meta["artifact"] = str(Path(out_dir) / f"{meta['name']}_s{meta['seed']}.zip")
+    return meta
+
+
+def train_seeds(cfg: AgentConfig, seeds: list[int], *, backend, out_dir: Path = TRAINED_DIR,
+                tensorboard_log: str | None = None, command: str | None = None) -> list[dict]:
+    """Train `cfg` once per seed on `backend` (ev_gym.parallel.Backend); returns the metadata per seed.
+
+    Raises ConfigError if an artifact written by a worker is not visible here (storage not shared)."""
+    from ev_gym.parallel import run_map
+
+    out_dir = Path(out_dir).resolve()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    jobs = [(replace(cfg, train=replace(cfg.train, seed=seed)), str(out_dir), tensorboard_log, command)
+            for seed in seeds]
+    metas = run_map(_train_one, jobs, backend=backend, desc="training seeds", progress=True)
+    missing = [m["artifact"] for m in metas if not Path(m["artifact"]).exists()]
+    if missing:
+        raise ConfigError(f"--out {out_dir}: trained artifacts {missing} are not visible on this machine: on a "
+                          "multi-node cluster give a path on storage every node shares (docs/parallel.md)")
+    return metas
+
+
+def _cpus_per_seed(cfg: AgentConfig, requested: float | None) -> float:
+    if requested is not None:
+        return requested
+    return float(cfg.train.n_envs if cfg.train.subproc else cfg.train.torch_threads)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -188,6 +247,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--tensorboard", default=None, metavar="DIR", help="TensorBoard log directory")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--verbose", type=int, default=0)
+    parser.add_argument("--seeds", default=None, help="several seeds, e.g. 0-4 or 0,2,7 (one job per seed)")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="where the --seeds jobs run: local processes (default) or Ray tasks")
+    parser.add_argument("--address", default=None, help="Ray cluster address (--backend ray); default: local Ray")
+    parser.add_argument("--workers", type=int, default=0,
+                        help="--seeds: local processes / CPUs of a local Ray instance (0 = all cores)")
+    parser.add_argument("--cpus-per-seed", type=float, default=None,
+                        help="CPUs Ray reserves per seed (default: torch_threads, or n_envs with subproc)")
     return parser
 
 
@@ -202,6 +269,8 @@ def main(argv: list[str] | None = None) -> int:
                                        ("n_envs", args.n_envs)) if v is not None}
         cfg = replace(cfg, train=replace(cfg.train, **overrides))
         command = "python -m agents.train " + " ".join(sys.argv[1:] if argv is None else argv)
+        if args.seeds is not None:
+            return _main_seeds(args, cfg, command)
         _, meta = train(cfg, out_dir=args.out, tensorboard_log=args.tensorboard,
                         progress_bar=not args.no_progress, verbose=args.verbose, command=command)
     except EvGymError as err:
@@ -210,6 +279,27 @@ def main(argv: list[str] | None = None) -> int:
     print(f"saved {args.out / (meta['name'] + '_s' + str(meta['seed']))}.zip: {meta['timesteps']} steps in "
           f"{meta['wall_time_s']:.0f} s; held-out mean reward {meta['held_out_eval']['mean_reward']:.3f} "
           f"+/- {meta['held_out_eval']['std_reward']:.3f}")
+    return 0
+
+
+def _main_seeds(args, cfg: AgentConfig, command: str) -> int:
+    from ev_gym.parallel import Backend, Interrupted
+
+    if args.seed is not None:
+        raise ConfigError("give --seed or --seeds, not both")
+    seeds = parse_seeds(args.seeds)
+    backend = Backend(args.backend, address=args.address, workers=args.workers,
+                      threads=cfg.train.torch_threads, cpus_per_job=_cpus_per_seed(cfg, args.cpus_per_seed))
+    try:
+        metas = train_seeds(cfg, seeds, backend=backend, out_dir=args.out, tensorboard_log=args.tensorboard,
+                            command=command)
+    except Interrupted as stop:
+        print(f"agents.train: interrupted: {len(stop.done)} of {stop.total} seeds finished (their artifacts are "
+              f"in {args.out})", file=sys.stderr)
+        return 130
+    for meta in metas:
+        print(f"saved {meta['artifact']}: {meta['timesteps']} steps in {meta['wall_time_s']:.0f} s; held-out "
+              f"mean reward {meta['held_out_eval']['mean_reward']:.3f}")
     return 0
 
 
