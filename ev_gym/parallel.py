@@ -135,6 +135,15 @@ def _call_each(fn: Callable, *args: Any) -> list:
     return [fn(*shared, job) for job in jobs]
 
 
+def worker_info(_: Any = None) -> dict[str, Any]:
+    """Where a job runs and with how many threads: {"pid", "host", "omp_threads", "numba_threads"} (a job to
+    check a backend with)."""
+    import numba
+
+    return {"pid": os.getpid(), "host": socket.gethostname(), "omp_threads": os.environ.get("OMP_NUM_THREADS"),
+            "numba_threads": int(numba.config.NUMBA_NUM_THREADS)}
+
+
 def _init_local_worker() -> None:
     # Ctrl-C in a terminal reaches the whole process group: the parent decides, workers do not die mid-job
     import signal

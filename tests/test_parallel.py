@@ -12,18 +12,12 @@ import time
 import pytest
 
 from ev_gym.errors import ConfigError
-from ev_gym.parallel import Backend, Executor, Interrupted, WorkerError, check_address, run_map, thread_env
+from ev_gym.parallel import Backend, Executor, Interrupted, WorkerError, check_address, run_map, thread_env, worker_info
 
 
 def _slow_square(x: int) -> int:
     time.sleep(0.05 * (4 - x % 4))  # later jobs finish first
     return x * x
-
-
-def _worker_threads(_: int) -> tuple[int, str, int]:
-    import numba
-
-    return os.getpid(), os.environ.get("OMP_NUM_THREADS", ""), int(numba.config.NUMBA_NUM_THREADS)
 
 
 def _fails_on_three(x: int) -> int:
@@ -53,18 +47,17 @@ def test_results_come_back_in_job_order_from_two_processes():
 
 
 def test_each_local_worker_runs_one_thread_unless_asked():
-    pids = {r[0] for r in run_map(_worker_threads, range(4), backend=Backend("local", workers=2))}
-    assert os.getpid() not in pids
-    one = run_map(_worker_threads, range(2), backend=Backend("local", workers=2))
-    assert all(r[1] == "1" and r[2] == 1 for r in one)
-    two = run_map(_worker_threads, range(2), backend=Backend("local", workers=2, threads=2))
-    assert all(r[1] == "2" and r[2] == 2 for r in two)
+    one = run_map(worker_info, range(4), backend=Backend("local", workers=2))
+    assert os.getpid() not in {r["pid"] for r in one}
+    assert all(r["omp_threads"] == "1" and r["numba_threads"] == 1 for r in one)
+    two = run_map(worker_info, range(2), backend=Backend("local", workers=2, threads=2))
+    assert all(r["omp_threads"] == "2" and r["numba_threads"] == 2 for r in two)
 
 
 def test_one_worker_runs_in_this_process_and_restores_the_environment():
     before = os.environ.get("OMP_NUM_THREADS")
-    result = run_map(_worker_threads, range(2), backend=Backend("local", workers=1))
-    assert {r[0] for r in result} == {os.getpid()}
+    result = run_map(worker_info, range(2), backend=Backend("local", workers=1))
+    assert {r["pid"] for r in result} == {os.getpid()}
     assert os.environ.get("OMP_NUM_THREADS") == before
 
 

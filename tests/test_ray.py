@@ -29,7 +29,7 @@ from test_benchmark import check_interrupted_run  # noqa: E402
 
 from ev_gym.benchmark.run import run_benchmark  # noqa: E402
 from ev_gym.cli import main as cli_main  # noqa: E402
-from ev_gym.parallel import Backend, Executor, run_map, thread_env, use  # noqa: E402
+from ev_gym.parallel import Backend, Executor, run_map, thread_env, use, worker_info  # noqa: E402
 
 GRID = {"policies": ["baseline", "open-loop-bound"], "tasks": ["regen_blend"], "cycles": ["cadc_urban"],
         "temps": [-20.0, 10.0], "seeds": 2, "plots": False, "progress": False}
@@ -54,12 +54,6 @@ def _free_port() -> int:
         return sock.getsockname()[1]
 
 
-def _worker_threads(_: int) -> tuple[int, str, int]:
-    import numba
-
-    return os.getpid(), os.environ.get("OMP_NUM_THREADS", ""), int(numba.config.NUMBA_NUM_THREADS)
-
-
 def test_ray_benchmark_rows_are_identical_to_local_rows(local_ray, tmp_path):
     local = run_benchmark(**GRID, workers=1, out=tmp_path / "local")
     on_ray = run_benchmark(**GRID, backend=Backend("ray"), out=tmp_path / "ray")
@@ -68,9 +62,9 @@ def test_ray_benchmark_rows_are_identical_to_local_rows(local_ray, tmp_path):
 
 
 def test_ray_tasks_run_in_other_processes_with_one_thread(local_ray):
-    results = run_map(_worker_threads, range(4), backend=Backend("ray"))
-    assert os.getpid() not in {r[0] for r in results}
-    assert all(r[1] == "1" and r[2] == 1 for r in results)
+    results = run_map(worker_info, range(4), backend=Backend("ray"))
+    assert os.getpid() not in {r["pid"] for r in results}
+    assert all(r["omp_threads"] == "1" and r["numba_threads"] == 1 for r in results)
 
 
 def test_calibration_replays_on_ray_equal_the_serial_replays(local_ray):
