@@ -117,6 +117,11 @@ def tune_local(cfg: AgentConfig, keys: list[str], *, trials: int, timesteps: int
             "trials": [{"number": t.number, "values": t.params, METRIC: t.value} for t in done]}
 
 
+def _define_by_run(trial, keys: list[str]) -> None:
+    """Tune's OptunaSearch space: sample on the trial, Tune reads the values off it (module level: picklable)."""
+    suggest(trial, keys)
+
+
 def _ray_trainable(config: dict, *, cfg: AgentConfig, timesteps: int, storage: str, val_temps_c) -> None:
     from ray import tune
 
@@ -139,10 +144,7 @@ def tune_ray(cfg: AgentConfig, keys: list[str], *, trials: int, timesteps: int, 
         from ray.tune.search.optuna import OptunaSearch
 
         storage.mkdir(parents=True, exist_ok=True)
-        def space(trial) -> None:  # define-by-run: Tune reads the sampled values off the trial
-            suggest(trial, keys)
-
-        search = OptunaSearch(space=space, metric=METRIC, mode="max", seed=seed)
+        search = OptunaSearch(space=partial(_define_by_run, keys=keys), metric=METRIC, mode="max", seed=seed)
         trainable = tune.with_resources(partial(_ray_trainable, cfg=cfg, timesteps=timesteps,
                                                 storage=str(storage.resolve()), val_temps_c=val_temps_c),
                                         {"cpu": cpus_per_trial})

@@ -378,12 +378,17 @@ def _connect_ray(backend: Backend):
     import logging
 
     ray = import_ray()
+    if backend.address is not None:
+        check_address(backend.address)
     if ray.is_initialized():
+        connected = ray.get_runtime_context().gcs_address
+        if backend.address not in (None, "auto", connected):
+            raise ConfigError(f"--address {backend.address}: this process is already connected to the Ray "
+                              f"cluster at {connected}")
         return ray, False
     runtime_env = {"env_vars": thread_env(backend.threads)}
     common = {"runtime_env": runtime_env, "logging_level": logging.WARNING, "log_to_driver": True}
     if backend.address is not None:
-        check_address(backend.address)
         try:
             ray.init(address=backend.address, **common)
         except (ConnectionError, RuntimeError, ValueError) as err:

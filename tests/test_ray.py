@@ -210,7 +210,12 @@ def test_cluster_commands_of_the_docs_on_a_local_head_node(tmp_path):
         run = CliRun(["benchmark", *grid, "--backend", "ray", "--address", address, "--out", str(tmp_path / "a")])
         assert run.wait(300) == 0, run.text()[-2000:]
         assert len(pd.read_csv(tmp_path / "a" / "rows.csv")) == 2
-        job = subprocess.run([ray_bin, "job", "submit", "--address", f"http://127.0.0.1:{dash}", "--",
+        jobs_api = f"http://127.0.0.1:{dash}"
+        deadline = time.monotonic() + 120   # the dashboard's job server comes up after the node
+        while subprocess.run([ray_bin, "job", "list", "--address", jobs_api], capture_output=True).returncode:
+            assert time.monotonic() < deadline, "the job server of the head node did not come up"
+            time.sleep(2)
+        job = subprocess.run([ray_bin, "job", "submit", "--address", jobs_api, "--",
                               sys.executable, "-m", "ev_gym.cli", "benchmark", *grid, "--backend", "ray",
                               "--address", address, "--out", str(tmp_path / "job")],
                              capture_output=True, text=True, timeout=600)
