@@ -394,5 +394,6 @@ def _connect_ray(backend: Backend):
         except (ConnectionError, RuntimeError, ValueError) as err:
             raise ConfigError(f"--address {backend.address}: cannot connect to a Ray cluster: {err}") from None
         return ray, False
-    ray.init(num_cpus=backend.n_workers, include_dashboard=False, **common)
+    # address="local": always a new instance, never a cluster found on this machine (or a stale record of one)
+    ray.init(address="local", num_cpus=backend.n_workers, include_dashboard=False, **common)
     return ray, True

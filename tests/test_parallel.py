@@ -107,3 +107,14 @@ def test_an_unreachable_address_is_an_error_naming_it():
         port = sock.getsockname()[1]
     with pytest.raises(ConfigError, match=f"127.0.0.1:{port}: no Ray cluster reachable"):
         check_address(f"127.0.0.1:{port}", timeout_s=2.0)
+
+
+def test_the_local_backend_never_imports_ray():
+    import subprocess
+    import sys
+
+    code = ("import sys; from ev_gym.parallel import Backend, run_map, worker_info; "
+            "run_map(worker_info, [0, 1], backend=Backend('local', workers=2)); import ev_gym.benchmark.run; "
+            "import ev_gym.commands.benchmark; print('ray' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

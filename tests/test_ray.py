@@ -42,7 +42,7 @@ TINY_CONFIG = ('name = "tiny-ppo"\ntask = "regen_blend"\nalgo = "ppo"\n[train]\n
 @pytest.fixture(scope="module")
 def local_ray():
     """One local Ray instance (2 CPUs, the project's thread caps) for the in-process tests of this module."""
-    ray.init(num_cpus=2, include_dashboard=False, runtime_env={"env_vars": thread_env(1)},
+    ray.init(address="local", num_cpus=2, include_dashboard=False, runtime_env={"env_vars": thread_env(1)},
              logging_level="WARNING")
     yield ray
     ray.shutdown()
