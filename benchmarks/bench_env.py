@@ -36,19 +36,52 @@ def median_step_us(env, action_fn, n_steps: int) -> float:
     return float(np.median(times) / 1000.0)
 
 
-def vector_throughput(n: int, parallel: bool, seconds: float) -> tuple[float, int]:
-    """(env-steps per second, bytes per sub-env) of ev_gym.make_vec(n) with constant actions."""
+def vector_throughput(n: int, parallel: bool, seconds: float) -> tuple[float, float, int]:
+    """(env-steps per wall second, env-steps per CPU second of this process, bytes per sub-env) of
+    ev_gym.make_vec(n) with constant actions. On a shared machine the wall figure includes the time the
+    process waits for a core; the CPU figure does not (for parallel=True it sums the threads' CPU time)."""
     venv = ev_gym.make_vec(n, task="both", cycle="train", ambient_temp_c=(-25.0, 10.0), preconditioning_s=60.0,
                            parallel=parallel)
     venv.reset(seed=0)
     actions = np.zeros(venv.action_space.shape, dtype=np.float32)
     for _ in range(3):
         venv.step(actions)
-    calls, t0 = 0, time.perf_counter()
+    calls, t0, c0 = 0, time.perf_counter(), time.process_time()
     while time.perf_counter() - t0 < seconds or calls < 5:
         venv.step(actions)
         calls += 1
-    return n * calls / (time.perf_counter() - t0), venv.bytes_per_env
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return n * calls / wall, n * calls / cpu, venv.bytes_per_env
+
+
+def kernel_step_ns(temp_c: float, repeats: int) -> float:
+    """Best wall time per `kernel.step` (ns) over the train-split cycles at `temp_c`: the floor of an env step."""
+    from ev_gym import cycles
+    from ev_gym.model.kernel import run_cycle
+    from ev_gym.model.layout import N_OUT
+
+    try:
+        from ev_gym.model.pack import initial_state
+    except ImportError:  # versions before the staged kernel (to run this script against them)
+        from ev_gym.model.layout import initial_state
+    from ev_gym.model.params import ModelConfig, ThermalParams
+    from ev_gym.simulate import packed_model
+
+    model = packed_model(ModelConfig(thermal=ThermalParams(mode="lumped")))
+    best, steps = 0.0, 0
+    for name in ("udds", "hwfet", "wltc3b", "nedc"):
+        cyc = cycles.load(name)
+        n = cyc.speed_mps.size - 1
+        zeros, ones, trace = np.zeros(n), np.ones(n), np.empty((n, N_OUT))
+        times = []
+        for _ in range(repeats):
+            s = initial_state(speed_mps=float(cyc.speed_mps[0]), soc=0.9, battery_temp_c=temp_c)
+            t0 = time.perf_counter()
+            run_cycle(model.p, model.tab, s, cyc.speed_mps, zeros, temp_c, zeros, zeros, ones, 1.0, trace)
+            times.append(time.perf_counter() - t0)
+        best += min(times)
+        steps += n
+    return best / steps * 1e9
 
 
 def main() -> None:
@@ -71,11 +104,21 @@ def main() -> None:
     print(f"  ratio EV / CartPole = {ev_us / cart_us:.2f}")
 
     print(f"\nvector env (ev_gym.make_vec, task 'both', train split, -25..10 degC), {seconds:g} s per point:")
-    print(f"  {'n':>5} {'serial steps/s':>16} {'parallel steps/s':>17} {'bytes/sub-env':>14}")
+    print("  (serial per CPU-s: steps per second of CPU time this process got; the ratio column is the serial")
+    print("   env-step time (CPU) over the CartPole-v1 env.step time measured above)")
+    print(f"  {'n':>5} {'serial steps/s':>15} {'serial per CPU-s':>17} {'parallel steps/s':>17} {'bytes/sub-env':>14} "
+          f"{'ratio to CartPole':>18}")
     for n in (1, 16, 256, 1024, 4096):
-        serial, nbytes = vector_throughput(n, False, seconds)
-        par, _ = vector_throughput(n, True, seconds)
-        print(f"  {n:>5} {serial:>16,.0f} {par:>17,.0f} {nbytes:>14,}")
+        serial, serial_cpu, nbytes = vector_throughput(n, False, seconds)
+        par, _, _ = vector_throughput(n, True, seconds)
+        print(f"  {n:>5} {serial:>15,.0f} {serial_cpu:>17,.0f} {par:>17,.0f} {nbytes:>14,} "
+              f"{1e6 / serial_cpu / cart_us:>18.3f}")
+    cart_again_us = median_step_us(cart, lambda: 1, n_steps)
+    print(f"  CartPole-v1 step measured again after the vector runs: {cart_again_us:.2f} us")
+
+    print("\nfloor: one kernel.step alone (run_cycle over the train split, lumped thermal, best of repeats):")
+    for temp_c in (10.0, -7.0, -25.0):
+        print(f"  {temp_c:+5.0f} degC: {kernel_step_ns(temp_c, 5 if args.quick else 30):6.0f} ns per step")
 
 
 if __name__ == "__main__":
