@@ -12,8 +12,9 @@ Backends (`Backend.kind`):
   CPUs is started (and stopped on `close`). Ray is imported only here, only for this backend
   (`pip install -e ".[ray]"`).
 
-Threads: every job runs with `threads` OpenMP/MKL/OpenBLAS/numba/torch threads (default 1: one core per job,
-no oversubscription); Ray reserves `cpus_per_job` CPUs per job.
+Threads: every job in a worker runs with `threads` OpenMP/MKL/OpenBLAS/numba/torch threads (default 1: one core
+per job, no oversubscription; jobs run in this process, `workers=1`, keep the caller's settings); Ray reserves
+`cpus_per_job` CPUs per job.
 
 Numba: `Executor(..., warmup=fn)` calls `fn()` in this process before the first fan-out, so the on-disk numba
 cache (`cache=True`) is written once and every worker on this machine loads it instead of compiling
@@ -235,14 +236,14 @@ class Executor:
         bar = _progress(len(jobs), desc, progress)
         done: dict[int, Any] = {}
         try:
-            with _environ(thread_env(self.backend.threads)):
-                if self.in_process:
-                    for i, job in enumerate(jobs):
-                        done[i] = _call(fn, job, shared, self.backend.threads)
-                        bar.update(1)
-                elif self._ray is not None:
-                    self._map_ray(fn, jobs, shared, done, bar)
-                else:
+            if self.in_process:  # the caller's process: its thread settings are left as they are
+                for i, job in enumerate(jobs):
+                    done[i] = fn(job) if shared is None else fn(shared, job)
+                    bar.update(1)
+            elif self._ray is not None:
+                self._map_ray(fn, jobs, shared, done, bar)
+            else:
+                with _environ(thread_env(self.backend.threads)):
                     self._map_local(fn, jobs, shared, done, bar)
         except KeyboardInterrupt:
             bar.close()

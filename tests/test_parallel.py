@@ -54,11 +54,16 @@ def test_each_local_worker_runs_one_thread_unless_asked():
     assert all(r["omp_threads"] == "2" and r["numba_threads"] == 2 for r in two)
 
 
-def test_one_worker_runs_in_this_process_and_restores_the_environment():
-    before = os.environ.get("OMP_NUM_THREADS")
-    result = run_map(worker_info, range(2), backend=Backend("local", workers=1))
-    assert {r["pid"] for r in result} == {os.getpid()}
-    assert os.environ.get("OMP_NUM_THREADS") == before
+def test_one_worker_runs_in_this_process_and_keeps_its_thread_settings():
+    torch = pytest.importorskip("torch")
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        result = run_map(worker_info, range(2), backend=Backend("local", workers=1))
+        assert {r["pid"] for r in result} == {os.getpid()}
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
 
 
 def test_shared_data_reaches_every_job():

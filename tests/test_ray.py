@@ -211,14 +211,15 @@ def test_cluster_commands_of_the_docs_on_a_local_head_node(tmp_path):
         assert run.wait(300) == 0, run.text()[-2000:]
         assert len(pd.read_csv(tmp_path / "a" / "rows.csv")) == 2
         jobs_api = f"http://127.0.0.1:{dash}"
-        deadline = time.monotonic() + 120   # the dashboard's job server comes up after the node
-        while subprocess.run([ray_bin, "job", "list", "--address", jobs_api], capture_output=True).returncode:
-            assert time.monotonic() < deadline, "the job server of the head node did not come up"
-            time.sleep(2)
-        job = subprocess.run([ray_bin, "job", "submit", "--address", jobs_api, "--",
-                              sys.executable, "-m", "ev_gym.cli", "benchmark", *grid, "--backend", "ray",
-                              "--address", address, "--out", str(tmp_path / "job")],
-                             capture_output=True, text=True, timeout=600)
+        submit = [ray_bin, "job", "submit", "--address", jobs_api, "--", sys.executable, "-m", "ev_gym.cli",
+                  "benchmark", *grid, "--backend", "ray", "--address", address, "--out", str(tmp_path / "job")]
+        deadline = time.monotonic() + 180   # the dashboard's job agent comes up some time after the node
+        while True:
+            job = subprocess.run(submit, capture_output=True, text=True, timeout=600)
+            not_ready = "No available agent" in job.stderr + job.stdout or "Connection refused" in job.stderr
+            if job.returncode == 0 or not not_ready or time.monotonic() > deadline:
+                break
+            time.sleep(3)
         assert job.returncode == 0, job.stdout[-2000:] + job.stderr[-2000:]
         assert "succeeded" in job.stdout
         pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "job" / "rows.csv"),
