@@ -194,7 +194,12 @@ def test_cluster_commands_of_the_docs_on_a_local_head_node(tmp_path):
     ray_bin = str(Path(sys.executable).parent / "ray")
     head = subprocess.Popen([ray_bin, "start", "--head", "--block", "--node-ip-address", "127.0.0.1",
                              "--port", str(port), "--num-cpus", "2", "--dashboard-host", "127.0.0.1",
-                             "--dashboard-port", str(dash), "--include-dashboard", "true"],
+                             "--dashboard-port", str(dash), "--include-dashboard", "true",
+                             # own ports for the node's agents: the defaults (52365, ...) may be taken by
+                             # another Ray instance on this machine (this module's fixture, other sessions)
+                             *(arg for name in ("--dashboard-agent-listen-port", "--dashboard-agent-grpc-port",
+                                                "--runtime-env-agent-port", "--metrics-export-port")
+                               for arg in (name, str(_free_port())))],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     address = f"127.0.0.1:{port}"
     try:

@@ -6,7 +6,7 @@ the baseline with a paired 95 % confidence interval; where the learned agents si
 heuristic and the open-loop bound; and plots (energy vs temperature, SOC/battery temperature traces).
 The grid runs in parallel local processes (--workers, default: all cores).
 
-Defaults (the quick grid, about 1-2 min on 2 cores from a fresh clone, see README): built-ins + every shipped
+Defaults (the quick grid; measured time from a fresh clone in the README): built-ins + every shipped
 agent in agents/trained, the held-out split (us06, cadc_urban, munich_urban), -20,0,25 degC, 3 seeds.
 `--full`: the paper-size grid, -20,-10,0,10,25 degC x 5 seeds (about 3x the episodes). Explicit --temps /
 --seeds override either.
@@ -44,10 +44,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     # test knows single numbers only). Private attribute, stable since Python 3.2; `--temps=-20,...` also works.
     parser._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?[\d.]+(,-?[\d.]+)+$")
     parser.add_argument("--policies", type=_csv, default=None,
-                        help="comma-separated: baseline, thermostat, tuned-heuristic, open-loop-bound and/or "
+                        help="comma-separated: baseline, thermostat, precondition-20min, tuned-heuristic, "
+                             "open-loop-bound and/or "
                              "trained agent names (e.g. preheat-ppo); default: all built-ins + shipped agents")
     parser.add_argument("--tasks", type=_csv, default=None,
-                        help="tasks to benchmark (default: those of the learned policies)")
+                        help="tasks to benchmark (default: those of the learned policies, plus cabin and all)")
     parser.add_argument("--cycles", type=_csv, default=None,
                         help="cycle names or a split (default: the held-out split 'test')")
     parser.add_argument("--temps", type=_temps, default=None,
