@@ -26,28 +26,29 @@ def summer():
 
 
 def test_summer_calibration_improves_holdout(summer):
-    b, a = summer["before"]["holdout"], summer["after"]["holdout"]
+    b, a = summer.report["before"]["holdout"], summer.report["after"]["holdout"]
     assert a["energy_error_abs_mean_frac"] < b["energy_error_abs_mean_frac"]
     assert a["power_rmse_w"] < b["power_rmse_w"]
-    for e in summer["effects"]:
+    for e in summer.report["effects"]:
         assert e["name"] in fx.BY_NAME and set(e["parameters"]) == set(e["uncertainty"])
 
 
 def test_summer_calibration_improves_holdout_soc(summer):
-    assert summer["after"]["holdout"]["soc_mae_pct"] < summer["before"]["holdout"]["soc_mae_pct"]
+    assert summer.report["after"]["holdout"]["soc_mae_pct"] < summer.report["before"]["holdout"]["soc_mae_pct"]
 
 
-def _heater_series(rep, trips):
+def _heater_series(result, trips):
     """Inferred (the model's own cabin climate controller) and measured heater power over `trips`, W."""
-    inferred = np.concatenate([rep["_model"].cabin_heater_w(t) for t in trips])
+    inferred = np.concatenate([result.model.cabin_heater_w(t) for t in trips])
     measured = np.concatenate([t.extras["heater_power_measured_w"] for t in trips])
     return inferred, measured
 
 
 def test_winter_heater_withheld_is_named_cabin_heating(winter):
-    rep, trips = winter
+    result, trips = winter
+    rep = result.report
     assert rep["effects"] and rep["effects"][0]["name"] == "cabin_heating"
-    inferred, measured = _heater_series(rep, trips)
+    inferred, measured = _heater_series(result, trips)
     assert np.corrcoef(inferred, measured)[0, 1] > 0.7
     assert rep["heater_check"]["fit"]["correlation"] > 0.7 and rep["heater_check"]["holdout"]["correlation"] > 0.7
     th = rep["battery_temperature"]        # lumped thermal model fitted on the winter fit trips
@@ -59,12 +60,12 @@ def winter(summer):
     trips = [load_trip(n, withhold=["heater", "aircon"]) for n in WINTER]
     # the documented winter stage (docs/calibration.md section 2): auxiliary_load kept at the summer base's value
     candidates = [e.name for e in fx.LIBRARY if e.name != "auxiliary_load"]
-    rep = run_loop(trips[:8], trips[8:], base=summer["_model"], candidates=candidates, progress=lambda s: None)
+    rep = run_loop(trips[:8], trips[8:], base=summer.model, candidates=candidates, progress=lambda s: None)
     return rep, trips
 
 
 def test_winter_energy_error_drops_70pct(winter):
-    rep, _ = winter
+    rep = winter[0].report
     for block in ("fit", "holdout"):
         before = rep["before"][block]["energy_error_abs_mean_frac"]
         assert rep["after"][block]["energy_error_abs_mean_frac"] <= 0.3 * before
@@ -72,7 +73,7 @@ def test_winter_energy_error_drops_70pct(winter):
 
 def test_winter_power_rmse_at_oracle(winter):
     """The attributed heater is as good, in 1 Hz power RMSE, as declaring the measured heater channel."""
-    rep, _ = winter
+    rep = winter[0].report
     for block in ("fit", "holdout"):
         oracle = rep["heater_check"][block]["power_rmse_with_measured_hvac_w"]
         assert rep["after"][block]["power_rmse_w"] <= 1.05 * oracle
@@ -82,7 +83,7 @@ def test_winter_power_rmse_at_oracle(winter):
 def test_winter_regen_torque_cap_matches_measured_torque(winter):
     """The loop names a regenerative torque cap from battery current/voltage/SOC alone; the motor torque
     channel it never fits to has its floor at the same torque (the i3 generates at most ~85 Nm)."""
-    rep, _ = winter
+    rep = winter[0].report
     names = [e["name"] for e in rep["effects"]]
     assert "regen_torque_limit" in names
     cap = rep["effects"][names.index("regen_torque_limit")]["parameters"]["regen_torque_max_nm"]
@@ -97,9 +98,10 @@ def test_winter_rmse_target_below_regression_floor(winter):
     RMSE on the winter fit set, so no re-parametrisation of this driving physics reaches it there."""
     from ev_gym.measured.studies import floor_study
 
-    rep, _ = winter
+    result = winter[0]
+    rep = result.report
     trips = [load_trip(n) for n in WINTER]
-    per = floor_study.loto_rmse_w(trips, rep["_model"])
+    per = floor_study.loto_rmse_w(trips, result.model)
     fit_floor = floor_study.pooled(per, floor_study.WINTER_FIT, trips)
     assert fit_floor > 0.3 * rep["before"]["fit"]["power_rmse_w"]
     assert rep["after"]["fit"]["power_rmse_w"] < 1.25 * fit_floor
@@ -112,9 +114,10 @@ def test_winter_rmse_target_below_charge_cap_oracle(winter):
     from ev_gym.measured.studies import charge_study
     from ev_gym.measured.studies.floor_study import WINTER_FIT, WINTER_HOLDOUT
 
-    rep, trips = winter
+    result, trips = winter
+    rep = result.report
     for block, names in (("fit", WINTER_FIT), ("holdout", WINTER_HOLDOUT)):
-        studies = [charge_study.trip_study(t, rep["_model"]) for t in trips if t.name in names]
+        studies = [charge_study.trip_study(t, result.model) for t in trips if t.name in names]
         plain = charge_study.pooled(studies, "rmse_w")
         clipped = charge_study.pooled(studies, "oracle_rmse_w")
         assert plain == pytest.approx(rep["after"][block]["power_rmse_w"], rel=1e-6)
@@ -129,14 +132,14 @@ def test_winter_rmse_target_below_charge_cap_oracle(winter):
                    "cap (oracle) reaches 1648 / 1792 W (test_winter_rmse_target_below_charge_cap_oracle): the rest "
                    "is 1 Hz driving dynamics and BMS behaviour the replay inputs do not carry")
 def test_winter_power_rmse_drops_70pct(winter):
-    rep, _ = winter
+    rep = winter[0].report
     for block in ("fit", "holdout"):
         assert rep["after"][block]["power_rmse_w"] <= 0.3 * rep["before"][block]["power_rmse_w"]
 
 
 def test_winter_inferred_heater_energy_ratio(winter):
-    rep, trips = winter
-    inferred, measured = _heater_series(rep, trips)
+    result, trips = winter
+    inferred, measured = _heater_series(result, trips)
     assert 0.8 < inferred.sum() / measured.sum() < 1.25
 
 
@@ -158,7 +161,7 @@ INJECT = [pytest.param(k, n, v, marks=[pytest.mark.xfail(strict=True, reason=KNO
 @pytest.fixture(scope="module")
 def quiet_bases(summer):
     """Model calibrated by the loop on each unmodified injection trip (summer model as the start)."""
-    return {key: study.loop_base(key, summer["_model"]) for key in {k for k, _, _ in study.CASES}}
+    return {key: study.loop_base(key, summer.model) for key in {k for k, _, _ in study.CASES}}
 
 
 @pytest.fixture(scope="module")
@@ -183,14 +186,14 @@ def test_magnitude_error_hand_computed():
 
 
 def test_unmodified_quiet_trip_names_nothing(quiet_bases):
-    rep = run_loop([load_trip(QUIET)], base=quiet_bases[QUIET], progress=lambda s: None, thermal=False)
+    rep = run_loop([load_trip(QUIET)], base=quiet_bases[QUIET], progress=lambda s: None, thermal=False).report
     assert rep["effects"] == [] and rep["ambiguous"] == []
 
 
 def test_effect_outside_library_is_unexplained(injection_bases):
     trip = load_trip(QUIET)
     mod = inject(trip, injection_bases[QUIET], extra_load_w=periodic_load_w(trip, 2000.0))
-    rep = run_loop([mod], base=injection_bases[QUIET], progress=lambda s: None, thermal=False)
+    rep = run_loop([mod], base=injection_bases[QUIET], progress=lambda s: None, thermal=False).report
     assert rep["effects"] == [] and rep["unexplained"]["structured"]
     line = rep["unexplained"]["periodic"][0]
     assert line["trip"] == QUIET and abs(line["period_s"] - 120.0) < 10.0
@@ -199,7 +202,7 @@ def test_effect_outside_library_is_unexplained(injection_bases):
 def test_outside_library_load_leaves_structure_flagged(quiet_bases):
     trip = load_trip(QUIET)
     mod = inject(trip, quiet_bases[QUIET], extra_load_w=periodic_load_w(trip, 2000.0))
-    rep = run_loop([mod], base=quiet_bases[QUIET], progress=lambda s: None, thermal=False)
+    rep = run_loop([mod], base=quiet_bases[QUIET], progress=lambda s: None, thermal=False).report
     assert rep["unexplained"]["structured"]
 
 
@@ -209,7 +212,7 @@ def test_extra_mass_on_trips_with_declared_passengers(winter):
     positive and consistent with the declared mean (its 95 % Welch CI excludes 0 and contains it)."""
     from ev_gym.measured.mass import mass_check
 
-    res = mass_check([load_trip(n) for n in WINTER], base=winter[0]["_model"])
+    res = mass_check([load_trip(n) for n in WINTER], base=winter[0].model)
     assert res["noted"]["n"] == 4 and res["unnoted"]["n"] == 10
     assert abs(res["unnoted"]["mean_kg"]) <= 50.0
     lo, hi = res["difference"]["ci"]
@@ -241,3 +244,89 @@ def test_outlier_trip_rule_hand_computed():
     assert [o["trip"] for o in out] == ["T5"]
     assert np.isclose(out[0]["median_frac"], 0.075) and np.isclose(out[0]["limit_frac"], 5 * 1.4826 * 0.05)
     assert outlier_trips(reps[:3], Criteria()) == [] and outlier_trips(reps, Criteria(outlier_mad=0)) == []
+
+
+def test_loop_command_writes_the_result_report_unchanged(tmp_path, capsys):
+    """`ev-gym loop --report` writes the LoopResult's report dict as it is (plain JSON, no private keys),
+    and the report's model block is the calibrated model's; the same run through the API gives the same
+    report content (wall time aside)."""
+    import json
+
+    from ev_gym.cli import main
+    from ev_gym.measured.loop import LoopResult
+
+    out = tmp_path / "a22.json"
+    assert main(["loop", QUIET, "--report", str(out), "--quiet"]) == 0
+    written = json.loads(out.read_text())
+    result = run_loop([load_trip(QUIET)], base=load_model(), progress=lambda s: None)
+    assert isinstance(result, LoopResult) and not any(k.startswith("_") for k in written)
+    assert result.report["model"] == result.model.to_dict()["model"]
+    assert [t.name for t in result.trips] == written["trips"]["fit"] == [QUIET]
+    assert len(result.replays.before) == len(result.replays.after) == 1 and result.replays.after_holdout == []
+    from ev_gym.outputs import strict_json
+
+    same = json.loads(strict_json(result.report))        # the command's serialiser (non-finite -> null)
+    written.pop("elapsed_s"), same.pop("elapsed_s")
+    assert written == same
+    assert set(result.selection.chosen) == {e["name"] for e in written["effects"]}
+
+
+# Pack voltage with the OCV anchored to the car's rest voltages and R0/R1/tau1 to its voltage under load
+# (ev_gym.fitting.ocv_anchor, rc_anchor; set i3_60ah_tum;
+# python -m ev_gym.measured.studies.voltage_study --summer summer.json --winter winter.json).
+def _voltage_rows(model, names, withhold=()):
+    from ev_gym.measured.studies import voltage_study as vs
+
+    trips = [load_trip(n, withhold=withhold) for n in names]
+    return vs.study(trips, model, model, "i3_60ah", "i3_60ah_tum")
+
+
+def test_anchored_ocv_summer_voltage_rmse_at_most_3v_every_trip(summer):
+    """Every shipped summer trip (fit, holdout and the quiet TripA22) replayed with the summer calibration:
+    the interim OCV is >= 10 V off (11.6 V on TripA22), the anchored set <= 3 V on each trip (2.2 V at most)."""
+    rows = _voltage_rows(summer.model, SUMMER)
+    assert len(rows) == 11 and all(r["before"]["rmse_v"] >= 10.0 for r in rows)
+    assert max(r["after"]["rmse_v"] for r in rows) <= 3.0
+
+
+def test_anchored_battery_winter_voltage_rmse_at_most_3v_every_held_out_trip(winter):
+    """Winter calibration, heater withheld: pooled voltage RMSE 15.7 -> 2.2 V (fit) and 13.4 -> 2.1 V (holdout);
+    every held-out winter trip <= 3 V (2.8 V at most, TripB26 at SOC 21-33 %)."""
+    from ev_gym.measured.studies import voltage_study as vs
+
+    rows = _voltage_rows(winter[0].model, WINTER, withhold=("heater", "aircon"))
+    for split in ("fit", "holdout"):
+        assert vs.pooled_rmse_v(rows, "before", split) >= 12.0
+        assert vs.pooled_rmse_v(rows, "after", split) <= 2.5
+    assert max(r["after"]["rmse_v"] for r in rows if r["split"] == "holdout") <= 3.0
+
+
+@pytest.mark.xfail(strict=True, reason="known: the fit trip TripB21 (SOC 56 -> 41 %) stays at 4.4 V: driven by its "
+                   "own measured current the cell model is still 3.3 V below the car there, where the OCV anchor "
+                   "rests on 2.5-5 rest points per SOC knot (B21 itself has no rest)")
+def test_anchored_battery_winter_voltage_rmse_at_most_3v_every_trip(winter):
+    rows = _voltage_rows(winter[0].model, WINTER, withhold=("heater", "aircon"))
+    assert max(r["after"]["rmse_v"] for r in rows) <= 3.0
+
+
+def test_charge_envelope_lowers_held_out_power_rmse_but_not_soc_or_energy_error(winter):
+    """The BMS charge envelope (envelope_study) built from the shipped winter FIT trips (3 binding rows, the
+    plating derating scaled x2.3 to what the car took elsewhere), run in the kernel on the held-out winter
+    trips: 1 Hz power RMSE 2245 -> 1802 W, but SOC MAE 0.68 -> 0.81 pp and mean |trip-energy error| 0.050 ->
+    0.051: it does not improve all three, so the calibrated config keeps no envelope (docs/calibration.md 8)."""
+    from ev_gym.measured.studies import envelope_study as es
+
+    model = winter[0].model
+    trips = {n: load_trip(n, withhold=["heater", "aircon"]) for n in WINTER}
+    fit = [trips[n] for n in WINTER[:8]]
+    rows = es.rows_of(fit, model)
+    bat = model.config.battery
+    env, counts = es.build_envelope(rows, capacity_ah=bat.cell_capacity_ah,
+                                    pack_voltage_v=bat.n_series * bat.cell_nominal_voltage_v,
+                                    samples=es.charging_samples(fit))
+    assert counts["rows"].sum() == len(rows) >= 3
+    eff = es.effect([trips[n] for n in es.WINTER_HOLDOUT], model, env)
+    b, a = eff["before"], eff["after"]
+    assert b["power_rmse_w"] == pytest.approx(winter[0].report["after"]["holdout"]["power_rmse_w"], rel=1e-9)
+    assert a["power_rmse_w"] <= 0.85 * b["power_rmse_w"]
+    assert a["soc_mae_pct"] > b["soc_mae_pct"] and a["energy_error_abs_mean_frac"] > b["energy_error_abs_mean_frac"]

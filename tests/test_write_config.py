@@ -24,15 +24,16 @@ KEYS = ("energy_error_frac", "energy_error_abs_mean_frac", "power_rmse_w", "soc_
 def small_loop():
     trips = [load_trip(n, withhold=["heater", "aircon"]) for n in FIT]
     hold = [load_trip(n, withhold=["heater", "aircon"]) for n in HOLD]
-    rep = run_loop(trips, hold, base=load_model("i3_stock"), candidates=["cabin_heating", "rolling_resistance"],
+    res = run_loop(trips, hold, base=load_model("i3_stock"), candidates=["cabin_heating", "rolling_resistance"],
                    thermal=False, progress=lambda s: None)
-    return rep, trips, hold
+    return res, trips, hold
 
 
 def test_written_config_replays_to_the_loops_own_after_figures(small_loop, tmp_path):
-    rep, trips, hold = small_loop
+    res, trips, hold = small_loop
+    rep = res.report
     assert rep["effects"] and rep["effects"][0]["name"] == "cabin_heating"
-    path = write_config(tmp_path / "winter_small.toml", rep["_model"],
+    path = write_config(tmp_path / "winter_small.toml", res.model,
                         [stage_record(rep, command="ev-gym loop TripB18 TripB21 TripB22 TripB23 ...", trip_args=FIT,
                                       holdout_args=HOLD)])
     cfg = load_config(path)
@@ -44,10 +45,11 @@ def test_written_config_replays_to_the_loops_own_after_figures(small_loop, tmp_p
 
 
 def test_written_config_records_command_trips_data_and_fit_statistics(small_loop, tmp_path):
-    rep, _, _ = small_loop
+    res, _, _ = small_loop
+    rep = res.report
     stage = stage_record(rep, command="ev-gym loop TripB18 TripB21 TripB22 TripB23 --holdout TripB31", trip_args=FIT,
                          holdout_args=HOLD)
-    text = config_toml(rep["_model"], [stage], name="x")
+    text = config_toml(res.model, [stage], name="x")
     assert text.startswith("# x: calibrated BMW i3 model") and "ev-gym loop TripB18 TripB21" in text
     prov = tomllib.loads(text)["provenance"]["stages"][0]
     assert prov["fit_trips"] == FIT and prov["holdout_trips"] == HOLD and len(prov["trips_sha256"]) == 16

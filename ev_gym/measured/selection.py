@@ -203,6 +203,65 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
     return Fit(names=names, values=vals, stderr=stderr, sse=sse, n=n, n_eff=n_eff, model=new)
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Selection:
+    """Result of `select`: named effects, ties, partial explanations and the residual's state.
+
+    SSEs are weighted sums of squares of the normalised residual (dimensionless); n, n_eff_start the
+    effective sample size of the starting residual; fractions are shares of the structured excess."""
+
+    chosen: tuple[str, ...]          # effects named, in order of entry
+    ambiguous: tuple[dict, ...]      # {"names": [...], "dbic": [...]} per tied step (nothing named there)
+    partial: tuple[str, ...]         # candidates that explain only part of the residual (not named)
+    fit: Fit | None                  # joint fit of the last accepted step (None if no step passed)
+    sse_start: float
+    sse_end: float
+    n: float
+    n_eff_start: float
+    explained_frac: float
+    steps: tuple[dict, ...]          # per step: SSE before, n_eff, every candidate's trial (JSON-ready)
+    structured_excess_frac: float    # (SSE_end - n) / n
+    periodic: tuple[dict, ...]       # spectral lines left in a fit trip's power residual (see periodic_line)
+    structured: bool
+
+    @property
+    def folded(self) -> bool:
+        """Whether the joint fit goes into the model: something was named or a tie was fitted."""
+        return self.fit is not None and bool(self.chosen or self.ambiguous)
+
+
+# Steps of the covariance Jacobian (joint_covariance), in units of each parameter's typical scale: a cap's
+# kinks and the driver's discrete braking make the solver's 1e-3 relative steps unreliable for it.
+COV_STEP = 0.05
+
+
+def joint_covariance(prep: Prepared, model: CalibratedModel, f: Fit, scales: Scales, *,
+                     step: float = COV_STEP) -> tuple[list[tuple[str, str]], np.ndarray]:
+    """([(effect, param)] of the free parameters of `f`, their covariance in physical units).
+
+    Central differences of the weighted residual at f's values with steps of `step` x each parameter's
+    scale (one-sided at a bound), s^2 = SSE / (n_eff - k): the joint uncertainty of effects fitted together
+    on `model`, whose off-diagonal terms say how their estimates trade against each other."""
+    free = _free(f.names)
+    x = np.array([f.values[n][p.name] / p.scale for n, p in free])
+    lo = np.array([p.lower / p.scale for _, p in free])
+    hi = np.array([p.upper / p.scale for _, p in free])
+
+    def fun(u):
+        return vector(prep.replays(model, list(_values(f.names, u, free).items())), scales)
+
+    cols = []
+    for i in range(len(free)):
+        up, dn = x.copy(), x.copy()
+        up[i], dn[i] = min(x[i] + step, hi[i]), max(x[i] - step, lo[i])
+        cols.append((fun(up) - fun(dn)) / (up[i] - dn[i]))
+    jac = np.stack(cols, axis=1)
+    s2 = f.sse / max(f.n_eff - len(free), 1.0)
+    scale = np.array([p.scale for _, p in free])
+    cov = np.linalg.pinv(jac.T @ jac) * s2 * np.outer(scale, scale)
+    return [(n, p.name) for n, p in free], cov
+
+
 def sse_of(prep: Prepared, model: CalibratedModel, scales: Scales) -> float:
     r = vector(prep.replays(model), scales)
     return float(r @ r)
@@ -217,10 +276,8 @@ def _z(name, f) -> float:
 
 
 def select(prep: Prepared, model: CalibratedModel, scales: Scales, candidates, *,
-           criteria: Criteria | None = None, progress=None) -> dict:
-    """Forward stepwise selection (module docstring). Returns {"chosen", "ambiguous", "partial", "fit",
-    "sse_start", "sse_end", "n", "n_eff_start", "explained_frac", "steps", "structured",
-    "structured_excess_frac"}."""
+           criteria: Criteria | None = None, progress=None) -> Selection:
+    """Forward stepwise selection (module docstring)."""
     crit = criteria or Criteria()
     reps0 = prep.replays(model)
     r0 = vector(reps0, scales)
@@ -295,8 +352,7 @@ def select(prep: Prepared, model: CalibratedModel, scales: Scales, candidates, *
                      f"{periodic[0]['period_s']:.0f} s, p {periodic[0]['p_value']:.1g}): nothing named "
                      f"(partial: {partial})")
     sse_end = sse_cur
-    return {"chosen": chosen, "ambiguous": ambiguous, "partial": partial, "fit": joint,
-            "sse_start": sse0, "sse_end": sse_end, "n": n, "n_eff_start": n,
-            "explained_frac": explained, "steps": steps,
-            "structured_excess_frac": float((sse_end - n) / n), "periodic": periodic,
-            "structured": bool((sse_end - n) / n > crit.structured_frac or periodic)}
+    return Selection(chosen=tuple(chosen), ambiguous=tuple(ambiguous), partial=tuple(partial), fit=joint,
+                     sse_start=sse0, sse_end=sse_end, n=n, n_eff_start=n, explained_frac=explained,
+                     steps=tuple(steps), structured_excess_frac=float((sse_end - n) / n), periodic=tuple(periodic),
+                     structured=bool((sse_end - n) / n > crit.structured_frac or periodic))
