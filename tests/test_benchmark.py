@@ -219,3 +219,31 @@ def test_a_provider_entry_point_that_fails_to_import_is_a_one_line_cli_error(tmp
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert "policy provider 'broken' (entry point no_such_module_xyz:Provider" in done.stderr
     assert "ModuleNotFoundError" in done.stderr
+
+
+def check_interrupted_run(out, result) -> None:
+    """Ctrl-C: exit 130 within seconds, one line and no traceback, the finished episodes written and marked
+    partial (run.json, report.md), every file whole (no temporaries left), no worker process left."""
+    import json
+
+    assert result["rc"] == 130, result["text"][-2000:]
+    assert result["stop_s"] < 15.0
+    assert "Traceback" not in result["text"]
+    lines = [line for line in result["text"].splitlines() if "interrupted" in line]
+    assert len(lines) == 1 and "marked partial" in lines[0], lines
+    status = json.loads((out / "run.json").read_text())
+    rows = pd.read_csv(out / "rows.csv")
+    assert status["partial"] is True and status["episodes_total"] == 40
+    assert 3 <= status["episodes_finished"] == len(rows) < 40
+    assert len(status["missing"]) == 40 - len(rows)
+    assert rows[table.TABLE_METRICS[0]].notna().all()
+    assert (out / "report.md").read_text().startswith("PARTIAL: interrupted after")
+    assert not [p.name for p in out.iterdir() if ".tmp" in p.name]
+    assert not result["left"], f"worker processes left: {result['left']}"
+
+
+def test_ctrl_c_keeps_the_finished_episodes_local_backend(tmp_path):
+    from cli_process import interrupt_benchmark
+
+    check_interrupted_run(tmp_path, interrupt_benchmark(tmp_path, []))
+
