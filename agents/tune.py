@@ -183,7 +183,7 @@ def to_toml(data: dict[str, Any], header: str = "") -> str:
     """An agent config dict (AgentConfig.to_dict layout) as TOML text; the algo table's dicts as sub-tables."""
     lines = [f"# {line}" if line else "#" for line in header.splitlines()]
     lines += [f"{k} = {_toml_value(data[k])}" for k in ("name", "task", "algo")]
-    for table in ("train", "env", "eval_env", data["algo"]):
+    for table in ("train", "env", data["algo"]):  # no [eval_env]: the held-out env is the benchmark protocol's
         flat = {k: v for k, v in data[table].items() if not (table == data["algo"] and isinstance(v, dict))}
         lines += ["", f"[{table}]", *(f"{k} = {_toml_value(v)}" for k, v in flat.items())]
         for key, sub in data[table].items():

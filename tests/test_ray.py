@@ -34,7 +34,7 @@ from ev_gym.parallel import Backend, Executor, run_map, thread_env, use, worker_
 GRID = {"policies": ["baseline", "open-loop-bound"], "tasks": ["regen_blend"], "cycles": ["cadc_urban"],
         "temps": [-20.0, 10.0], "seeds": 2, "plots": False, "progress": False}
 TINY_CONFIG = ('name = "tiny-ppo"\ntask = "regen_blend"\nalgo = "ppo"\n[train]\nn_envs = 1\neval_freq = 0\n'
-               'n_eval_episodes = 1\nval_temps_c = [-10.0]\n[env]\ncycle = "hwfet"\n[eval_env]\ncycle = "cadc_urban"\n'
+               'n_eval_episodes = 1\nval_temps_c = [-10.0]\n[env]\ncycle = "hwfet"\n'
                '[ppo]\nlearning_rate = 0.0003\ngamma = 0.99\nn_steps = 64\nbatch_size = 32\nn_epochs = 1\n'
                '[ppo.policy_kwargs]\nnet_arch = [8]\n')
 
