@@ -118,12 +118,12 @@ class RunArrays(NamedTuple):
     battery_temp_fixed_c: float   # NaN: soaked at ambient
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _put(obs, i: int, x: float) -> None:
     obs[i] = min(max((x - OBS_OFFSET[i]) / OBS_SCALE[i], OBS_LOW[i]), OBS_HIGH[i])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def full_regen_charge_current_a(p, tab, s, probe_o, ep, g, target, grade) -> float:
     """Charge current (A, >= 0) the next driving step would draw with regen share 1 and the heater off.
 
@@ -167,14 +167,14 @@ def encode(p, tab, s, o, probe_o, ep, g, target, grade, plating_temp_c, plating_
     _put(obs, OBS.time_to_departure_s, max(n_pre - k, 0) * g[G.dt_s])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def sample_episode(u0: float, u1: float, u2: float, n_cycles: int, amb_lo: float, amb_hi: float, soc_lo: float,
                    soc_hi: float):
     """(cycle index, ambient degC, initial SOC) from three uniform [0, 1) draws."""
     return (min(int(u0 * n_cycles), n_cycles - 1), amb_lo + u1 * (amb_hi - amb_lo), soc_lo + u2 * (soc_hi - soc_lo))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def sample_n_pre(u3: float, n_pre_lo: int, n_pre_hi: int) -> int:
     """Plugged-window steps drawn uniformly from {n_pre_lo, ..., n_pre_hi} with a uniform [0, 1) draw."""
     return min(n_pre_lo + int(u3 * (n_pre_hi - n_pre_lo + 1)), n_pre_hi)
@@ -244,13 +244,13 @@ def advance(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, 
     return reward, terminated, truncated
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _share(x: float) -> float:
     """An action component in [-1, 1] (clipped) -> a share in [0, 1]: (x + 1) / 2."""
     return 0.5 * (min(max(x, -1.0), 1.0) + 1.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def action_to_controls(action, regen_col: int, heater_col: int, heater_max_w: float, cabin_col: int = -1,
                        cabin_max_w: float = 0.0):
     """(regen_frac, heater_w, cabin_heater_w) from an action in [-1, 1] (clipped): x -> (x + 1) / 2 of the range.

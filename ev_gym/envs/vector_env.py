@@ -56,13 +56,13 @@ class BatchArrays(NamedTuple):
                    final_ep=f((n, N_EP)), final_s=f((n, N_STATE)))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _encode(r, b, i: int, obs) -> None:
     env_obs.encode(r.p, r.tab, b.s[i], b.o[i], b.probe_o[i], b.ep[i], r.g, r.target_mps, r.grade_rad,
                    r.plating_temp_c, r.plating_c_rate, r.preview_steps, obs)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _reset_one(r, b, i: int, u) -> None:
     """Sub-env i: draw a start from its row of uniforms (3, or 4 with a plugged-window range) and reset it in
     place (the single env's reset)."""
@@ -74,7 +74,7 @@ def _reset_one(r, b, i: int, u) -> None:
                           n_pre, amb, soc0, tb0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _step_one(r, b, i: int, actions, u) -> None:
     """Sub-env i: step (same compiled functions as the single env), and on episode end keep its last
     observation/episode/state rows and reset it in place."""

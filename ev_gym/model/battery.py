@@ -74,7 +74,7 @@ def power_limit_w(source_v: float, r_ohm: float, voltage_limit_v: float, current
     return current * source_v - current * current * r_ohm
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def cell_parameters(tab, p_off, temp_c: float, soc: float):
     """(ocv_v, r0_ohm, r1_ohm, c1_f, clamp_flags) from packed tables; `p_off` = p[layout.BATTERY_SLICE]."""
     c = CELL_TABLES
@@ -86,7 +86,7 @@ def cell_parameters(tab, p_off, temp_c: float, soc: float):
     return ocv, r0, r1, c1, f1 | f2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def battery_source(p, tab, s, o) -> None:
     """Stage: cell tables at the state (temperature, SOC; clamp flags), the exact RC mean over the step and the
     effective source: mean terminal voltage = source_voltage_v - r_eff_ohm x current."""
@@ -98,7 +98,7 @@ def battery_source(p, tab, s, o) -> None:
     o[O.source_voltage_v], o[O.r_eff_ohm] = ocv - vrc_off, r0 + r_rc
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def battery_current(p, tab, s, o) -> None:
     """Stage: current delivering the mean terminal power (motor + battery loads), terminal voltage and power,
     losses, and the end-of-step v_rc and SOC (coulomb counting). Beyond the transferable power the current of
@@ -119,7 +119,7 @@ def battery_current(p, tab, s, o) -> None:
     o[O.soc] = s[S.soc] - current * dt_s / p[P.battery.pack_capacity_as]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def battery_advance(p, s, o) -> None:
     """State: end-of-step v_rc and SOC; counts table clamps (temperature, SOC) and infeasible power steps."""
     s[S.v_rc_v], s[S.soc] = o[O.v_rc_v], o[O.soc]

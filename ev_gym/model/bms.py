@@ -55,7 +55,7 @@ class ChargeEnvelope:
         return min(self.charge_power_max_w) < NO_CAP_W
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _bracket(axis, x):
     """(index i, weight w) of x on an ascending axis, held at the ends: value = (1-w) a[i] + w a[i+1]."""
     n = axis.size
@@ -87,7 +87,7 @@ def charge_limit_w(temp_axis, soc_axis, table, temp_c: float, soc: float) -> flo
     return (1.0 - wt) * lo + wt * hi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _axis_bracket(tab, start: int, n: int, x: float):
     """`_bracket` on the axis tab[start:start + n] without slicing (the kernel's entry points do not allocate)."""
     if n == 1 or x <= tab[start]:
@@ -100,7 +100,7 @@ def _axis_bracket(tab, start: int, n: int, x: float):
     return i, (x - tab[start + i]) / (tab[start + i + 1] - tab[start + i])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def packed_charge_limit_w(p, tab, temp_c: float, soc: float) -> float:
     """The packed envelope (W, charging positive) at (temp_c, soc): bilinear, edges held."""
     b = P.bms_envelope
@@ -114,7 +114,7 @@ def packed_charge_limit_w(p, tab, temp_c: float, soc: float) -> float:
     return (1.0 - wt) * lo + wt * hi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def bms_charge_envelope(p, tab, s, o) -> None:
     """Stage (after `limiter_envelope`): the charge limit (W, <= 0) lowered in magnitude to the BMS envelope
     at the battery temperature and SOC at the start of the step. `bms_charge_limit_w` records the envelope

@@ -15,7 +15,7 @@ from ev_gym.model.motor import wheel_force_from_motor_n
 from ev_gym.model.vehicle import grade_force_n
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def braking_split(p, tab, s, o) -> None:
     """Stage: motor torque and motor/friction forces at the wheels. Held: the brakes hold the grade force;
     motoring: the limiter's torque, no friction."""

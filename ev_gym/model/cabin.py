@@ -111,7 +111,7 @@ def run_cabin(initial_cabin_temp_c: float, ambient_temp_c, setpoint_c: float, en
     return temp, heater, aircon
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def cabin_climate(p, tab, s, o) -> None:
     """Stage: the climate controller's heater and A/C electrical power over the step (W, from the start-of-step
     cabin temperature; the input `cabin_heater_request_w`, when >= 0, replaces the heater command), the end-of-step
@@ -125,7 +125,7 @@ def cabin_climate(p, tab, s, o) -> None:
     o[O.power_cabin_hvac_w], o[O.cabin_heat_loss_w] = heater_w + aircon_w, loss_w
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def cabin_advance(p, s, o) -> None:
     """State: end-of-step cabin temperature."""
     s[S.cabin_temp_c] = o[O.cabin_temp_c]

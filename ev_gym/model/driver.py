@@ -15,7 +15,7 @@ from ev_gym.model.motor import motor_torque_for_wheel_force_nm
 from ev_gym.model.vehicle import road_load_at_n
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def driver_demand(p, tab, s, o) -> None:
     """Stage: hold flag, wheel-force and motor-torque demand, predicted motor speed, PID candidates."""
     d, v = P.driver, P.vehicle
@@ -40,7 +40,7 @@ def driver_demand(p, tab, s, o) -> None:
     o[O.pid_int_next_m], o[O.pid_err_mps] = integral, err
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def driver_advance(p, s, o) -> None:
     """State: PID memory (reset while held; integral kept unless the motor saturated)."""
     if o[O.driver_hold] > 0.5:

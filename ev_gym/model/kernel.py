@@ -37,7 +37,7 @@ ADVANCES = ("driver_advance", "vehicle_advance", "battery_advance", "thermal_adv
             "cabin_advance")
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def record_inputs(o, target_now_mps: float, target_next_mps: float, grade_rad: float, ambient_temp_c: float,
                   extra_load_w: float, heater_w: float, regen_frac: float, grid_supply: float, dt_s: float,
                   cabin_heater_w: float) -> None:
@@ -48,14 +48,14 @@ def record_inputs(o, target_now_mps: float, target_next_mps: float, grade_rad: f
     o[O.cabin_heater_request_w] = cabin_heater_w
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def demand_stages(p, tab, s, o) -> None:
     """What the driver asks for: road conditions, then the driver's force and torque demand."""
     road_conditions(p, tab, s, o)        # vehicle.py: air density, grade trigonometry
     driver_demand(p, tab, s, o)          # driver.py: hold, force and torque demand, PID candidates
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def response_stages(p, tab, s, o) -> None:
     """What the powertrain delivers, from the loads to the battery temperature."""
     cabin_climate(p, tab, s, o)          # cabin.py: climate controller's heater / A/C power, cabin temperature
@@ -71,7 +71,7 @@ def response_stages(p, tab, s, o) -> None:
     thermal_balance(p, tab, s, o)        # thermal.py: battery heat, end-of-step battery temperature
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def advance_state(p, s, o) -> None:
     """The state after the step, from the step record."""
     driver_advance(p, s, o)

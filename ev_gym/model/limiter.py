@@ -18,7 +18,7 @@ from ev_gym.model.motor import loss_map_speed_axis, max_torque_nm, motor_elec_po
 BISECTION_STEPS = 14
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def torque_within_power_nm(p, tab, omega: float, torque_nm: float, power_bound_w: float, upper: bool) -> float:
     """Largest |torque| towards `torque_nm` with electrical power <= bound (upper) or >= bound (charge);
     bisection, the loss map's speed axis located once."""
@@ -37,7 +37,7 @@ def torque_within_power_nm(p, tab, omega: float, torque_nm: float, power_bound_w
     return lo
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def limiter_envelope(p, tab, s, o) -> None:
     """Stage: discharge and charge power limits (W) at the battery terminals for this step."""
     lim, bat = P.limiter, P.battery
@@ -51,7 +51,7 @@ def limiter_envelope(p, tab, s, o) -> None:
     o[O.limit_charge_w] = min(0.0, max(p_chg_ff + kp * s[S.lim_chg_err_v] + ki * s[S.lim_chg_int_vs], -chg_cap))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def limiter_torque(p, tab, s, o) -> None:
     """Stage: the motor torque the envelope (motor and battery power limit, minus the battery's loads) allows.
 
@@ -81,7 +81,7 @@ def limiter_torque(p, tab, s, o) -> None:
             o[O.limiter_state] = -1.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def limiter_advance(p, s, o) -> None:
     """State: PI memory; errors are violations only (<= 0 on discharge, >= 0 on charge)."""
     bat, dt_s, v_term = P.battery, o[O.dt_s], o[O.battery_voltage_v]

@@ -12,7 +12,7 @@ from numba import njit
 from ev_gym.model.layout import O, P
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def electrical_loads(p, tab, s, o) -> None:
     """Stage: battery heater power (request clipped to [0, heater_power_max_w]), total loads, the battery's share,
     aux and grid power (W)."""

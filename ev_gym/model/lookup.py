@@ -9,7 +9,7 @@ from __future__ import annotations
 from numba import njit
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _axis(value: float, start: float, step: float, n: int):
     pos = (value - start) / step
     clamped = 0
@@ -25,7 +25,7 @@ def _axis(value: float, start: float, step: float, n: int):
     return i, pos - i, clamped
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def axis(value: float, start: float, step: float, n: int):
     """(cell index, fraction within the cell, clamped 0/1) of `value` on a regular axis."""
     return _axis(value, start, step, n)
@@ -39,7 +39,7 @@ def interp2(tab, offset: int, y: float, y0: float, dy: float, ny: int, x: float,
     return interp2_row(tab, offset, iy, fy, cy, x, x0, dx, nx)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def interp2_row(tab, offset: int, iy: int, fy: float, cy: int, x: float, x0: float, dx: float, nx: int):
     """`interp2` with the y axis already located (`axis`): for many x at one y (same arithmetic)."""
     ix, fx, cx = _axis(x, x0, dx, nx)
@@ -59,7 +59,7 @@ def interp2_three(tab, off_a: int, off_b: int, off_c: int, y: float, y0: float, 
     return out_a, out_b, out_c, cy + 2 * cx
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _blend(tab, base: int, nx: int, fx: float, fy: float) -> float:
     top = tab[base] + (tab[base + 1] - tab[base]) * fx
     bottom = tab[base + nx] + (tab[base + nx + 1] - tab[base + nx]) * fx

@@ -79,7 +79,7 @@ def efficiency_frac(params: MotorParams, omega_radps, torque_nm):
     return np.where(mech >= 0, mech / (mech + loss), (-mech - loss) / -mech)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def motor_loss_w(p, tab, omega_radps: float, torque_nm: float) -> float:
     """Loss-map value (W) at (speed, torque); the map spans the whole envelope."""
     m = P.loss_map
@@ -88,7 +88,7 @@ def motor_loss_w(p, tab, omega_radps: float, torque_nm: float) -> float:
     return value
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def motor_elec_power_w(p, tab, omega_radps: float, torque_nm: float) -> float:
     """Electrical input power (W) = mechanical + losses; negative when generating net power."""
     if torque_nm == 0.0 and omega_radps == 0.0:
@@ -96,14 +96,14 @@ def motor_elec_power_w(p, tab, omega_radps: float, torque_nm: float) -> float:
     return torque_nm * omega_radps + motor_loss_w(p, tab, omega_radps, torque_nm)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def loss_map_speed_axis(p, omega_radps: float):
     """The loss map's speed axis located at |omega| (for `motor_elec_power_on_axis_w`)."""
     m = P.loss_map
     return axis(abs(omega_radps), p[m.speed0_radps], p[m.speed_step_radps], int(p[m.n_speed]))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def motor_elec_power_on_axis_w(p, tab, omega_radps: float, speed_axis, torque_nm: float) -> float:
     """`motor_elec_power_w` with the speed axis located once (`loss_map_speed_axis`): the same arithmetic."""
     if torque_nm == 0.0 and omega_radps == 0.0:
@@ -115,7 +115,7 @@ def motor_elec_power_on_axis_w(p, tab, omega_radps: float, speed_axis, torque_nm
     return torque_nm * omega_radps + value
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def wheel_force_from_motor_n(p, torque_nm: float) -> float:
     """Force at the tyres (N) of a motor torque: x eta when motoring, / eta when generating."""
     v = P.vehicle
@@ -124,7 +124,7 @@ def wheel_force_from_motor_n(p, torque_nm: float) -> float:
     return torque_nm * p[v.overall_ratio] / (p[v.diff_efficiency_frac] * p[v.tyre_radius_m])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def motor_torque_for_wheel_force_nm(p, force_n: float) -> float:
     """Inverse of `wheel_force_from_motor_n` (Nm)."""
     v = P.vehicle
@@ -133,7 +133,7 @@ def motor_torque_for_wheel_force_nm(p, force_n: float) -> float:
     return force_n * p[v.tyre_radius_m] * p[v.diff_efficiency_frac] / p[v.overall_ratio]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def motor_power(p, tab, s, o) -> None:
     """Stage: motor speed at the mean vehicle speed, mechanical, loss and electrical power, differential loss."""
     v = P.vehicle

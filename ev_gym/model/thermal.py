@@ -13,7 +13,7 @@ from numba import njit
 from ev_gym.model.layout import O, P, S
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def thermal_balance(p, tab, s, o) -> None:
     """Stage: battery heat (W, Joule + RC losses; + eta_h x heater into the pack) and end-of-step temperature."""
     th, i = P.thermal, o[O.battery_current_a]
@@ -28,7 +28,7 @@ def thermal_balance(p, tab, s, o) -> None:
         o[O.battery_temp_c] = amb
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def thermal_advance(p, s, o) -> None:
     """State: end-of-step battery temperature."""
     s[S.battery_temp_c] = o[O.battery_temp_c]

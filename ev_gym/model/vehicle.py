@@ -67,7 +67,7 @@ def road_load_n(mass_kg: float, cos_grade: float, sin_grade: float, rho_kgpm3: f
             + grade_force_n(mass_kg, sin_grade))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def road_load_at_n(p, o, speed_mps: float) -> float:
     """Aero + rolling + grade force (N) of this vehicle at `speed_mps` under the step's road conditions."""
     v = P.vehicle
@@ -76,14 +76,14 @@ def road_load_at_n(p, o, speed_mps: float) -> float:
                        p[v.rolling_coeff_f], p[v.rolling_coeff_k_s2pm2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def road_conditions(p, tab, s, o) -> None:
     """Stage: air density at the ambient temperature and pressure, cos and sin of the step's grade."""
     o[O.air_density_kgpm3] = air_density_kgpm3(o[O.ambient_temp_c] + ZERO_C_IN_K, p[P.site.pressure_pa])
     o[O.cos_grade], o[O.sin_grade] = math.cos(o[O.grade_rad]), math.sin(o[O.grade_rad])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def vehicle_motion(p, tab, s, o) -> None:
     """Stage: e m dv/dt = F_motor + F_brake - F_road(v_mean), fixed point on the mean speed, then the
     resistive forces and powers at the mean speed. Held at standstill: speed 0, brakes hold (no work)."""
@@ -123,7 +123,7 @@ def vehicle_motion(p, tab, s, o) -> None:
     o[O.power_friction_brake_w] = -f_brake * v_mean
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def vehicle_advance(p, s, o) -> None:
     """State: end-of-step speed and the odometer."""
     s[S.speed_mps] = o[O.speed_mps]
