@@ -26,8 +26,14 @@ DEFAULT_CONFIG = "i3_tum"   # the i3 as calibrated on the TUM trips; i3_stock / 
 
 
 def available() -> list[str]:
-    """Names of the shipped model configurations."""
-    return sorted(p.stem for p in CONFIG_DIR.glob("*.toml"))
+    """Names of the shipped model configurations (TOML files in configs/ with a [vehicle] section; the
+    benchmark protocol, configs/benchmark.toml, lives beside them but is not a model)."""
+    names = []
+    for path in sorted(CONFIG_DIR.glob("*.toml")):
+        with path.open("rb") as fh:
+            if "vehicle" in tomllib.load(fh):
+                names.append(path.stem)
+    return names
 
 
 def resolve_toml(name_or_path: str | Path, directory: Path, kind: str = "config") -> Path:

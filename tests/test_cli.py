@@ -44,3 +44,12 @@ def test_replicate_prints_study_and_model_side_by_side(tmp_path, capsys):
 def test_cli_errors_are_reported_not_raised(argv, capsys):
     assert main(argv) == 2
     assert "error" in capsys.readouterr().err
+
+
+def test_available_model_configs_are_the_models_not_the_benchmark_protocol():
+    from ev_gym.config import available, load_config
+
+    names = available()
+    assert {"i3_stock", "i3_tum", "study_96s2p"} <= set(names) and "benchmark" not in names
+    for name in names:
+        assert load_config(name).name  # every listed name loads as a model
