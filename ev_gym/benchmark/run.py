@@ -21,7 +21,7 @@ import pandas as pd
 
 from ev_gym.benchmark import policies as pol
 from ev_gym.benchmark.loop import make_env, run_episode
-from ev_gym.benchmark.protocol import task_env_kwargs  # noqa: F401  (re-exported: tune.py, benchmarks/)
+from ev_gym.benchmark.protocol import task_env_kwargs
 from ev_gym.errors import ConfigError
 from ev_gym.outputs import OutputSet, check_dir
 from ev_gym.parallel import Backend, Interrupted, run_map
