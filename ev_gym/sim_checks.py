@@ -8,7 +8,8 @@ steps up to 10 s, the env's limit too); a grade at or beyond 90 degrees.
 Notes (listed in `summary["notes"]`, the run goes on): a cycle faster than the vehicle's top speed or with
 accelerations beyond tyre grip (the usual sign of km/h in a `speed_mps` column), a grade steeper than any
 public road (`MAX_ROAD_GRADE_FRAC`); after the run, a trace error above `MAX_TRACE_ERROR_FRAC` of the
-distance (the vehicle could not follow the cycle).
+distance (the vehicle could not follow the cycle); an ambient below the rolling coefficient's cold floor
+(`vehicle.rolling_cold_floor_temp_c`: f is held at its floor value there, a documented clamp).
 """
 
 from __future__ import annotations
@@ -114,6 +115,16 @@ def cycle_notes(cyc, config) -> list[str]:
         notes.append(f"cycle {cyc.name!r}: acceleration {accel[k]:.1f} m/s^2 at t = {cyc.time_s[k]:g} s is beyond "
                      f"tyre grip ({MAX_ACCEL_MPS2:.1f} m/s^2); speed in the wrong unit or time in the wrong unit?")
     return notes
+
+
+def rolling_clamp_notes(config, ambient_temp_c: float) -> list[str]:
+    """A note when the ambient (degC) is below the floor under which the rolling coefficient is held."""
+    v = config.vehicle
+    if not (v.rolling_cold_slope_per_k > 0.0 and ambient_temp_c < v.rolling_cold_floor_temp_c):
+        return []
+    return [f"ambient_temp_c {ambient_temp_c:g} degC is below vehicle.rolling_cold_floor_temp_c "
+            f"{v.rolling_cold_floor_temp_c:g} degC: the rolling coefficient is held at its floor value "
+            f"{v.rolling_coeff_at(v.rolling_cold_floor_temp_c):.4f} (no measured trip is colder; not extrapolated)"]
 
 
 def trace_notes(summary: dict) -> list[str]:

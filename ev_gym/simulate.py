@@ -16,7 +16,7 @@ from ev_gym.model.layout import N_OUT, OUT, S
 from ev_gym.model.pack import Packed, initial_state, pack
 from ev_gym.model.params import ModelConfig
 from ev_gym.model.vehicle import STANDARD_PRESSURE_PA
-from ev_gym.sim_checks import check_arguments, cycle_notes, trace_notes
+from ev_gym.sim_checks import check_arguments, cycle_notes, rolling_clamp_notes, trace_notes
 from ev_gym.summary import summarise
 
 OUT_OF_RANGE_POLICIES = ("raise", "clamp")
@@ -120,7 +120,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     battery_temp_c = ambient_temp_c if initial_battery_temp_c is None else initial_battery_temp_c
     model = packed_model(cfg, pressure_pa=pressure_pa, wind_speed_mps=wind_speed_mps)
     t_lo, t_hi = model.cell_tables.temp_range_c
-    notes: list[str] = cycle_notes(cyc, cfg)
+    notes: list[str] = cycle_notes(cyc, cfg) + rolling_clamp_notes(cfg, ambient_temp_c)
     _check_range("ambient_temp_c", ambient_temp_c, t_lo, t_hi, model.cell_tables.name, out_of_range, notes)
     _check_range("initial_battery_temp_c", battery_temp_c, t_lo, t_hi, model.cell_tables.name, out_of_range,
                  notes)

@@ -31,9 +31,9 @@ def test_kernel_cabin_stage_is_the_cabin_physics(temp_c):
     np.testing.assert_allclose(tr["power_aircon_w"], aircon, rtol=0, atol=1e-9)
     if temp_c <= 0:   # soaked cabin: warm-up at the PTC's rated power
         assert tr["power_cabin_heater_w"].iloc[0] == TUM.cabin.ptc_power_max_w
-    if temp_c == 0:   # warm within the 1370 s: holding UA (22 - T_amb) at the end
-        assert tr["power_cabin_heater_w"].iloc[-1] == pytest.approx(
-            TUM.cabin.conductance_w_per_k * (22.0 - temp_c), rel=0.02)
+    if temp_c == 0:   # warm after the warm-up (C x 22 K / (5.5 kW - UA x 22 K) ~ 13 min) and the settling:
+        _, held, _ = _cabin_alone(TUM, temp_c, temp_c, 3600)      # holding UA (22 - T_amb) after an hour
+        assert held[-1] == pytest.approx(TUM.cabin.conductance_w_per_k * (22.0 - temp_c), rel=1e-3)
     if temp_c > 22.0:
         assert tr["power_aircon_w"].iloc[-1] > 0 and tr["power_cabin_heater_w"].max() == 0.0
 

@@ -13,8 +13,9 @@ from ev_gym.measured.load import load_trip
 from ev_gym.measured.model import CalibratedModel, load_model
 from ev_gym.measured.studies.floor_study import WINTER_HOLDOUT
 
-SUMMER_F_NOTE = ("one rolling coefficient for both seasons: i3_tum carries the winter stage's f (+0.005 over "
-                 "summer: winter tyres, cold and wet roads), which over-predicts the summer trips")
+B38_NOTE = ("TripB38 (-0.9 degC, sunny rush hour): the model's own climate controller draws 2.1x the measured heater "
+            "energy; with the measured heater fed in its SOC MAE is 0.47 pp (test_b38_soc_floor_is_the_cabin_"
+            "controller)")
 
 
 @pytest.fixture(scope="module")
@@ -27,9 +28,15 @@ def test_validate_covers_every_held_out_trip_summer_and_winter(rows):
     assert {n[:5] for n in rows} == {"TripA", "TripB"}
 
 
-@pytest.mark.xfail(strict=True, reason=SUMMER_F_NOTE)
 def test_default_model_trip_energy_error_median_within_5pct(rows):
+    # every held-out trip, summer and winter: the rolling coefficient's cold rise keeps the summer f in summer
     assert np.median([abs(r.energy_error_frac) for r in rows.values()]) <= 0.05
+
+
+@pytest.mark.xfail(strict=True, reason="goal 3 %: the median is 4.5 %; the largest errors are B38 and B26 (the "
+                   "model's heater draws 2.1x / 1.2x the measured heater energy) and A27 (-7.6 %)")
+def test_default_model_trip_energy_error_median_meets_the_3pct_goal(rows):
+    assert np.median([abs(r.energy_error_frac) for r in rows.values()]) <= 0.03
 
 
 def test_default_model_winter_trip_energy_error_median_within_5pct(rows):
@@ -41,10 +48,30 @@ def test_default_model_soc_mae_within_1pp_over_the_held_out_trips(rows):
     assert np.mean([r.soc_mae_pp for r in rows.values()]) <= 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="per trip: TripA29 and A27 (" + SUMMER_F_NOTE + ") and TripB38 (battery at "
-                   "-1 degC: the BMS charge derate the model does not have yet) exceed 1 pp")
+@pytest.mark.xfail(strict=True, reason="per trip: " + B38_NOTE + " exceeds 1 pp (1.46 pp); every other trip <= 0.71 pp")
 def test_default_model_soc_mae_within_1pp_on_every_held_out_trip(rows):
     assert max(r.soc_mae_pp for r in rows.values()) <= 1.0
+
+
+def test_default_model_soc_mae_within_1pp_on_every_held_out_trip_but_b38(rows):
+    assert max(r.soc_mae_pp for n, r in rows.items() if n != "TripB38") <= 1.0
+
+
+def test_b38_soc_floor_is_the_cabin_controller(rows):
+    # the floor of B38's SOC error: feed the measured heater (an oracle for the climate controller) and the
+    # SOC MAE drops below 1 pp; the model's own controller over-draws that trip's heater energy > 2x
+    from ev_gym.measured.fidelity import CHANNELS
+    from ev_gym.measured.replay import replay
+
+    rep = replay(load_trip("TripB38"), load_model(), channels=CHANNELS)
+    assert 100.0 * np.mean(np.abs(rep.pred["soc"] - rep.meas["soc"])) <= 1.0
+    assert rows["TripB38"].soc_mae_pp > 1.0 and rows["TripB38"].heater_energy_ratio > 2.0
+
+
+def test_default_model_pack_voltage_rmse_within_3v_on_every_held_out_trip(rows):
+    # the pack OCV is anchored to the measured rest voltages (table set i3_60ah_tum) of trips held out as for
+    # energy; the interim OCV shape was 10-18 V off
+    assert max(r.voltage_rmse_v for r in rows.values()) <= 3.0
 
 
 def test_model_heater_follows_the_measured_heater_on_winter_holdout(rows):

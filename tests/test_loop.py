@@ -151,8 +151,6 @@ KNOWN_FAIL = {
     (("TripA27", "aircon"), "air_conditioning"): "known: named auxiliary_load 637 W (dBIC -67.4 vs "
     "air_conditioning -64.3): the pull-down's ~230 kJ in the first minutes buys less than the BIC cost of its "
     "parameter on one trip",
-    ("TripB30", "regen_limit"): "known: regen_limit is the best candidate (10.9 kW, 9 % off) but dBIC -7.8 "
-    "misses the -10 bar: on top of TripB30's own ~15 kW cap a 10 kW cap changes only 90 kJ of the 921 s trip",
 }
 INJECT = [pytest.param(k, n, v, marks=[pytest.mark.xfail(strict=True, reason=KNOWN_FAIL[(k, n)])]
                        if (k, n) in KNOWN_FAIL else []) for k, n, v in study.CASES]

@@ -85,12 +85,13 @@ def test_loop_command_writes_a_config_that_loads_and_chains_its_base_stages(tmp_
 
 
 def test_shipped_i3_tum_replays_to_its_recorded_loop_figures():
-    # configs/i3_tum.toml was written by the two commands in its header; replaying its last stage's trips
-    # with it gives the figures that stage recorded (held-out and fit)
+    # configs/i3_tum.toml was written by the three commands in its header (summer; winter with the measured
+    # HVAC fed; winter with it withheld, cabin only); replaying its last stage's trips with it gives the
+    # figures that stage recorded (held-out and fit)
     from ev_gym.config import CONFIG_DIR
 
     stages = tomllib.loads((CONFIG_DIR / "i3_tum.toml").read_text())["provenance"]["stages"]
-    assert [s["withheld"] for s in stages] == [[], ["aircon", "heater"]]
+    assert [s["withheld"] for s in stages] == [[], [], ["aircon", "heater"]]
     last, cfg = stages[-1], load_config("i3_tum")
     for block in ("fit", "holdout"):
         trips = [load_trip(n, withhold=last["withheld"]) for n in last[f"{block}_trips"]]

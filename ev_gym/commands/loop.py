@@ -21,6 +21,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--exclude", default="",
                         help="comma list of library effects that are not candidates (e.g. auxiliary_load: keep the "
                              "base's value)")
+    parser.add_argument("--only", default="",
+                        help="comma list of the library effects that are the only candidates (e.g. cabin_heating: "
+                             "every other effect keeps the base's value); not with --exclude")
     parser.add_argument("--write-config", default=None, metavar="FILE.toml",
                         help="write the calibrated model as a complete config (effects folded in, provenance)")
     parser.add_argument("--quiet", action="store_true")
@@ -64,8 +67,13 @@ def run(args) -> int:
     withhold = withhold_channels(args.withhold)
     progress = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
     base = load_model(args.config)
+    if args.only and args.exclude:
+        from ev_gym.errors import ConfigError
+
+        raise ConfigError("--only and --exclude: give one of them (--only names every candidate)")
+    only = [fx.get(n).name for n in args.only.split(",") if n]
     excluded = [fx.get(n).name for n in args.exclude.split(",") if n]
-    candidates = [e.name for e in fx.LIBRARY if e.name not in excluded]
+    candidates = [e.name for e in fx.LIBRARY if (e.name in only if only else e.name not in excluded)]
     fit_trips = [load_trip(t, withhold=withhold) for t in args.trips]
     hold = [load_trip(t, withhold=withhold) for t in args.holdout]
     check_distinct(fit_trips, args.trips, what="fit set")

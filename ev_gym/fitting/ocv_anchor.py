@@ -270,6 +270,8 @@ def rebuild_from_shipped(out_dir: Path, *, set_dir: Path = BATTERY_DATA_DIR / "i
     out = build(read_rest_points(set_dir / REST_CSV), read_rest_points(held) if held.exists() else [], out_dir, rc=rc)
     meta = json.loads((out / "meta.json").read_text())
     meta["rc_anchor"]["trips"] = rec["trips"]
+    # the date of the fit the shipped set records, not the day of the rebuild (the same bytes on any day)
+    meta["fit_date"] = json.loads((set_dir / "meta.json").read_text())["fit_date"]
     (out / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
     return out
 

@@ -131,6 +131,14 @@ def _rolling(cfg, trip, v):
     return _rep(cfg, "vehicle", rolling_coeff_f=max(cfg.vehicle.rolling_coeff_f + v["delta_f"], 0.0)), None
 
 
+def _rolling_cold(cfg, trip, v):
+    """f rising below a reference ambient (vehicle.rolling_cold_*): cold tyres and, in this data, the winter
+    tyre set and wet roads, which are confounded with the season; held below the floor temperature."""
+    return _rep(cfg, "vehicle", rolling_cold_slope_per_k=float(v["slope_per_k"]),
+                rolling_cold_ref_temp_c=float(v["ref_temp_c"]),
+                rolling_cold_floor_temp_c=float(v["floor_temp_c"])), None
+
+
 def _regen(cfg, trip, v):
     return _rep(cfg, "limiter", charge_power_max_w=v["charge_power_max_w"],
                 charge_derate_zero_temp_c=v["derate_zero_temp_c"],
@@ -181,6 +189,12 @@ LIBRARY: tuple[Effect, ...] = (
     Effect(name="rolling_resistance", kind="config", apply=_rolling,
            params=(Param(name="delta_f", null=0.0, lower=-0.012, upper=0.04, scale=0.002),),
            signature="power proportional to speed"),
+    Effect(name="rolling_resistance_cold", kind="config", apply=_rolling_cold,
+           params=(Param(name="slope_per_k", null=0.0, lower=0.0, upper=0.002, scale=1e-4, start=2e-4),
+                   Param(name="ref_temp_c", null=15.0, lower=-40.0, upper=40.0, scale=5.0, fixed=True),
+                   Param(name="floor_temp_c", null=0.0, lower=-40.0, upper=40.0, scale=5.0, fixed=True)),
+           signature="power proportional to speed, growing with (reference - ambient) temperature: "
+                     "a rolling coefficient that holds in summer and rises in the cold"),
     Effect(name="regen_limit", kind="config", apply=_regen,
            params=(Param(name="charge_power_max_w", null=1e9, lower=3e3, upper=80e3, scale=1e4),
                    Param(name="derate_zero_temp_c", null=-100.0, lower=-100.0, upper=20.0, scale=10.0,

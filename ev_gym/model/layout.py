@@ -117,7 +117,7 @@ OUT_NAMES = (
     "target_now_mps", "ambient_temp_c", "extra_load_w", "heater_request_w", "regen_frac_request",
     "grid_supply", "dt_s", "cabin_heater_request_w",
     # vehicle.road_conditions
-    "air_density_kgpm3", "cos_grade", "sin_grade",
+    "air_density_kgpm3", "cos_grade", "sin_grade", "rolling_coeff",
     # driver.driver_demand
     "driver_hold", "force_demand_n", "motor_speed_pred_radps", "pid_int_next_m", "pid_err_mps",
     # loads.electrical_loads

@@ -54,6 +54,11 @@ class VehicleParams:
     lift_coeff: float = 0.10                   # estimate: small positive lift of a hatchback
     rolling_coeff_f: float = 0.015             # study Table 1, f in f + K v^2
     rolling_coeff_k_s2pm2: float = 5.2e-7      # Wong, Theory of Ground Vehicles: radial tyres, 0.40e-7 (km/h)^-2
+    # f rises by rolling_cold_slope_per_k per K of ambient below rolling_cold_ref_temp_c, held below
+    # rolling_cold_floor_temp_c (a documented clamp: no measured trip is colder); 0 = f at every temperature
+    rolling_cold_slope_per_k: float = 0.0
+    rolling_cold_ref_temp_c: float = 15.0      # the coldest summer trip of the TUM data (15.5 degC)
+    rolling_cold_floor_temp_c: float = 0.0     # about the coldest winter trip of the TUM data (-1.5 degC)
     final_drive_ratio: float = 9.7             # study Table 1 (single-speed: i_gear = 1)
     gear_ratio: float = 1.0                    # study: i_theta, single-speed reducer
     tyre_radius_m: float = 0.3498              # 155/70 R19 unloaded: 19*25.4/2 + 0.70*155 mm
@@ -68,12 +73,25 @@ class VehicleParams:
         _positive(self, "mass_kg", "drag_coeff", "frontal_area_m2", "final_drive_ratio", "gear_ratio",
                   "tyre_radius_m", "n_axles")
         _fraction(self, "diff_efficiency_frac", "rolling_coeff_f")
+        _require(math.isfinite(self.rolling_cold_slope_per_k) and 0.0 <= self.rolling_cold_slope_per_k <= 0.01,
+                 "VehicleParams", "rolling_cold_slope_per_k", self.rolling_cold_slope_per_k, "within [0, 0.01] per K")
+        _require(math.isfinite(self.rolling_cold_ref_temp_c) and math.isfinite(self.rolling_cold_floor_temp_c)
+                 and self.rolling_cold_floor_temp_c <= self.rolling_cold_ref_temp_c, "VehicleParams",
+                 "rolling_cold_floor_temp_c", self.rolling_cold_floor_temp_c,
+                 f"finite and <= rolling_cold_ref_temp_c ({self.rolling_cold_ref_temp_c})")
         _require(self.diff_efficiency_frac > 0.5, "VehicleParams", "diff_efficiency_frac",
                  self.diff_efficiency_frac, "> 0.5")
         for name in ("lift_coeff", "rolling_coeff_k_s2pm2", "axle_inertia_kgm2",
                      "transmission_inertia_kgm2", "motor_rotor_inertia_kgm2"):
             value = getattr(self, name)
             _require(math.isfinite(value) and value >= 0, "VehicleParams", name, value, ">= 0")
+
+    def rolling_coeff_at(self, ambient_temp_c: float) -> float:
+        """Rolling coefficient f (-) at an ambient temperature (degC); the kernel's `rolling_coeff_at_ambient`."""
+        from ev_gym.model.vehicle import rolling_coeff_at_ambient
+
+        return rolling_coeff_at_ambient(self.rolling_coeff_f, self.rolling_cold_slope_per_k,
+                                        self.rolling_cold_ref_temp_c, self.rolling_cold_floor_temp_c, ambient_temp_c)
 
     @property
     def overall_ratio(self) -> float:

@@ -1,6 +1,7 @@
 """Vehicle body: longitudinal road-load forces (study Eqs. 1-5) and the kernel's vehicle stages. SI units.
 
-Stages (`ev_gym.model.kernel.step`): `road_conditions` (air density, grade trigonometry), `vehicle_motion`
+Stages (`ev_gym.model.kernel.step`): `road_conditions` (air density, grade trigonometry, the rolling
+coefficient at the step's ambient temperature), `vehicle_motion`
 (speed over the step, resistive forces and powers), `vehicle_advance` (speed and odometer state).
 
 Sign conventions: forces resist motion when positive (aero, rolling, grade uphill, inertia when
@@ -51,6 +52,15 @@ def rolling_force_n(mass_kg: float, cos_grade: float, rho_kgpm3: float, lift_coe
 
 
 @njit(cache=True)
+def rolling_coeff_at_ambient(f: float, cold_slope_per_k: float, ref_temp_c: float, floor_temp_c: float,
+                             ambient_temp_c: float) -> float:
+    """Rolling coefficient f (-) at an ambient temperature (degC): f at and above `ref_temp_c`, rising by
+    `cold_slope_per_k` per K below it, held at its `floor_temp_c` value below `floor_temp_c`."""
+    below_k = min(max(ref_temp_c - ambient_temp_c, 0.0), ref_temp_c - floor_temp_c)
+    return f + cold_slope_per_k * below_k
+
+
+@njit(cache=True)
 def grade_force_n(mass_kg: float, sin_grade: float) -> float:
     """Grade force m g sin a (N), positive uphill (takes sin a)."""
     return mass_kg * GRAVITY_MPS2 * sin_grade
@@ -73,14 +83,19 @@ def road_load_at_n(p, o, speed_mps: float) -> float:
     v = P.vehicle
     return road_load_n(p[v.mass_kg], o[O.cos_grade], o[O.sin_grade], o[O.air_density_kgpm3], p[v.drag_coeff],
                        p[v.lift_coeff], p[v.frontal_area_m2], speed_mps, p[P.site.wind_speed_mps],
-                       p[v.rolling_coeff_f], p[v.rolling_coeff_k_s2pm2])
+                       o[O.rolling_coeff], p[v.rolling_coeff_k_s2pm2])
 
 
 @njit(cache=True)
 def road_conditions(p, tab, s, o) -> None:
-    """Stage: air density at the ambient temperature and pressure, cos and sin of the step's grade."""
+    """Stage: air density at the ambient temperature and pressure, cos and sin of the step's grade, the
+    rolling coefficient at the ambient temperature."""
+    v = P.vehicle
     o[O.air_density_kgpm3] = air_density_kgpm3(o[O.ambient_temp_c] + ZERO_C_IN_K, p[P.site.pressure_pa])
     o[O.cos_grade], o[O.sin_grade] = math.cos(o[O.grade_rad]), math.sin(o[O.grade_rad])
+    o[O.rolling_coeff] = rolling_coeff_at_ambient(p[v.rolling_coeff_f], p[v.rolling_cold_slope_per_k],
+                                                  p[v.rolling_cold_ref_temp_c], p[v.rolling_cold_floor_temp_c],
+                                                  o[O.ambient_temp_c])
 
 
 @njit(cache=True)
@@ -105,7 +120,7 @@ def vehicle_motion(p, tab, s, o) -> None:
     rho, wind = o[O.air_density_kgpm3], p[P.site.wind_speed_mps]
     f_aero = aero_force_n(rho, p[v.drag_coeff], p[v.frontal_area_m2], v_mean, wind)
     f_roll = rolling_force_n(mass, o[O.cos_grade], rho, p[v.lift_coeff], p[v.frontal_area_m2], v_mean, wind,
-                             p[v.rolling_coeff_f], p[v.rolling_coeff_k_s2pm2])
+                             o[O.rolling_coeff], p[v.rolling_coeff_k_s2pm2])
     f_grade = grade_force_n(mass, o[O.sin_grade])
     f_inertia = e_m * (v1 - v0) / dt_s
     f_grade_power = 0.0 if hold else f_grade
