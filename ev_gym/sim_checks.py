@@ -8,8 +8,8 @@ steps up to 10 s, the env's limit too); a grade at or beyond 90 degrees.
 Notes (listed in `summary["notes"]`, the run goes on): a cycle faster than the vehicle's top speed or with
 accelerations beyond tyre grip (the usual sign of km/h in a `speed_mps` column), a grade steeper than any
 public road (`MAX_ROAD_GRADE_FRAC`); after the run, a trace error above `MAX_TRACE_ERROR_FRAC` of the
-distance (the vehicle could not follow the cycle); an ambient below the rolling coefficient's cold floor
-(`vehicle.rolling_cold_floor_temp_c`: f is held at its floor value there, a documented clamp).
+distance (the vehicle could not follow the cycle). Reported in every summary (not a note: it is the
+ordinary state of a cold run): the rolling coefficient at the ambient and whether it is held at its cold floor.
 """
 
 from __future__ import annotations
@@ -117,14 +117,13 @@ def cycle_notes(cyc, config) -> list[str]:
     return notes
 
 
-def rolling_clamp_notes(config, ambient_temp_c: float) -> list[str]:
-    """A note when the ambient (degC) is below the floor under which the rolling coefficient is held."""
+def rolling_clamp(config, ambient_temp_c: float) -> dict:
+    """The rolling coefficient's documented clamp, reported in every summary: `rolling_coeff` (the f used at
+    this ambient) and `rolling_coeff_held` (True when the ambient is below `vehicle.rolling_cold_floor_temp_c`
+    and f is held at its floor value there: no measured trip is colder, nothing is extrapolated)."""
     v = config.vehicle
-    if not (v.rolling_cold_slope_per_k > 0.0 and ambient_temp_c < v.rolling_cold_floor_temp_c):
-        return []
-    return [f"ambient_temp_c {ambient_temp_c:g} degC is below vehicle.rolling_cold_floor_temp_c "
-            f"{v.rolling_cold_floor_temp_c:g} degC: the rolling coefficient is held at its floor value "
-            f"{v.rolling_coeff_at(v.rolling_cold_floor_temp_c):.4f} (no measured trip is colder; not extrapolated)"]
+    held = bool(v.rolling_cold_slope_per_k > 0.0 and ambient_temp_c < v.rolling_cold_floor_temp_c)
+    return {"rolling_coeff": v.rolling_coeff_at(ambient_temp_c), "rolling_coeff_held": held}
 
 
 def trace_notes(summary: dict) -> list[str]:

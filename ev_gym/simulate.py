@@ -16,7 +16,7 @@ from ev_gym.model.layout import N_OUT, OUT, S
 from ev_gym.model.pack import Packed, initial_state, pack
 from ev_gym.model.params import ModelConfig
 from ev_gym.model.vehicle import STANDARD_PRESSURE_PA
-from ev_gym.sim_checks import check_arguments, cycle_notes, rolling_clamp_notes, trace_notes
+from ev_gym.sim_checks import check_arguments, cycle_notes, rolling_clamp, trace_notes
 from ev_gym.summary import summarise
 
 OUT_OF_RANGE_POLICIES = ("raise", "clamp")
@@ -120,7 +120,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     battery_temp_c = ambient_temp_c if initial_battery_temp_c is None else initial_battery_temp_c
     model = packed_model(cfg, pressure_pa=pressure_pa, wind_speed_mps=wind_speed_mps)
     t_lo, t_hi = model.cell_tables.temp_range_c
-    notes: list[str] = cycle_notes(cyc, cfg) + rolling_clamp_notes(cfg, ambient_temp_c)
+    notes: list[str] = cycle_notes(cyc, cfg)
     _check_range("ambient_temp_c", ambient_temp_c, t_lo, t_hi, model.cell_tables.name, out_of_range, notes)
     _check_range("initial_battery_temp_c", battery_temp_c, t_lo, t_hi, model.cell_tables.name, out_of_range,
                  notes)
@@ -149,7 +149,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     time_s = np.ascontiguousarray(cyc.time_s[1:])
     summary = summarise(matrix, time_s, cyc, cfg, initial_soc=initial_soc, ambient_temp_c=ambient_temp_c)
     summary.update(clamped_steps_temperature=clamped_temp, clamped_steps_soc=clamped_soc,
-                   unmet_power_steps=int(state[S.n_unmet]), notes=notes)
+                   unmet_power_steps=int(state[S.n_unmet]), notes=notes, **rolling_clamp(cfg, ambient_temp_c))
     notes.extend(trace_notes(summary))
     frame = None
     if trace:

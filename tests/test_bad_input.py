@@ -55,7 +55,10 @@ def test_temperature_beyond_tables_raises_by_default_and_clamp_is_reported():
     with pytest.raises(TableRangeError, match=r"ambient_temp_c = -40.*i3_60ah.*\[-25\.0, 45\.0\]"):
         simulate("udds", ambient_temp_c=-40.0, initial_soc=0.9)
     r = simulate("udds", ambient_temp_c=-40.0, initial_soc=0.9, out_of_range="clamp")
-    assert r.summary["clamped_steps_temperature"] == len(r.trace)
+    # every step that starts with the battery below the table's -25 degC is counted (the lumped pack of the
+    # default i3_tum warms by ~16 K over UDDS at -40 degC, so the last ~100 steps are inside the table)
+    start_temp_c = np.r_[-40.0, r.trace["battery_temp_c"].to_numpy()[:-1]]
+    assert r.summary["clamped_steps_temperature"] == int((start_temp_c < -25.0).sum()) > 1000
     assert any("clamped" in note for note in r.summary["notes"])
 
 

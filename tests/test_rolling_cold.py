@@ -56,13 +56,16 @@ def test_kernel_rolling_force_uses_the_coefficient_at_the_ambient(ambient_c, f_e
                                                    rel=1e-9)
 
 
-def test_below_the_floor_the_clamp_is_reported_in_the_notes():
+def test_below_the_floor_the_clamp_is_reported_in_the_summary():
     _, cold = _cruise("i3_tum", -20.0)
     _, mild = _cruise("i3_tum", 5.0)
-    assert any("rolling_cold_floor_temp_c" in n and "held" in n for n in cold["notes"])
-    assert not any("rolling_cold_floor_temp_c" in n for n in mild["notes"])
-    _, stock = _cruise("i3_stock", -20.0)         # no slope: nothing is held, nothing to report
-    assert not any("rolling_cold_floor_temp_c" in n for n in stock["notes"])
+    v = load_config("i3_tum").vehicle
+    assert cold["rolling_coeff_held"] and cold["rolling_coeff"] == v.rolling_coeff_at(v.rolling_cold_floor_temp_c)
+    assert not mild["rolling_coeff_held"] and mild["rolling_coeff"] == pytest.approx(
+        v.rolling_coeff_f + 10.0 * v.rolling_cold_slope_per_k)
+    _, stock = _cruise("i3_stock", -20.0)         # no slope: nothing is held
+    assert not stock["rolling_coeff_held"] and stock["rolling_coeff"] == 0.015
+    assert not any("rolling" in n for n in cold["notes"])   # the ordinary state of a cold run, not a warning
 
 
 def test_default_model_rolling_coefficient_rises_in_the_cold_as_the_loop_fitted():
