@@ -35,7 +35,7 @@ from typing import Any
 
 from ev_gym.errors import ConfigError, EvGymError
 
-from .config import AgentConfig, algo_class, default_config_name, load
+from .config import TASKS, AgentConfig, algo_class, default_config_name, load
 from .envs import make_env
 
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
@@ -71,6 +71,18 @@ def make_validation_env(cfg: AgentConfig):
     episodes = validation_episodes(cfg)
     fns = [lambda kw=kw: Monitor(gym.make(ENV_ID, render_mode=None, **kw)) for kw in episodes]
     return DummyVecEnv(fns), len(episodes)
+
+
+def model_config_record(env_kwargs: dict) -> dict[str, str]:
+    """The model config the agent was trained on: its name and the sha256 of its TOML file (a shipped agent's
+    record must match the file the env loads today, tests/test_shipped_agents.py)."""
+    import hashlib
+
+    from ev_gym.config import CONFIG_DIR, resolve_toml
+
+    name = env_kwargs.get("config") or "i3_tum"
+    path = resolve_toml(name, CONFIG_DIR)
+    return {"name": str(name), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
 
 
 def versions() -> dict[str, str]:
@@ -139,6 +151,7 @@ def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str
     if tp.checkpoint_freq:
         callbacks.append(CheckpointCallback(save_freq=max(tp.checkpoint_freq // tp.n_envs, 1),
                                             save_path=str(work / "checkpoints"), name_prefix=stem))
+    model_config = model_config_record(cfg.env_kwargs())   # the file the envs were built from, before training
     start = time.perf_counter()
     model.learn(total_timesteps=tp.total_timesteps, callback=CallbackList(callbacks), progress_bar=progress_bar,
                 tb_log_name=stem)
@@ -151,7 +164,9 @@ def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str
         # the final model is a candidate too: evaluate it on the same validation episodes
         final_r, _ = evaluate_policy(model, val_cb.eval_env, n_eval_episodes=val_cb.n_eval_episodes,
                                      deterministic=True)
-        log = np.load(work / "validation" / "evaluations.npz")
+        log_path = work / "validation" / "evaluations.npz"
+        # no validation evaluation yet (a run shorter than val_freq): the final model is the only candidate
+        log = np.load(log_path) if log_path.exists() else {"results": np.full((1, 1), -np.inf), "timesteps": [0]}
         means = log["results"].mean(axis=1)
         best_i = int(np.argmax(means))
         selection = {"rule": "best mean reward on the validation episodes (training cycles x val_temps_c, "
@@ -175,6 +190,7 @@ def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str
         "timesteps": int(model.num_timesteps), "env_steps": int(model.num_timesteps) * tp.action_repeat,
         "wall_time_s": round(wall_s, 1),
         "vec_env": vec_kind, "n_envs": tp.n_envs, "torch_threads": tp.torch_threads, "versions": versions(),
+        "model_config": model_config,
         "command": command, "config_source": cfg.source, "protocol_source": cfg.protocol_source,
         "config": cfg.to_dict(),
         "held_out_eval": {"n_episodes": tp.n_eval_episodes, "mean_reward": float(mean_r),
@@ -240,7 +256,7 @@ def _cpus_per_seed(cfg: AgentConfig, requested: float | None) -> float:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--task", choices=("preheat", "regen_blend", "both"), required=True)
+    parser.add_argument("--task", choices=TASKS, required=True)
     parser.add_argument("--algo", choices=("ppo", "sac"), required=True)
     parser.add_argument("--config", default=None,
                         help="agent config (path or name in configs/agents); default <task>_<algo>")

@@ -123,12 +123,30 @@ def test_shipped_agent_loads_and_runs_one_cycle(agent):
     meta = agent.meta
     for key in ("versions", "seed", "timesteps", "wall_time_s", "config", "command"):
         assert key in meta
-    assert meta["wall_time_s"] < 15 * 60  # the per-agent training budget
+    assert meta["wall_time_s"] < 10 * 60  # the per-seed training budget on this machine
     model = agent.load()
     env = make_env({**task_env_kwargs(agent.task), "cycle": "cadc_urban", "ambient_temp_c": -20.0})
     metrics, _ = run_episode(model, env, seed=1)
     assert metrics["distance_km"] > 4.0 and math.isfinite(metrics["episode_reward"])
     assert metrics["missed_trace_steps"] >= 0 and 0.0 < metrics["final_soc"] < 1.0
+
+
+@pytest.mark.skipif(not SHIPPED, reason="no shipped agents in agents/trained")
+def test_every_shipped_agent_was_trained_on_the_model_the_env_runs_now():
+    # the protocol's model config of the agent's task, byte for byte the file the env loads today
+    import hashlib
+
+    from ev_gym.benchmark.protocol import task_env_kwargs
+    from ev_gym.config import CONFIG_DIR, resolve_toml
+
+    for agent in SHIPPED:
+        record = agent.meta["model_config"]
+        name = task_env_kwargs(agent.task).get("config", "i3_tum")
+        assert record["name"] == name == "i3_tum", agent.name
+        assert record["sha256"] == hashlib.sha256(resolve_toml(name, CONFIG_DIR).read_bytes()).hexdigest(), agent.name
+    seeds = {name: sorted(a.seed for a in group) for name, group in find().items()}
+    for name in ("cabin-ppo", "all-ppo", "preheat-ppo", "regen_blend-ppo"):
+        assert seeds.get(name) == [0, 1, 2, 3, 4], name
 
 
 def test_action_repeat_sums_rewards_and_keeps_episode_metrics():

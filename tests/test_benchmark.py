@@ -64,6 +64,15 @@ def test_position_between_heuristic_and_bound():
     assert pos.iloc[0]["position"] == pytest.approx(0.5)
 
 
+def test_position_is_undefined_when_the_heuristic_is_above_the_bound():
+    # bound 1 below the heuristic: (learned - h) / (b - h) would call a worse-than-heuristic agent "4 bounds up"
+    rows = _rows({"baseline": [0.0, 0.0], "tuned-heuristic": [1.0, 1.0], "open-loop-bound": [0.0, 0.0],
+                  "agent": [-3.0, -3.0]})
+    pos = table.position_table(rows, learned=["agent"], heuristic="tuned-heuristic", bound="open-loop-bound")
+    assert math.isnan(pos.iloc[0]["position"]) and pos.iloc[0]["gap"] == pytest.approx(-1.0)
+    assert "n/a: heuristic at or above the bound" in table.position_markdown(pos)
+
+
 def test_open_loop_grid_contains_the_stock_controls():
     preheat = {(c.plugged_action, c.drive_action) for c in open_loop_candidates("preheat")}
     assert ((-1.0,), (-1.0,)) in preheat                       # heater off = stock

@@ -95,3 +95,20 @@ def test_sb3_ppo_trains_a_few_hundred_steps_on_cabin(tmp_path):
     assert model.observation_space.shape == (22,) and model.action_space.shape == (1,)
     metrics, _ = run_episode(model, make_env(cfg.env_kwargs(held_out=True)), seed=0)
     assert math.isfinite(metrics["comfort_ks"]) and metrics["distance_km"] > 5.0
+
+
+def test_all_bound_adds_a_lookahead_regen_on_top_of_the_best_schedule():
+    # the regen column of task all is searched per step (as the regen_blend bound), the cabin and battery
+    # heater columns stay the schedule's: the step reward can only gain where the regen choice matters
+    from ev_gym.benchmark.references import lookahead_episode
+
+    env = make_env({**task_env_kwargs("all"), "cycle": "us06", "ambient_temp_c": -10.0, "preconditioning_s": 600.0})
+    schedule = CabinSchedule(10.0, 1.0, 180.0, 0.45, prefix=(1.0, -1.0))
+    stock, stock_trace = run_episode(schedule, env, seed=3, trace=True)
+    greedy, trace = lookahead_episode(env, seed=3, trace=True, base=schedule)
+    cols = np.array([[r["action_1"], r["action_2"]] for r in trace])
+    np.testing.assert_allclose(cols, np.array([[r["action_1"], r["action_2"]] for r in stock_trace]), atol=1e-6)
+    regen = np.array([r["action_0"] for r in trace])
+    assert set(np.round(regen, 3)) <= set(np.round(np.linspace(-1.0, 1.0, 11), 3))
+    assert greedy["episode_reward"] >= stock["episode_reward"] - 1e-9
+    assert greedy["grid_energy_wh"] == pytest.approx(stock["grid_energy_wh"], rel=1e-9)   # plugged part unchanged

@@ -30,7 +30,9 @@ Cabin tasks (`cabin`, `all`):
   `plugged_frac` for the last `precondition_min` minutes of the plugged window, then full power for `warmup_s`
   after departure, then a constant `drive_frac` (5 x 2 x 4 = 40 schedules; the ambient is constant in an
   episode, so a constant holding share is what a hindsight schedule can tune). For `all` the same 60 x the
-  battery heater off / full while plugged (off driving), regen stock (80 schedules).
+  battery heater off / full while plugged (off driving), regen stock (80 schedules), then the same
+  one-step-lookahead regen oracle as regen_blend on top of the best schedule (its cabin and battery-heater
+  columns kept), taken when it scores higher: the regen column is then as fine as the regen_blend bound's.
 """
 
 from __future__ import annotations
@@ -127,30 +129,38 @@ def _restore(env, snap: dict) -> None:
             setattr(base, k, v)
 
 
-def lookahead_episode(env, *, seed: int, levels=REGEN_LEVELS, trace: bool = False):
-    """One episode choosing, at every step, the regen action of `levels` with the best immediate reward
-    (ties: the largest regen share). Task regen_blend only. Returns (metrics with episode_reward, trace rows
+def lookahead_episode(env, *, seed: int, levels=REGEN_LEVELS, trace: bool = False, base=None):
+    """One episode choosing, at every step, the regen action (action column 0) of `levels` with the best
+    immediate reward (ties: the largest regen share). Tasks regen_blend and, with `base` (a policy giving the
+    other columns, e.g. the bound's best cabin schedule), all. Returns (metrics with episode_reward, trace rows
     or None) like `loop.run_episode`."""
     from ev_gym.benchmark.loop import STEP_COLUMNS
     from ev_gym.envs.env import decode_observation
 
-    env.reset(seed=seed)
+    obs, _ = env.reset(seed=seed)
+    if base is not None and callable(getattr(base, "reset", None)):
+        base.reset()
     total = 0.0
     rows = [] if trace else None
     ordered = sorted(levels, reverse=True)
     while True:
+        action = (np.zeros(1, dtype=np.float32) if base is None
+                  else np.array(base.predict(obs)[0], dtype=np.float32).reshape(-1))
         snap = _snapshot(env)
         best_a, best_r = ordered[0], -np.inf
         for a in ordered:
-            _, r, *_ = env.step(np.array([a], dtype=np.float32))
+            action[0] = a
+            _, r, *_ = env.step(action.copy())
             _restore(env, snap)
             if r > best_r + 1e-12:
                 best_a, best_r = a, r
-        obs, r, terminated, truncated, info = env.step(np.array([best_a], dtype=np.float32))
+        action[0] = best_a
+        obs, r, terminated, truncated, info = env.step(action.copy())
         total += float(r)
         if rows is not None:
             step = {k: float(info["step"][k]) for k in STEP_COLUMNS if k in info["step"]}
-            rows.append({**decode_observation(obs), **step, "action_0": float(best_a)})
+            rows.append({**decode_observation(obs), **step,
+                         **{f"action_{i}": float(a) for i, a in enumerate(action)}})
         if terminated or truncated:
             metrics = dict(info["episode_metrics"])
             metrics["episode_reward"] = total

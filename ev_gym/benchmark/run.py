@@ -73,13 +73,15 @@ def run_job(job: Job) -> tuple[dict[str, Any], pd.DataFrame | None]:
             extra["blend_curve"] = json.dumps(curve)
         metrics, rows = run_episode(best[1], env, seed=env_seed, trace=job.trace)
         extra["bound_choice"] = f"open-loop plugged={best[1].plugged_action} drive={best[1].drive_action}"
-        if job.task == "regen_blend":
+        if job.task in ("regen_blend", "all"):   # all: regen oracle on top of the best cabin schedule
             from ev_gym.benchmark.references import lookahead_episode
 
-            greedy, greedy_rows = lookahead_episode(env, seed=env_seed, trace=job.trace)
+            greedy, greedy_rows = lookahead_episode(env, seed=env_seed, trace=job.trace,
+                                                    base=best[1] if job.task == "all" else None)
             if greedy["episode_reward"] > metrics["episode_reward"]:
                 metrics, rows = greedy, greedy_rows
-                extra["bound_choice"] = "one-step lookahead"
+                extra["bound_choice"] = ("one-step lookahead" if job.task == "regen_blend" else
+                                         f"{extra['bound_choice']} + one-step-lookahead regen")
     elif job.policy in pol.BUILTIN:
         metrics, rows = run_episode(pol.builtin_policy(job.policy, job.task, job.tuned), env, seed=env_seed,
                                     trace=job.trace)
@@ -201,7 +203,7 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     learned = [p for p in policies if p not in pol.BUILTIN]
     if tasks is None:
         tasks = sorted({catalog.task(p) for p in learned}) or ["preheat", "regen_blend"]
-        if cabin_tasks:  # the cabin tasks: heuristic vs bound (no shipped agents yet)
+        if cabin_tasks:  # the cabin tasks even without a learned agent for them: heuristics vs bound
             tasks += [t for t in CABIN_TASKS if t not in tasks]
     held_out = proto.held_out_cycles
     cycles = list(cycles or ([held_out] if isinstance(held_out, str) else held_out))

@@ -96,8 +96,9 @@ def position_table(rows: pd.DataFrame, *, learned: list[str], heuristic: str, bo
     """Where each learned policy sits: (learned - heuristic) / (bound - heuristic) of the seed-mean `metric`.
 
     0 = as good as the tuned heuristic, 1 = reaches the open-loop bound, < 0 = worse than the heuristic.
-    `gap` = bound - heuristic; when |gap| < max(0.5 % of |heuristic|, 0.01) the position is undefined (nan):
-    the heuristic already is at the bound (or above it: the bound only covers its search family).
+    `gap` = bound - heuristic; when gap < max(0.5 % of |heuristic|, 0.01) the position is undefined (nan):
+    the heuristic already is at the bound or above it (the bound only covers its search family), and a ratio
+    over a negative gap would rank a policy worse than the heuristic as "beyond the bound".
     """
     means = rows.groupby(KEYS, sort=False)[metric].mean()
     records = []
@@ -111,7 +112,7 @@ def position_table(rows: pd.DataFrame, *, learned: list[str], heuristic: str, bo
             if math.isnan(v):
                 continue
             gap = b - h
-            pos = (v - h) / gap if abs(gap) >= max(0.005 * abs(h), 0.01) else float("nan")
+            pos = (v - h) / gap if gap >= max(0.005 * abs(h), 0.01) else float("nan")
             records.append({"task": task, "cycle": cycle, "ambient_temp_c": temp, "policy": name,
                             f"baseline_{metric}": base, f"heuristic_{metric}": h, f"learned_{metric}": v,
                             f"bound_{metric}": b, "gap": gap, "position": pos})
@@ -200,7 +201,7 @@ def position_markdown(position: pd.DataFrame, metric: str = "episode_reward") ->
     for _, r in position.iterrows():
         cells = [r["task"], r["cycle"], f"{r['ambient_temp_c']:g}", r["policy"], _fmt(r[f"baseline_{metric}"]),
                  _fmt(r[f"heuristic_{metric}"]), _fmt(r[f"learned_{metric}"]), _fmt(r[f"bound_{metric}"]),
-                 "n/a: heuristic at the bound" if math.isnan(r["position"]) else _fmt(r["position"], 3)]
+                 "n/a: heuristic at or above the bound" if math.isnan(r["position"]) else _fmt(r["position"], 3)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
