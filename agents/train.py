@@ -75,7 +75,7 @@ def make_validation_env(cfg: AgentConfig):
 
 def model_config_record(env_kwargs: dict) -> dict[str, str]:
     """The model config the agent was trained on: its name and the sha256 of its TOML file (a shipped agent's
-    record must match the file the env loads today, tests/test_shipped_agents.py)."""
+    record must match the file the env loads today, tests/test_agents.py)."""
     import hashlib
 
     from ev_gym.config import CONFIG_DIR, resolve_toml
@@ -165,15 +165,15 @@ def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str
         final_r, _ = evaluate_policy(model, val_cb.eval_env, n_eval_episodes=val_cb.n_eval_episodes,
                                      deterministic=True)
         log_path = work / "validation" / "evaluations.npz"
-        # no validation evaluation yet (a run shorter than val_freq): the final model is the only candidate
-        log = np.load(log_path) if log_path.exists() else {"results": np.full((1, 1), -np.inf), "timesteps": [0]}
-        means = log["results"].mean(axis=1)
-        best_i = int(np.argmax(means))
+        # a run shorter than val_freq has no validation evaluation: the final model is the only candidate
+        log = np.load(log_path) if log_path.exists() else None
+        means = log["results"].mean(axis=1) if log is not None else np.empty(0)
+        best_i = int(np.argmax(means)) if means.size else -1
         selection = {"rule": "best mean reward on the validation episodes (training cycles x val_temps_c, "
                              "initial SOC val_initial_soc); the held-out split is never used",
                      "n_episodes": val_cb.n_eval_episodes, "evaluations": int(means.size),
                      "final_timesteps": int(model.num_timesteps), "final_val_mean_reward": float(final_r)}
-        if means[best_i] > final_r:
+        if means.size and means[best_i] > final_r:
             model = algo_class(cfg.algo).load(work / "validation" / "best_model.zip", device="cpu")
             selection.update(selected="best checkpoint", selected_timesteps=int(log["timesteps"][best_i]),
                              selected_val_mean_reward=float(means[best_i]))

@@ -15,9 +15,9 @@ SHARED_VEHICLES = Path(__file__).resolve().parents[2] / "shared" / "data" / "fas
 
 
 def test_bins_are_distance_weighted_by_hand():
-    rows = [{"ambient_temp_c": 1.0, "km": 10.0, "measured_wh_per_km": 200.0, "model_wh_per_km": 210.0},
-            {"ambient_temp_c": 3.0, "km": 30.0, "measured_wh_per_km": 100.0, "model_wh_per_km": 90.0},
-            {"ambient_temp_c": 12.0, "km": 5.0, "measured_wh_per_km": 150.0, "model_wh_per_km": 150.0}]
+    rows = [{"ambient_temp_c": 1.0, "distance_km": 10.0, "measured_wh_per_km": 200.0, "model_wh_per_km": 210.0},
+            {"ambient_temp_c": 3.0, "distance_km": 30.0, "measured_wh_per_km": 100.0, "model_wh_per_km": 90.0},
+            {"ambient_temp_c": 12.0, "distance_km": 5.0, "measured_wh_per_km": 150.0, "model_wh_per_km": 150.0}]
     bins = study.binned(rows, edges=(0.0, 5.0, 10.0, 15.0))
     assert [(b["lo_c"], b["n_trips"]) for b in bins] == [(0.0, 2), (10.0, 1)]   # the empty 5..10 bin is left out
     assert bins[0]["measured_wh_per_km"] == pytest.approx((200 * 10 + 100 * 30) / 40)   # 125

@@ -40,9 +40,9 @@ BIN_EDGES_C = (-5.0, 0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 35.0)
 def trip_wh_per_km(trip, model) -> dict:
     """Measured and model terminal Wh/km of one trip (HVAC channels withheld: the model's controller)."""
     rep = replay(trip, model, channels=("battery_power_w",))
-    km = float(np.sum(0.5 * (trip.speed_mps[:-1] + trip.speed_mps[1:])) * trip.dt_s / 1000.0)
+    km = trip.distance_m / 1000.0
     wh = {k: float(np.sum(getattr(rep, k)["battery_power_w"]) * trip.dt_s / 3600.0) for k in ("meas", "pred")}
-    return {"trip": trip.name, "ambient_temp_c": float(np.mean(trip.ambient_temp_c)), "km": km,
+    return {"trip": trip.name, "ambient_temp_c": float(np.mean(trip.ambient_temp_c)), "distance_km": km,
             "measured_wh_per_km": wh["meas"] / km, "model_wh_per_km": wh["pred"] / km}
 
 
@@ -53,25 +53,26 @@ def binned(rows: list[dict], edges=BIN_EDGES_C) -> list[dict]:
         sel = [r for r in rows if lo <= r["ambient_temp_c"] < hi]
         if not sel:
             continue
-        km = sum(r["km"] for r in sel)
-        out.append({"lo_c": lo, "hi_c": hi, "n_trips": len(sel), "km": km,
-                    "ambient_temp_c": sum(r["ambient_temp_c"] * r["km"] for r in sel) / km,
-                    "measured_wh_per_km": sum(r["measured_wh_per_km"] * r["km"] for r in sel) / km,
-                    "model_wh_per_km": sum(r["model_wh_per_km"] * r["km"] for r in sel) / km})
+        km = sum(r["distance_km"] for r in sel)
+        out.append({"lo_c": lo, "hi_c": hi, "n_trips": len(sel), "distance_km": km,
+                    **{k: sum(r[k] * r["distance_km"] for r in sel) / km
+                       for k in ("ambient_temp_c", "measured_wh_per_km", "model_wh_per_km")}})
     return out
 
 
 def model_udds(temps_c=UDDS_TEMPS_C, config=None) -> list[dict]:
-    """The default model on UDDS from a soak at each ambient: terminal Wh/km and cabin HVAC kWh."""
+    """The model (default: i3_tum) on UDDS from a soak at each ambient: terminal Wh/km and cabin HVAC kWh."""
     from ev_gym import simulate
+    from ev_gym.config import load_config
 
+    label = f"ev_gym {load_config(config).name}"
     rows = []
     for t in temps_c:
-        res = simulate("udds", config, ambient_temp_c=t, initial_soc=0.9, out_of_range="clamp")
+        res = simulate("udds", config, ambient_temp_c=t, initial_soc=0.9)
         tr, km = res.trace, res.summary["distance_km"]
         wh = float(tr["battery_power_w"].sum() * 1.0 / 3600.0)
         hvac = float((tr["power_cabin_heater_w"] + tr["power_aircon_w"]).sum() / 3.6e6)
-        rows.append({"vehicle": "ev_gym i3_tum", "ambient_temp_c": t, "wh_per_km": wh / km, "hvac_kwh": hvac})
+        rows.append({"vehicle": label, "ambient_temp_c": t, "wh_per_km": wh / km, "hvac_kwh": hvac})
     return rows
 
 
@@ -175,8 +176,9 @@ def main(argv=None) -> int:
     print("| ambient bin (degC) | trips | km | measured Wh/km | model Wh/km | model / measured |")
     print("|---|---|---|---|---|---|")
     for b in bins:
-        print(f"| {b['lo_c']:g} .. {b['hi_c']:g} | {b['n_trips']} | {b['km']:.0f} | {b['measured_wh_per_km']:.0f} | "
-              f"{b['model_wh_per_km']:.0f} | {b['model_wh_per_km'] / b['measured_wh_per_km']:.2f} |")
+        print(f"| {b['lo_c']:g} .. {b['hi_c']:g} | {b['n_trips']} | {b['distance_km']:.0f} | "
+              f"{b['measured_wh_per_km']:.0f} | {b['model_wh_per_km']:.0f} | "
+              f"{b['model_wh_per_km'] / b['measured_wh_per_km']:.2f} |")
     temps = sorted({r["ambient_temp_c"] for r in udds})
     vehicles = sorted({r["vehicle"] for r in udds})
     print("\nUDDS from a soak at the ambient, terminal Wh/km (HVAC kWh):\n")
