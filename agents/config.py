@@ -43,10 +43,10 @@ from typing import Any
 from ev_gym.benchmark.protocol import PROTOCOL_PATH
 from ev_gym.benchmark.protocol import load as load_protocol
 from ev_gym.config import resolve_toml
+from ev_gym.envs import tasks
 from ev_gym.errors import ConfigError
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "agents"
-TASKS = ("preheat", "regen_blend", "both", "cabin", "all")
 ALGOS = ("ppo", "sac")
 TOP_LEVEL = ("name", "task", "algo", "train", "env", *ALGOS)
 # SB3 constructor arguments the training script sets itself.
@@ -159,8 +159,8 @@ def config_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> AgentCo
         if key not in data:
             raise ConfigError(f"{origin}: missing top-level key {key!r}")
     task, algo = data["task"], data["algo"]
-    if task not in TASKS:
-        raise ConfigError(f"{origin}: task = {task!r}; allowed {TASKS}")
+    if task not in tasks.names():
+        raise ConfigError(f"{origin}: task = {task!r}; allowed {tasks.names()}")
     if algo not in ALGOS:
         raise ConfigError(f"{origin}: algo = {algo!r}; allowed {ALGOS}")
     other = [a for a in ALGOS if a != algo and a in data]

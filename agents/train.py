@@ -33,9 +33,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from ev_gym.envs import tasks
 from ev_gym.errors import ConfigError, EvGymError
 
-from .config import TASKS, AgentConfig, algo_class, default_config_name, load
+from .config import AgentConfig, algo_class, default_config_name, load
 from .envs import make_env
 
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
@@ -256,7 +257,7 @@ def _cpus_per_seed(cfg: AgentConfig, requested: float | None) -> float:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--task", choices=TASKS, required=True)
+    parser.add_argument("--task", choices=tasks.names(), required=True)
     parser.add_argument("--algo", choices=("ppo", "sac"), required=True)
     parser.add_argument("--config", default=None,
                         help="agent config (path or name in configs/agents); default <task>_<algo>")

@@ -22,9 +22,9 @@ def plot_energy_vs_temperature(rows: pd.DataFrame, path: Path, *, task: str, pan
     """One panel per metric: seed-and-cycle mean vs ambient temperature, one line per policy (error bar: std
     over seeds of the cycle-mean). `panels`: (metric, label) pairs; default ENERGY_PANELS, CABIN_PANELS for the
     cabin tasks."""
-    from ev_gym.envs.env import CABIN_TASKS
+    from ev_gym.envs import tasks
 
-    panels = panels or (CABIN_PANELS if task in CABIN_TASKS else ENERGY_PANELS)
+    panels = panels or (CABIN_PANELS if tasks.get(task).needs_cabin else ENERGY_PANELS)
     data = rows[rows["task"] == task]
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.8))
     for ax, (metric, label) in zip(axes, panels, strict=True):

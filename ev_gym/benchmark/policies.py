@@ -73,15 +73,10 @@ def builtin_policy(name: str, task: str, tuned: dict | None = None):
 
 
 def builtin_applies(name: str, task: str) -> bool:
-    """Whether a built-in runs on a task: the thermostat needs a battery heater, the pre-conditioning rule a
-    cabin heater action."""
-    from ev_gym.envs.env import CABIN_TASKS
+    """Whether a built-in runs on a task: the task's declared baselines (`ev_gym.envs.tasks.Task.baselines`)."""
+    from ev_gym.envs import tasks
 
-    if name == "thermostat":
-        return task in ("preheat", "both")
-    if name == PRECONDITION:
-        return task in CABIN_TASKS
-    return True
+    return name in tasks.get(task).baselines
 
 
 

@@ -45,10 +45,10 @@ class Protocol:
 
     def env_kwargs(self, task: str) -> dict[str, Any]:
         """gym.make kwargs of every benchmark episode of `task` (with `task`; the grid adds cycle and
-        ambient_temp_c). ConfigError when the file has no [tasks.<task>] table."""
-        if task not in self.task_env:
-            raise ConfigError(f"{self.source}: no [tasks.{task}] table; tasks: {sorted(self.task_env)}")
-        return {**copy.deepcopy(self.task_env[task]), "task": task}
+        ambient_temp_c): the task's `eval_defaults` (ev_gym.envs.tasks) updated with its [tasks.<task>] table."""
+        from ev_gym.envs import tasks
+
+        return {**tasks.get(task).eval_kwargs(), **copy.deepcopy(self.task_env.get(task, {})), "task": task}
 
     def held_out_env_kwargs(self, task: str) -> dict[str, Any]:
         """gym.make kwargs of a held-out evaluation during training: the task's settings on the held-out
@@ -83,7 +83,8 @@ def _load_file(path_str: str, mtime_ns: int) -> Protocol:
 
 def protocol_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> Protocol:
     """Validate a parsed benchmark config; every task table is checked by building its env options."""
-    from ev_gym.envs.env import TASKS, EnvOptions, ResolvedOptions
+    from ev_gym.envs import tasks as task_registry
+    from ev_gym.envs.env import EnvOptions, ResolvedOptions
 
     unknown = [key for key in data if key not in TOP_LEVEL]
     missing = [key for key in TOP_LEVEL if key not in data]
@@ -110,8 +111,8 @@ def protocol_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> Proto
     task_env: dict[str, dict[str, Any]] = {}
     for task, table in tasks.items():
         where = f"{origin}: [tasks.{task}]"
-        if task not in TASKS:
-            raise ConfigError(f"{where}: unknown task {task!r}; allowed {TASKS}")
+        if task not in task_registry.names():
+            raise ConfigError(f"{where}: unknown task {task!r}; allowed {task_registry.names()}")
         if not isinstance(table, dict):
             raise ConfigError(f"{where} must be a table of gym.make keyword arguments")
         kwargs = {k: v for k, v in table.items() if k != EVAL_AMBIENT}
@@ -121,6 +122,7 @@ def protocol_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> Proto
                 raise ConfigError(f"{where}.{EVAL_AMBIENT} = {pair!r}: expected [low, high] in degC")
             eval_ambient[task] = (float(pair[0]), float(pair[1]))
         task_env[task] = kwargs
+        kwargs = {**task_registry.get(task).eval_kwargs(), **kwargs}
         for key in GRID_KEYS:
             if key in kwargs:
                 raise ConfigError(f"{where}.{key}: set by the benchmark grid, not in the protocol")

@@ -27,17 +27,18 @@ from ev_gym.outputs import OutputSet, check_dir
 from ev_gym.parallel import Backend, Interrupted, run_map
 
 SEED_BASE = 1000
-TRACE_COLUMNS = ("soc", "battery_temp_c", "heater_w", "regen_frac", "battery_current_a", "speed_mps", "cabin_temp_c",
-                 "power_cabin_heater_w")
-_PANELS = {"SOC": "soc", "battery temp (degC)": "battery_temp_c", "heater (W)": "heater_w",
-           "regen share": "regen_frac", "battery current (A)": "battery_current_a", "speed (m/s)": "speed_mps",
-           "cabin temp (degC)": "cabin_temp_c", "cabin heater (W)": "power_cabin_heater_w"}
-TRACE_PANELS = {task: {k: _PANELS[k] for k in keys} for task, keys in (
-    ("preheat", ("SOC", "battery temp (degC)", "heater (W)", "speed (m/s)")),
-    ("regen_blend", ("SOC", "regen share", "battery current (A)", "speed (m/s)")),
-    ("both", ("SOC", "battery temp (degC)", "heater (W)", "regen share", "battery current (A)")),
-    ("cabin", ("cabin temp (degC)", "cabin heater (W)", "SOC", "speed (m/s)")),
-    ("all", ("cabin temp (degC)", "cabin heater (W)", "SOC", "battery temp (degC)", "heater (W)", "regen share")))}
+# trace column -> panel label; which panels a task plots is declared by its Task (ev_gym.envs.tasks.trace_panels)
+PANEL_LABELS = {"soc": "SOC", "battery_temp_c": "battery temp (degC)", "heater_w": "heater (W)",
+                "regen_frac": "regen share", "battery_current_a": "battery current (A)", "speed_mps": "speed (m/s)",
+                "cabin_temp_c": "cabin temp (degC)", "power_cabin_heater_w": "cabin heater (W)"}
+TRACE_COLUMNS = tuple(PANEL_LABELS)
+
+
+def trace_panels(task: str) -> dict[str, str]:
+    """Panel label -> trace column of a task's trace plot (its Task.trace_panels)."""
+    from ev_gym.envs import tasks
+
+    return {PANEL_LABELS[c]: c for c in tasks.get(task).trace_panels}
 
 
 @dataclass(frozen=True, slots=True)
@@ -190,7 +191,8 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     from ev_gym.benchmark import table
     from ev_gym.benchmark.protocol import load as load_protocol
     from ev_gym.benchmark.references import load_tuned
-    from ev_gym.envs.env import CABIN_TASKS, CYCLE_SPLITS
+    from ev_gym.envs import tasks as task_registry
+    from ev_gym.envs.env import CYCLE_SPLITS
 
     start = time.perf_counter()
     proto = load_protocol(protocol)
@@ -204,10 +206,12 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     if tasks is None:
         tasks = sorted({catalog.task(p) for p in learned}) or ["preheat", "regen_blend"]
         if cabin_tasks:  # the cabin tasks even without a learned agent for them: heuristics vs bound
-            tasks += [t for t in CABIN_TASKS if t not in tasks]
+            tasks += [t for t in ("cabin", "all") if t not in tasks]
     held_out = proto.held_out_cycles
     cycles = list(cycles or ([held_out] if isinstance(held_out, str) else held_out))
     expanded = []
+    for task in tasks:
+        task_registry.get(task)   # ConfigError listing the registered tasks
     for c in cycles:
         expanded.extend(CYCLE_SPLITS[c] if c in CYCLE_SPLITS else [c])
     cycles = expanded
@@ -290,7 +294,7 @@ def _plots(paths, rows, traces, tasks, trace_title: str) -> dict[str, Path]:
         task_traces = {p: t for (tk, p), t in traces.items() if tk == task}
         if task_traces:
             tmp, final = paths(f"benchmark_traces_{task}.png")
-            plot_mod.plot_traces(task_traces, tmp, title=f"{task}: {trace_title}", columns=TRACE_PANELS[task])
+            plot_mod.plot_traces(task_traces, tmp, title=f"{task}: {trace_title}", columns=trace_panels(task))
             files[f"traces_{task}"] = final
     return files
 
@@ -312,9 +316,9 @@ def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall
              "\n## Policy minus baseline (paired by seed): mean [95 % CI], verdict\n",
              "'better'/'worse': the CI excludes 0; 'n.s.': it does not (no significant difference).\n",
              table.diff_markdown(diff)]
-    from ev_gym.envs.env import CABIN_TASKS
+    from ev_gym.envs import tasks as task_registry
 
-    cabin_rows = rows[rows["task"].isin(CABIN_TASKS)]
+    cabin_rows = rows[rows["task"].map(lambda t: task_registry.get(t).needs_cabin)]
     if not cabin_rows.empty:
         parts += ["\n## Cabin tasks: policy minus baseline (stock climate controller, no pre-conditioning), paired "
                   "by seed: mean [95 % CI], verdict\n",

@@ -18,6 +18,7 @@ from ev_gym import cycles as cycles_mod
 from ev_gym.config import load_config
 from ev_gym.cycles import Cycle
 from ev_gym.envs import observation as env_obs
+from ev_gym.envs import tasks as task_registry
 from ev_gym.envs.observation import (
     EP,
     N_EP,
@@ -35,17 +36,10 @@ from ev_gym.model.params import ModelConfig
 from ev_gym.model.plating import load_derating
 from ev_gym.simulate import packed_model
 
-__all__ = ["EVColdCycleEnv", "EnvOptions", "RewardWeights", "CYCLE_SPLITS", "TASKS", "decode_observation"]
+__all__ = ["EVColdCycleEnv", "EnvOptions", "RewardWeights", "CYCLE_SPLITS", "decode_observation"]
 
-TASKS = ("regen_blend", "preheat", "both", "cabin", "all")
-# action columns per task: (regen, battery heater, cabin heater); -1 = not controlled (regen 1, battery heater 0,
-# cabin heater: the stock climate controller)
-_ACTION_COLUMNS = {"regen_blend": (0, -1, -1), "preheat": (-1, 0, -1), "both": (0, 1, -1), "cabin": (-1, -1, 0),
-                   "all": (0, 1, 2)}
-BATTERY_HEATER_TASKS = ("preheat", "both", "all")   # lumped thermal mode by default
-CABIN_TASKS = ("cabin", "all")                      # need a config with the cabin climate enabled
+# The tasks (action columns, thermal mode, default plugged window, ...) are declared in ev_gym.envs.tasks.
 CYCLE_SPLITS = {"train": ("udds", "hwfet", "wltc3b", "nedc"), "test": ("us06", "cadc_urban", "munich_urban")}
-DEFAULT_PRECONDITIONING_S = 1800.0  # tasks with a heater: 30 min plugged window by default
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -106,8 +100,7 @@ class EnvOptions:
     step_info: bool = True
 
     def __post_init__(self) -> None:
-        if self.task not in TASKS:
-            raise ConfigError(f"task = {self.task!r}: allowed values {TASKS}")
+        task_registry.get(self.task)   # ConfigError listing the registered tasks
         if not (isinstance(self.dt_s, int | float) and math.isfinite(self.dt_s) and 0.05 <= self.dt_s <= 10.0):
             raise ConfigError(f"dt_s = {self.dt_s!r}: must be a number within [0.05, 10] s")
         if not (isinstance(self.soc_floor, int | float) and 0.0 <= self.soc_floor < 1.0):
@@ -160,24 +153,26 @@ class ResolvedOptions:
     def build(cls, options: EnvOptions) -> ResolvedOptions:
         """Check `options` against each other and the model; ConfigError naming the argument otherwise."""
         o = options
+        task = task_registry.get(o.task)
         soc = _range("initial_soc", o.initial_soc, 0.0, 1.0)
         if soc[0] <= o.soc_floor:
             raise ConfigError(f"initial_soc = {o.initial_soc!r}: must be above soc_floor = {o.soc_floor}")
         pre = o.preconditioning_s
         if pre is None:
-            pre = 0.0 if o.task == "regen_blend" else DEFAULT_PRECONDITIONING_S
+            pre = task.preconditioning_s
         pre = _range("preconditioning_s", pre, 0.0, 86400.0)
-        if pre[1] > 0 and o.task == "regen_blend":
-            raise ConfigError("preconditioning_s > 0 needs a heater action: task must be one of "
-                              f"{TASKS[1:]}, got task = {o.task!r}")
+        if pre[1] > 0 and not task.has_heater:
+            heated = [t for t in task_registry.names() if task_registry.get(t).has_heater]
+            raise ConfigError(f"preconditioning_s > 0 needs a heater action: task must be one of {heated}, got "
+                              f"task = {o.task!r}")
         try:
             cfg = load_config(o.config)
         except ConfigError as err:
             raise ConfigError(f"config = {o.config!r}: {err}") from None
-        if o.task in CABIN_TASKS and not cfg.cabin.enabled:
+        if task.needs_cabin and not cfg.cabin.enabled:
             raise ConfigError(f"task = {o.task!r} controls the cabin heater: config {cfg.name!r} has [cabin] "
                               "enabled = false (no climate); use a config with the cabin climate, e.g. 'i3_tum'")
-        mode = o.thermal_mode or ("lumped" if o.task in BATTERY_HEATER_TASKS else cfg.thermal.mode)
+        mode = o.thermal_mode or task.thermal_mode or cfg.thermal.mode
         if mode != cfg.thermal.mode:
             cfg = dataclasses.replace(cfg, thermal=dataclasses.replace(cfg.thermal, mode=mode))
         weights = _reward_weights(o.reward_weights)
@@ -228,8 +223,12 @@ class Run:
     weights: RewardWeights
 
     @property
+    def task(self) -> task_registry.Task:
+        return task_registry.get(self.options.task)
+
+    @property
     def n_actions(self) -> int:
-        return sum(col >= 0 for col in _ACTION_COLUMNS[self.options.task])
+        return self.task.n_actions
 
     @property
     def n_draws(self) -> int:
@@ -258,7 +257,9 @@ class Run:
         g[G.comfort_on] = 1.0 if cfg.cabin.enabled else 0.0   # no climate in the model: no comfort to score
         g[G.w_battery_per_wh:G.w_battery_per_wh + len(REWARD_TERMS)] = r.weights.as_array()
         derating = load_derating()
-        regen_col, heater_col, cabin_col = _ACTION_COLUMNS[options.task]
+        task = task_registry.get(options.task)
+        regen_col, heater_col = task.column("regen_frac"), task.column("battery_heater")
+        cabin_col = task.column("cabin_heater")
         (amb_lo, amb_hi), (soc_lo, soc_hi) = r.ambient_range_c, r.soc_range
         tb = options.initial_battery_temp_c
         arrays = RunArrays(
@@ -351,17 +352,11 @@ class EVColdCycleEnv(gym.Env):
 
     ## Action Space
 
-    `Box(-1, 1, shape=(n,), float32)`; n = 1 for `regen_blend`, `preheat` and `cabin`, 2 for `both`, 3 for `all`.
-    Each component x maps linearly onto [0, 1] as (x + 1) / 2. Out-of-box values are clipped to
-    [-1, 1]; a wrong shape or NaN/inf raises ValueError.
+    `Box(-1, 1, shape=(n,), float32)`, n = the task's number of controls (`ev_gym.envs.tasks`, the registry).
+    Each component x maps linearly onto [0, 1] as (x + 1) / 2 of the control's range. Out-of-box values are
+    clipped to [-1, 1]; a wrong shape or NaN/inf raises ValueError.
 
-    | task        | index | control            | x = -1         | x = +1                     |
-    |-------------|-------|--------------------|----------------|----------------------------|
-    | regen_blend | 0     | regen fraction     | 0 (all friction) | 1 (stock: all available regen) |
-    | preheat     | 0     | heater power       | 0 W            | heater_power_max_w (3 kW)  |
-    | both        | 0, 1  | regen, heater      | as above       | as above                   |
-    | cabin       | 0     | cabin heater power | 0 W            | ptc_power_max_w (5.5 kW)   |
-    | all         | 0,1,2 | regen, heater, cabin heater | as above | as above              |
+    {action_table}
 
     Without a regen action regen is 1 (stock); without a heater action the heater is off; without a cabin
     action the stock climate controller sets the cabin heater.
@@ -414,7 +409,8 @@ class EVColdCycleEnv(gym.Env):
 
     | argument               | default       | meaning                                                   |
     |------------------------|---------------|-----------------------------------------------------------|
-    | task                   | "regen_blend" | "regen_blend", "preheat", "both", "cabin" or "all"        |
+    | task                   | "regen_blend" | a registered task (`ev_gym.envs.tasks.names()`): "regen_blend", |
+    |                        |               | "preheat", "both", "cabin", "all"                         |
     | cycle                  | "udds"        | a name (`ev_gym.cycles.available()`), a Cycle, a list     |
     |                        |               | (sampled per episode), or a split: "train" = udds, hwfet, |
     |                        |               | wltc3b, nedc; "test" = us06, cadc_urban, munich_urban     |
@@ -533,7 +529,8 @@ def _fill_doc(doc: str) -> str:
     if doc is None:  # python -OO
         return doc
     defaults = {f.name: f.default for f in dataclasses.fields(RewardWeights)}
-    for key, table in (("{observation_table}", env_obs.observation_table_md()),
+    for key, table in (("{action_table}", task_registry.action_table_md()),
+                       ("{observation_table}", env_obs.observation_table_md()),
                        ("{reward_table}", env_obs.reward_table_md(defaults))):
         doc = doc.replace("    " + key, indent(table, "    "))
     return doc

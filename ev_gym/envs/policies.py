@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ev_gym.envs.env import CABIN_TASKS, TASKS
+from ev_gym.envs import tasks as task_registry
 from ev_gym.envs.observation import N_OBS, OBS_NAMES, OBS_OFFSET, OBS_SCALE
 from ev_gym.errors import ConfigError
 from ev_gym.model.cabin import climate_demand_w, hvac_electric_w
@@ -26,8 +26,7 @@ _CABIN_OBS = ("cabin_temp_c", "cabin_setpoint_c", "ambient_temp_c", "time_to_dep
 
 
 def _check_task(task: str) -> str:
-    if task not in TASKS:
-        raise ConfigError(f"task = {task!r}: allowed values {TASKS}")
+    task_registry.get(task)   # ConfigError listing the registered tasks
     return task
 
 
@@ -42,9 +41,12 @@ def _batch(obs) -> tuple[np.ndarray, bool]:
 
 def _assemble(task: str, regen_frac: np.ndarray, heater_frac: np.ndarray, single: bool,
               cabin_frac: np.ndarray | None = None) -> np.ndarray:
-    """Actions in [-1, 1] from fractions in [0, 1] (inverse of the env's (x + 1) / 2 mapping)."""
-    cols = {"regen_blend": [regen_frac], "preheat": [heater_frac], "both": [regen_frac, heater_frac],
-            "cabin": [cabin_frac], "all": [regen_frac, heater_frac, cabin_frac]}[task]
+    """Actions in [-1, 1] from fractions in [0, 1] (inverse of the env's (x + 1) / 2 mapping), in the task's
+    action-column order (`ev_gym.envs.tasks`)."""
+    shares = {"regen_frac": regen_frac, "battery_heater": heater_frac, "cabin_heater": cabin_frac}
+    cols = [shares[control] for control in task_registry.get(task).actions]
+    if any(c is None for c in cols):
+        raise ConfigError(f"task {task!r} controls the cabin heater: this policy gives no cabin heater share")
     action = (2.0 * np.stack(cols, axis=1) - 1.0).astype(np.float32)
     return action[0] if single else action
 
@@ -71,8 +73,9 @@ class ClimatePolicy:
         from ev_gym.config import load_config
 
         self.task = _check_task(task)
-        if self.task not in CABIN_TASKS:
-            raise ConfigError(f"ClimatePolicy needs a cabin heater action: task must be one of {CABIN_TASKS}")
+        if not task_registry.get(self.task).needs_cabin:
+            cabin = [t for t in task_registry.names() if task_registry.get(t).needs_cabin]
+            raise ConfigError(f"ClimatePolicy needs a cabin heater action: task must be one of {cabin}")
         for name, value in (("precondition_min", precondition_min), ("setpoint_offset_k", setpoint_offset_k)):
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} = {value!r}: must be a finite number >= 0")
@@ -114,7 +117,7 @@ class StockPolicy:
 
     def __init__(self, task: str = "regen_blend", *, config=None):
         self.task = _check_task(task)
-        self._climate = ClimatePolicy(task, config=config) if task in CABIN_TASKS else None
+        self._climate = ClimatePolicy(task, config=config) if task_registry.get(task).needs_cabin else None
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         if self._climate is not None:
@@ -135,8 +138,10 @@ class ThermostatPolicy:
     def __init__(self, task: str = "preheat", *, on_below_c: float = 5.0, off_above_c: float = 10.0,
                  heater_frac: float = 1.0, plugged_only: bool = False):
         self.task = _check_task(task)
-        if self.task not in ("preheat", "both"):
-            raise ConfigError("ThermostatPolicy needs a battery heater action: task must be 'preheat' or 'both'")
+        spec = task_registry.get(self.task)
+        if "battery_heater" not in spec.actions or spec.needs_cabin:
+            raise ConfigError("ThermostatPolicy needs a battery heater action and no cabin heater action: task must "
+                              "be 'preheat' or 'both'")
         if not on_below_c <= off_above_c:
             raise ConfigError(f"on_below_c = {on_below_c!r} must be <= off_above_c = {off_above_c!r}")
         if not 0.0 <= heater_frac <= 1.0:

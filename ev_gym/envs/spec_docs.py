@@ -1,4 +1,4 @@
-"""Generated spec tables: the env docstring and the docs take the observation and reward tables from the code.
+"""Generated spec tables: the env docstring and the docs take the action, observation and reward tables from the code.
 
 `python -m ev_gym.envs.spec_docs` rewrites every marked block in docs/env.md (and README.md, if it has the
 markers); `python -m ev_gym.envs.spec_docs --check` exits 1 when a block differs. A block is
@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from ev_gym.envs.observation import observation_table_md, reward_table_md
+from ev_gym.envs.tasks import action_table_md
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCUMENTS = (ROOT / "docs" / "env.md", ROOT / "README.md")
@@ -30,7 +31,8 @@ def tables() -> dict[str, str]:
     from ev_gym.envs.env import RewardWeights
 
     defaults = {f.name: f.default for f in dataclasses.fields(RewardWeights)}
-    return {"observation table": observation_table_md(), "reward table": reward_table_md(defaults)}
+    return {"action table": action_table_md(), "observation table": observation_table_md(),
+            "reward table": reward_table_md(defaults)}
 
 
 def _pattern(name: str) -> re.Pattern:
