@@ -55,7 +55,7 @@ def _per_step_kind(name: str, value) -> None:
 
 
 def check_arguments(cycle, *, ambient_temp_c, initial_soc, initial_battery_temp_c, pressure_pa, wind_speed_mps,
-                    aux_power_w, heater_power_w, regen_frac):
+                    aux_power_w, battery_heater_power_w, regen_frac):
     """Raise ConfigError on an argument of the wrong kind or an impossible environment; returns the cycle
     argument with a path (os.PathLike) turned into a str for `ev_gym.cycles.load`."""
     from ev_gym.cycles import Cycle
@@ -69,7 +69,7 @@ def check_arguments(cycle, *, ambient_temp_c, initial_soc, initial_battery_temp_
     _scalar("initial_battery_temp_c", initial_battery_temp_c, optional=True)
     _scalar("pressure_pa", pressure_pa)
     _scalar("wind_speed_mps", wind_speed_mps)
-    for name, value in (("aux_power_w", aux_power_w), ("heater_power_w", heater_power_w),
+    for name, value in (("aux_power_w", aux_power_w), ("battery_heater_power_w", battery_heater_power_w),
                         ("regen_frac", regen_frac)):
         _per_step_kind(name, value)
     if initial_battery_temp_c is not None and not math.isfinite(initial_battery_temp_c):

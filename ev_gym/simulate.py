@@ -73,7 +73,7 @@ def _check_range(name: str, value: float, lo: float, hi: float, table: str, poli
 def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, ambient_temp_c: float,
              initial_soc: float, initial_battery_temp_c: float | None = None,
              initial_cabin_temp_c: float | None = None, aux_power_w=0.0,
-             heater_power_w=0.0, regen_frac=1.0, pressure_pa: float = STANDARD_PRESSURE_PA,
+             battery_heater_power_w=0.0, regen_frac=1.0, pressure_pa: float = STANDARD_PRESSURE_PA,
              wind_speed_mps: float = 0.0, trace: bool = True, out_of_range: str = "raise") -> SimResult:
     """Drive `cycle` through the kernel with the stock driver and summarise it as the study does.
 
@@ -86,7 +86,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
         initial_cabin_temp_c: cabin temperature at the start (degC; default: soaked at ambient); the config's
             [cabin] climate controller holds its set-point from there (if enabled).
         aux_power_w: electrical load beyond config.aux (W), scalar or per step/sample (e.g. cabin heater).
-        heater_power_w: battery heater power from the battery (W), scalar or per step/sample.
+        battery_heater_power_w: battery heater power from the battery (W), scalar or per step/sample.
         regen_frac: share (0..1) of the available regen used (1 = stock); scalar or per step/sample.
         pressure_pa: ambient pressure (Pa); wind_speed_mps: headwind (m/s, positive against the car).
         trace: also return the per-step pandas trace (columns: `ev_gym.model.layout.OUT_NAMES`).
@@ -107,7 +107,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     cycle = check_arguments(cycle, ambient_temp_c=ambient_temp_c, initial_soc=initial_soc,
                             initial_battery_temp_c=initial_battery_temp_c, pressure_pa=pressure_pa,
                             wind_speed_mps=wind_speed_mps, aux_power_w=aux_power_w,
-                            heater_power_w=heater_power_w, regen_frac=regen_frac)
+                            battery_heater_power_w=battery_heater_power_w, regen_frac=regen_frac)
     cyc = load(cycle) if isinstance(cycle, str) else cycle
     cfg = load_config(config)
     cabin_temp_c = ambient_temp_c if initial_cabin_temp_c is None else initial_cabin_temp_c
@@ -128,7 +128,7 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     n_steps = cyc.speed_mps.size - 1
     grade = np.ascontiguousarray(0.5 * (cyc.grade_rad[:-1] + cyc.grade_rad[1:]))
     extra = _per_step(aux_power_w, n_steps, "aux_power_w", lo=0.0, hi=1e6)
-    heater = _per_step(heater_power_w, n_steps, "heater_power_w", lo=0.0, hi=1e6)
+    heater = _per_step(battery_heater_power_w, n_steps, "battery_heater_power_w", lo=0.0, hi=1e6)
     regen = _per_step(regen_frac, n_steps, "regen_frac", lo=0.0, hi=1.0)
     state = initial_state(speed_mps=float(cyc.speed_mps[0]), soc=float(initial_soc),
                           battery_temp_c=float(battery_temp_c), cabin_temp_c=float(cabin_temp_c))

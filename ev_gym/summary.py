@@ -4,7 +4,7 @@ Energies in kWh, positive = energy spent. `battery_energy_kwh` is the chemical e
 cells (OCV x current: what SOC accounts for); consumption figures (Wh/km, kWh/100 km) use it, so battery
 internal losses count as consumption, as in the study. The balance checked by the tests is
 battery_energy = aero + rolling + grade + inertia + friction braking + drivetrain (differential) loss
-+ motor loss + battery loss + aux + heater + cabin heater and A/C (`cabin_hvac`), less what the grid
++ motor loss + battery loss + aux + battery heater + cabin heater and A/C (`cabin_hvac`), less what the grid
 supplies while plugged in.
 """
 
@@ -20,7 +20,7 @@ BREAKDOWN = {
     "aero": "power_aero_w", "rolling": "power_rolling_w", "grade": "power_grade_w",
     "inertia": "power_inertia_w", "friction_braking": "power_friction_brake_w",
     "drivetrain_loss": "power_diff_loss_w", "motor_loss": "power_motor_loss_w",
-    "battery_loss": "battery_loss_w", "aux": "power_aux_w", "heater": "power_heater_w",
+    "battery_loss": "battery_loss_w", "aux": "power_aux_w", "battery_heater": "battery_heater_power_w",
     "cabin_hvac": "power_cabin_hvac_w",
 }
 

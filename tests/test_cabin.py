@@ -102,5 +102,5 @@ def test_cabin_params_reject_bad_values():
         CabinParams(cabin_ua_w_per_k=0.0)
     with pytest.raises(ConfigError, match="enabled"):
         CabinParams(enabled=1)
-    with pytest.raises(ConfigError, match="ptc_power_max_w"):
-        CabinParams(ptc_power_max_w=-1.0)
+    with pytest.raises(ConfigError, match="cabin_heater_power_max_w"):
+        CabinParams(cabin_heater_power_max_w=-1.0)

@@ -52,7 +52,7 @@ def test_tuned_heuristics_of_the_cabin_tasks_run_and_all_is_side_by_side():
         env = make_env({**task_env_kwargs(task), "cycle": "us06", "ambient_temp_c": -15.0, "preconditioning_s": 900.0})
         metrics, trace = run_episode(tuned_heuristic(task, tuned), env, seed=1, trace=True)
         assert len([k for k in trace[0] if k.startswith("action_")]) == n
-        plugged_heater = [r["power_cabin_heater_w"] for r in trace[:900]]
+        plugged_heater = [r["cabin_heater_power_w"] for r in trace[:900]]
         assert max(plugged_heater[:300]) == 0.0 and max(plugged_heater[301:]) > 0.0   # 10 min before departure
         assert metrics["comfort_ks"] < 5000.0 and metrics["grid_energy_wh"] > 300.0
 

@@ -28,9 +28,9 @@ def _stock_cabin_action(env) -> float:
     base = env.unwrapped
     demand = climate_demand_w(base._s[S.cabin_temp_c], base._ep[EP['ambient_c']], CABIN.setpoint_c,
                               CABIN.conductance_w_per_k, CABIN.controller_gain_w_per_k, CABIN.solar_load_w)
-    heater_w, _ = hvac_electric_w(demand, CABIN.ptc_power_max_w, CABIN.ptc_efficiency_frac, CABIN.aircon_power_max_w,
-                                  CABIN.aircon_cop)
-    return 2.0 * heater_w / CABIN.ptc_power_max_w - 1.0
+    heater_w, _ = hvac_electric_w(demand, CABIN.cabin_heater_power_max_w, CABIN.cabin_heater_efficiency_frac,
+                                  CABIN.aircon_power_max_w, CABIN.aircon_cop)
+    return 2.0 * heater_w / CABIN.cabin_heater_power_max_w - 1.0
 
 
 def _episode(env, action, seed=0):
@@ -135,7 +135,7 @@ def test_plugged_window_heats_the_cabin_from_the_grid():
     plugged = [r[2] for r in rows if r[2]["step"]["plugged"]]
     assert len(plugged) == 600
     for info in plugged:
-        assert info["step"]["power_cabin_heater_w"] == pytest.approx(2750.0, rel=1e-6)
+        assert info["step"]["cabin_heater_power_w"] == pytest.approx(2750.0, rel=1e-6)
         assert info["reward_terms"]["battery_energy"] == 0.0
         assert info["step"]["power_grid_w"] == pytest.approx(2750.0 + info["step"]["power_aux_w"], rel=1e-9)
     m = rows[-1][2]["episode_metrics"]
@@ -237,7 +237,7 @@ def test_preconditioning_rule_buys_comfort_with_grid_energy():
     assert stock["comfort_ks"] < 0.5 * off["comfort_ks"]   # 12 400 vs 41 070 K s (30 K x 1369 s)
     assert pre["battery_energy_wh"] < stock["battery_energy_wh"]        # the battery no longer pays the warm-up
     # heater starts 20 min before departure, not earlier
-    plugged_heater = [r[2]["step"]["power_cabin_heater_w"] for r in results["pre20"][1] if r[2]["step"]["plugged"]]
+    plugged_heater = [r[2]["step"]["cabin_heater_power_w"] for r in results["pre20"][1] if r[2]["step"]["plugged"]]
     assert max(plugged_heater[:600]) == 0.0 and min(plugged_heater[600:610]) > 0.0
 
 

@@ -146,7 +146,8 @@ def test_step_info_false_drops_the_step_breakdown_but_not_the_trajectory_or_epis
         assert ra == rb
         if not truncated:
             assert info_b == {} and set(info_a) == {"reward_terms", "step"}
-            assert {"battery_power_w", "battery_current_a", "regen_frac", "heater_w", "plugged"} <= set(info_a["step"])
+            assert {"battery_power_w", "battery_current_a", "regen_frac", "battery_heater_command_w",
+                    "plugged"} <= set(info_a["step"])
     np.testing.assert_array_equal(a, b)
     assert set(info_b) == {"episode_metrics"} and info_b["episode_metrics"] == info_a["episode_metrics"]
     sync_info = _sync(2, step_info=False)

@@ -176,7 +176,7 @@ def test_bad_actions():
         env.step(np.array([0.0, np.nan], dtype=np.float32))
     # out-of-box actions are clipped to [-1, 1]
     _, _, _, _, info = env.step(np.array([5.0, -7.0]))
-    assert info["step"]["regen_frac"] == 1.0 and info["step"]["heater_w"] == 0.0
+    assert info["step"]["regen_frac"] == 1.0 and info["step"]["battery_heater_command_w"] == 0.0
 
 
 @pytest.mark.parametrize("kwargs,match", [

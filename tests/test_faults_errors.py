@@ -126,7 +126,7 @@ def test_user_error_is_one_line_exit_2_no_traceback(bad, argv, named):
 @pytest.mark.parametrize("kwargs", [
     {"ambient_temp_c": "cold"}, {"ambient_temp_c": [0.0, 1.0]}, {"ambient_temp_c": True},
     {"initial_soc": "0.5"}, {"initial_soc": np.array([0.5, 0.6])}, {"initial_battery_temp_c": "warm"},
-    {"aux_power_w": "lots"}, {"aux_power_w": [[1.0, 2.0]]}, {"heater_power_w": {"a": 1}},
+    {"aux_power_w": "lots"}, {"aux_power_w": [[1.0, 2.0]]}, {"battery_heater_power_w": {"a": 1}},
     {"regen_frac": None}, {"pressure_pa": "101325"},
 ])
 def test_simulate_rejects_non_numeric_or_non_scalar_arguments(kwargs):

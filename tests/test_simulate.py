@@ -109,7 +109,7 @@ def test_vehicle_stopped_means_no_motor_torque():
     assert stopped.sum() > 100
     assert (tr.loc[stopped, "motor_torque_nm"] == 0).all()
     # at rest the battery supplies the electrical loads only (i3_tum: 589 W auxiliary + the cabin climate)
-    loads = (tr["power_aux_w"] + tr["power_heater_w"] + tr.get("power_cabin_heater_w", 0.0)
+    loads = (tr["power_aux_w"] + tr["battery_heater_power_w"] + tr.get("cabin_heater_power_w", 0.0)
              + tr.get("power_aircon_w", 0.0))
     assert np.allclose(tr.loc[stopped, "battery_power_w"], loads[stopped], rtol=1e-12, atol=1e-9)
     assert (tr.loc[stopped, "power_motor_elec_w"] == 0).all()
@@ -130,10 +130,10 @@ def test_lumped_thermal_heater_raises_temperature_as_computed():
     n = 601
     parked = Cycle(name="parked", time_s=np.arange(n, dtype=float), speed_mps=np.zeros(n), grade_rad=np.zeros(n),
                    source="test")
-    r = simulate(parked, cfg, ambient_temp_c=-20.0, initial_soc=0.8, heater_power_w=2000.0)
+    r = simulate(parked, cfg, ambient_temp_c=-20.0, initial_soc=0.8, battery_heater_power_w=2000.0)
     # dT = P t / C = 2000 W * 600 s / 2.3e5 J/K = 5.217 K (plus a tiny I^2 R contribution)
     assert r.summary["final_battery_temp_c"] - (-20.0) == pytest.approx(2000 * 600 / 2.3e5, rel=0.01)
-    assert r.summary["energy_breakdown_kwh"]["heater"] == pytest.approx(2000 * 600 / 3.6e6, rel=1e-6)
+    assert r.summary["energy_breakdown_kwh"]["battery_heater"] == pytest.approx(2000 * 600 / 3.6e6, rel=1e-6)
 
 
 def test_lumped_pack_warms_by_self_heating_and_isothermal_stays_at_ambient():

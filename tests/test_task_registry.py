@@ -47,7 +47,7 @@ def test_a_declared_toy_task_runs_through_gym_make_and_the_checker(toy_task):
     both = gym.make("EVColdCycle-v0", task="both", **TOY_ENV)
     both_r, both_info = _rollout(both, actions[:, ::-1])   # the same controls in "both"'s column order
     assert toy_r.size == 400 and np.array_equal(toy_r, both_r)
-    assert toy_info["step"]["heater_w"] == both_info["step"]["heater_w"]
+    assert toy_info["step"]["battery_heater_command_w"] == both_info["step"]["battery_heater_command_w"]
     assert toy_info["step"]["regen_frac"] == both_info["step"]["regen_frac"]
 
 

@@ -12,8 +12,8 @@ METRICS = ("battery_wh_per_km", "grid_energy_wh", "total_energy_wh", "plating_me
            "estimated_range_km", "missed_trace_steps", "comfort_ks")
 EXTRA_METRICS = ("episode_reward", "battery_energy_wh", "distance_km")
 # per-step values kept in traces from info["step"] (the applied controls and the battery current)
-STEP_COLUMNS = ("heater_w", "regen_frac", "battery_current_a", "battery_temp_c", "soc", "cabin_temp_c",
-                "power_cabin_heater_w")
+STEP_COLUMNS = ("battery_heater_command_w", "regen_frac", "battery_current_a", "battery_temp_c", "soc", "cabin_temp_c",
+                "cabin_heater_power_w")
 
 
 def make_env(env_kwargs: dict[str, Any]):

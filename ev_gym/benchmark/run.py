@@ -28,9 +28,9 @@ from ev_gym.parallel import Backend, Interrupted, run_map
 
 SEED_BASE = 1000
 # trace column -> panel label; which panels a task plots is declared by its Task (ev_gym.envs.tasks.trace_panels)
-PANEL_LABELS = {"soc": "SOC", "battery_temp_c": "battery temp (degC)", "heater_w": "heater (W)",
+PANEL_LABELS = {"soc": "SOC", "battery_temp_c": "battery temp (degC)", "battery_heater_command_w": "battery heater (W)",
                 "regen_frac": "regen share", "battery_current_a": "battery current (A)", "speed_mps": "speed (m/s)",
-                "cabin_temp_c": "cabin temp (degC)", "power_cabin_heater_w": "cabin heater (W)"}
+                "cabin_temp_c": "cabin temp (degC)", "cabin_heater_power_w": "cabin heater (W)"}
 TRACE_COLUMNS = tuple(PANEL_LABELS)
 
 

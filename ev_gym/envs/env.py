@@ -258,7 +258,7 @@ class Run:
         g[G.w_battery_per_wh:G.w_battery_per_wh + len(REWARD_TERMS)] = r.weights.as_array()
         derating = load_derating()
         task = task_registry.get(options.task)
-        regen_col, heater_col = task.column("regen_frac"), task.column("battery_heater")
+        regen_col, battery_heater_col = task.column("regen_frac"), task.column("battery_heater")
         cabin_col = task.column("cabin_heater")
         (amb_lo, amb_hi), (soc_lo, soc_hi) = r.ambient_range_c, r.soc_range
         tb = options.initial_battery_temp_c
@@ -268,8 +268,9 @@ class Run:
             n_drive=np.array(n_drive, dtype=np.int64), plating_temp_c=derating.temp_c,
             plating_c_rate=derating.c_rate_per_h,
             preview_steps=np.array([max(1, round(t / dt_s)) for t in env_obs.PREVIEW_S], dtype=np.int64),
-            regen_col=regen_col, heater_col=heater_col, heater_max_w=float(cfg.thermal.heater_power_max_w),
-            cabin_col=cabin_col, cabin_heater_max_w=float(cfg.cabin.ptc_power_max_w),
+            regen_col=regen_col, battery_heater_col=battery_heater_col,
+            battery_heater_max_w=float(cfg.thermal.battery_heater_power_max_w),
+            cabin_col=cabin_col, cabin_heater_max_w=float(cfg.cabin.cabin_heater_power_max_w),
             n_pre=int(round(r.preconditioning_range_s[0] / dt_s)),
             n_pre_hi=int(round(r.preconditioning_range_s[1] / dt_s)),
             ambient_lo_c=float(amb_lo), ambient_hi_c=float(amb_hi),
@@ -301,7 +302,7 @@ class Run:
             "initial_soc": float(ep[EP["initial_soc"]]),
             "initial_battery_temp_c": float(ep[EP["initial_battery_temp_c"]]),
             "final_battery_temp_c": float(s[S.battery_temp_c]),
-            "heater_energy_wh": float(ep[EP["heater_j"]]) / 3600.0,
+            "battery_heater_energy_wh": float(ep[EP["battery_heater_j"]]) / 3600.0,
             "cabin_heater_energy_wh": float(ep[EP["cabin_heater_j"]]) / 3600.0,
             "comfort_ks": float(ep[EP["comfort_ks"]]), "final_cabin_temp_c": float(s[S.cabin_temp_c]),
             "regen_recovered_wh": float(ep[EP["regen_j"]]) / 3600.0,
@@ -313,8 +314,8 @@ class Run:
 
 _STEP_INFO = ("speed_mps", "target_speed_mps", "battery_power_w", "battery_chem_power_w", "battery_current_a",
               "battery_voltage_v", "battery_loss_w", "power_motor_elec_w", "power_motor_loss_w",
-              "power_friction_brake_w", "power_heater_w", "power_grid_w", "regen_available_nm", "limiter_state",
-              "soc", "battery_temp_c", "power_aux_w", "power_cabin_heater_w", "power_aircon_w", "cabin_temp_c")
+              "power_friction_brake_w", "battery_heater_power_w", "power_grid_w", "regen_available_nm", "limiter_state",
+              "soc", "battery_temp_c", "power_aux_w", "cabin_heater_power_w", "power_aircon_w", "cabin_temp_c")
 _STEP_INFO_IDX = np.array([OUT[k] for k in _STEP_INFO])
 
 
@@ -337,7 +338,7 @@ class EVColdCycleEnv(gym.Env):
       driving, the heater draws from the battery. Trade-off: heating energy vs. lower resistance, lower
       losses and more available power (fewer missed trace points at -20 degC).
     * `"both"`: both actions.
-    * `"cabin"`: the cabin PTC heater power (share of `[cabin] ptc_power_max_w`, 5.5 kW), from the grid in the
+    * `"cabin"`: the cabin PTC heater power (share of `[cabin] cabin_heater_power_max_w`, 5.5 kW), from the grid in the
       plugged window and from the battery while driving. The action replaces the stock climate controller's
       heater command (the A/C stays with the controller: it runs only when the cabin is well above the
       set-point); in the other tasks the stock controller heats the cabin, in the plugged window too.
@@ -379,8 +380,8 @@ class EVColdCycleEnv(gym.Env):
     {reward_table}
 
     `info["step"]` carries the physical step breakdown (powers in W, current in A, ...) plus the applied
-    `regen_frac`, `heater_w` and `cabin_heater_command_w` (< 0: the stock controller decided;
-    `power_cabin_heater_w` is what the PTC drew). With `step_info=False` neither `info["step"]` nor
+    `regen_frac`, `battery_heater_command_w` and `cabin_heater_command_w` (< 0: the stock controller decided;
+    `cabin_heater_power_w` is what the PTC drew). With `step_info=False` neither `info["step"]` nor
     `info["reward_terms"]` is built (the per-step info is then empty; `info["episode_metrics"]` still comes at
     the end).
 
@@ -497,14 +498,14 @@ class EVColdCycleEnv(gym.Env):
         # simulate -> observe -> reward terms -> terminated/truncated, in one compiled call (env_obs.env_step)
         ok, reward, terminated, truncated, regen, heater, cabin = env_obs.env_step(
             r.p, r.tab, self._s, self._o, self._probe_o, self._ep, r.g, r.target_mps, r.grade_rad, r.plating_temp_c,
-            r.plating_c_rate, r.preview_steps, a, r.regen_col, r.heater_col, r.heater_max_w, self._obs, self._terms,
-            r.cabin_col, r.cabin_heater_max_w)
+            r.plating_c_rate, r.preview_steps, a, r.regen_col, r.battery_heater_col, r.battery_heater_max_w, self._obs,
+            self._terms, r.cabin_col, r.cabin_heater_max_w)
         if not ok:
             raise ValueError(f"EVColdCycle-v0: action contains NaN or inf: {action!r}")
         info = {}
         if self.options.step_info:
             step_info = dict(zip(_STEP_INFO, self._o[_STEP_INFO_IDX].tolist(), strict=True))
-            step_info["regen_frac"], step_info["heater_w"] = regen, heater
+            step_info["regen_frac"], step_info["battery_heater_command_w"] = regen, heater
             step_info["cabin_heater_command_w"] = cabin   # < 0: the stock climate controller decided
             step_info["plugged"] = bool(self._ep[EP["k"]] <= self._ep[EP["n_pre"]])
             info = {"reward_terms": dict(zip(REWARD_TERMS, self._terms.tolist(), strict=True)), "step": step_info}

@@ -76,7 +76,7 @@ RT = namespace("RT", REWARD_TERMS)
 
 # Per-episode vector (one row per sub-env).
 EP_NAMES = ("cycle_index", "offset", "n_drive", "n_pre", "k", "ambient_c", "initial_soc", "initial_battery_temp_c",
-            "battery_j", "grid_j", "heater_j", "regen_j", "plating_as", "missed", "shortfall_m", "comfort_ks",
+            "battery_j", "grid_j", "battery_heater_j", "regen_j", "plating_as", "missed", "shortfall_m", "comfort_ks",
             "cabin_heater_j")
 E = namespace("E", EP_NAMES)
 EP = dict(E._asdict())
@@ -105,8 +105,8 @@ class RunArrays(NamedTuple):
     plating_c_rate: np.ndarray
     preview_steps: np.ndarray     # int64
     regen_col: int
-    heater_col: int
-    heater_max_w: float
+    battery_heater_col: int
+    battery_heater_max_w: float
     cabin_col: int                # action column of the cabin heater (-1: the stock climate controller)
     cabin_heater_max_w: float     # the cabin PTC's rating (W)
     n_pre: int                    # plugged pre-conditioning steps (the low end when drawn per episode)
@@ -218,7 +218,7 @@ def advance(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, 
     lag_mps = 0.0 if plugged else max(0.0, err - tol)
     ep[E.battery_j] += o[O.battery_chem_power_w] * dt
     ep[E.grid_j] += o[O.power_grid_w] * dt
-    ep[E.heater_j] += o[O.power_heater_w] * dt
+    ep[E.battery_heater_j] += o[O.battery_heater_power_w] * dt
     ep[E.regen_j] += max(0.0, -o[O.power_motor_elec_w]) * dt
     ep[E.plating_as] += excess_a * dt
     ep[E.shortfall_m] += lag_mps * dt
@@ -228,7 +228,7 @@ def advance(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate, 
     if (not plugged) and g[G.comfort_on] > 0.5 and (k + 1 - n_pre) * dt > g[G.comfort_grace_s]:
         discomfort_k = max(0.0, abs(o[O.cabin_temp_c] - p[P.cabin.setpoint_c]) - g[G.comfort_band_k])
     ep[E.comfort_ks] += discomfort_k * dt
-    ep[E.cabin_heater_j] += o[O.power_cabin_heater_w] * dt
+    ep[E.cabin_heater_j] += o[O.cabin_heater_power_w] * dt
     ep[E.k] = k + 1
     terminated = s[S.soc] < g[G.soc_floor]
     truncated = (not terminated) and k + 1 >= n_pre + n_drive
@@ -251,8 +251,8 @@ def _share(x: float) -> float:
 
 
 @njit(cache=True)
-def action_to_controls(action, regen_col: int, heater_col: int, heater_max_w: float, cabin_col: int = -1,
-                       cabin_max_w: float = 0.0):
+def action_to_controls(action, regen_col: int, battery_heater_col: int, battery_heater_max_w: float,
+                       cabin_col: int = -1, cabin_max_w: float = 0.0):
     """(regen_frac, heater_w, cabin_heater_w) from an action in [-1, 1] (clipped): x -> (x + 1) / 2 of the range.
 
     A task without a regen action uses regen 1 (stock); without a heater action, heater 0; without a cabin
@@ -261,8 +261,8 @@ def action_to_controls(action, regen_col: int, heater_col: int, heater_max_w: fl
     regen, heater, cabin = 1.0, 0.0, STOCK_CLIMATE_W
     if regen_col >= 0:
         regen = _share(float(action[regen_col]))
-    if heater_col >= 0:
-        heater = _share(float(action[heater_col])) * heater_max_w
+    if battery_heater_col >= 0:
+        heater = _share(float(action[battery_heater_col])) * battery_heater_max_w
     if cabin_col >= 0:
         cabin = _share(float(action[cabin_col])) * cabin_max_w
     return regen, heater, cabin
@@ -270,7 +270,8 @@ def action_to_controls(action, regen_col: int, heater_col: int, heater_max_w: fl
 
 @njit(**NO_ALLOC)
 def env_step(p, tab, s, o, probe_o, ep, g, target, grade, plating_temp_c, plating_c_rate, preview_steps, action,
-             regen_col: int, heater_col: int, heater_max_w: float, obs, terms, cabin_col: int, cabin_max_w: float):
+             regen_col: int, battery_heater_col: int, battery_heater_max_w: float, obs, terms, cabin_col: int,
+             cabin_max_w: float):
     """Single-env step in one compiled call. Returns (ok, reward, terminated, truncated, regen, heater, cabin);
     ok is False (and nothing advanced) when the action holds NaN or inf.
 
@@ -279,7 +280,8 @@ def env_step(p, tab, s, o, probe_o, ep, g, target, grade, plating_temp_c, platin
     for i in range(action.size):
         if not np.isfinite(action[i]):
             return False, 0.0, False, False, 0.0, 0.0, 0.0
-    regen, heater, cabin = action_to_controls(action, regen_col, heater_col, heater_max_w, cabin_col, cabin_max_w)
+    regen, heater, cabin = action_to_controls(action, regen_col, battery_heater_col, battery_heater_max_w, cabin_col,
+                                              cabin_max_w)
     reward, terminated, truncated = advance(p, tab, s, o, ep, g, target, grade, plating_temp_c, plating_c_rate,
                                             regen, heater, terms, cabin)
     encode(p, tab, s, o, probe_o, ep, g, target, grade, plating_temp_c, plating_c_rate, preview_steps, obs)

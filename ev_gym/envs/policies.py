@@ -39,11 +39,11 @@ def _batch(obs) -> tuple[np.ndarray, bool]:
     return x, single
 
 
-def _assemble(task: str, regen_frac: np.ndarray, heater_frac: np.ndarray, single: bool,
+def _assemble(task: str, regen_frac: np.ndarray, battery_heater_frac: np.ndarray, single: bool,
               cabin_frac: np.ndarray | None = None) -> np.ndarray:
     """Actions in [-1, 1] from fractions in [0, 1] (inverse of the env's (x + 1) / 2 mapping), in the task's
     action-column order (`ev_gym.envs.tasks`)."""
-    shares = {"regen_frac": regen_frac, "battery_heater": heater_frac, "cabin_heater": cabin_frac}
+    shares = {"regen_frac": regen_frac, "battery_heater": battery_heater_frac, "cabin_heater": cabin_frac}
     cols = [shares[control] for control in task_registry.get(task).actions]
     if any(c is None for c in cols):
         raise ConfigError(f"task {task!r} controls the cabin heater: this policy gives no cabin heater share")
@@ -82,7 +82,7 @@ class ClimatePolicy:
         self.precondition_min, self.setpoint_offset_k = float(precondition_min), float(setpoint_offset_k)
         self.cabin = load_config(config).cabin
 
-    def heater_frac(self, x: np.ndarray) -> np.ndarray:
+    def cabin_heater_frac(self, x: np.ndarray) -> np.ndarray:
         """Cabin heater share (0..1) per observation row."""
         c = self.cabin
         temp_c, setpoint_c, ambient_c, to_departure_s = _decode_columns(x, _CABIN_OBS)
@@ -94,15 +94,15 @@ class ClimatePolicy:
             target_c = setpoint_c[i] - (0.0 if plugged[i] else self.setpoint_offset_k)
             demand = climate_demand_w(temp_c[i], ambient_c[i], target_c, c.conductance_w_per_k,
                                       c.controller_gain_w_per_k, c.solar_load_w)
-            heater_w, _ = hvac_electric_w(demand, c.ptc_power_max_w, c.ptc_efficiency_frac, c.aircon_power_max_w,
-                                          c.aircon_cop)
-            out[i] = heater_w / c.ptc_power_max_w if c.ptc_power_max_w > 0 else 0.0
+            heater_w, _ = hvac_electric_w(demand, c.cabin_heater_power_max_w, c.cabin_heater_efficiency_frac,
+                                          c.aircon_power_max_w, c.aircon_cop)
+            out[i] = heater_w / c.cabin_heater_power_max_w if c.cabin_heater_power_max_w > 0 else 0.0
         return out
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         x, single = _batch(observation)
         n = x.shape[0]
-        return _assemble(self.task, np.ones(n), np.zeros(n), single, self.heater_frac(x)), None
+        return _assemble(self.task, np.ones(n), np.zeros(n), single, self.cabin_heater_frac(x)), None
 
 
 def PreconditionPolicy(task: str = "cabin", minutes: float = 30.0, *, config=None) -> ClimatePolicy:
@@ -130,13 +130,13 @@ class StockPolicy:
 class ThermostatPolicy:
     """Stock regen plus a battery-heater thermostat with hysteresis.
 
-    The heater switches on (at `heater_frac` of its maximum) when the battery is below `on_below_c` and
+    The heater switches on (at `battery_heater_frac` of its maximum) when the battery is below `on_below_c` and
     off above `off_above_c`; in between it keeps its last state per sub-env (reset at episode_start).
     `plugged_only=True` heats only in the plugged pre-conditioning window (grid energy, not battery).
     """
 
     def __init__(self, task: str = "preheat", *, on_below_c: float = 5.0, off_above_c: float = 10.0,
-                 heater_frac: float = 1.0, plugged_only: bool = False):
+                 battery_heater_frac: float = 1.0, plugged_only: bool = False):
         self.task = _check_task(task)
         spec = task_registry.get(self.task)
         if "battery_heater" not in spec.actions or spec.needs_cabin:
@@ -144,10 +144,10 @@ class ThermostatPolicy:
                               "be 'preheat' or 'both'")
         if not on_below_c <= off_above_c:
             raise ConfigError(f"on_below_c = {on_below_c!r} must be <= off_above_c = {off_above_c!r}")
-        if not 0.0 <= heater_frac <= 1.0:
-            raise ConfigError(f"heater_frac = {heater_frac!r}: must be within [0, 1]")
+        if not 0.0 <= battery_heater_frac <= 1.0:
+            raise ConfigError(f"battery_heater_frac = {battery_heater_frac!r}: must be within [0, 1]")
         self.on_below_c, self.off_above_c = float(on_below_c), float(off_above_c)
-        self.heater_frac, self.plugged_only = float(heater_frac), bool(plugged_only)
+        self.battery_heater_frac, self.plugged_only = float(battery_heater_frac), bool(plugged_only)
         self._on: np.ndarray | None = None
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
@@ -162,7 +162,7 @@ class ThermostatPolicy:
         heat = self._on.copy()
         if self.plugged_only:
             heat &= x[:, _I_PLUGGED] > 0.5
-        return _assemble(self.task, np.ones(n), np.where(heat, self.heater_frac, 0.0), single), None
+        return _assemble(self.task, np.ones(n), np.where(heat, self.battery_heater_frac, 0.0), single), None
 
     def reset(self) -> None:
         """Forget the hysteresis state (all heaters off)."""

@@ -32,9 +32,9 @@ CONTROLS: dict[str, Control] = {c.name: c for c in (
     Control(name="regen_frac", meaning="regen share", at_low="0 (all friction)",
             at_high="1 (stock: all available regen)", uncontrolled="1 (stock)"),
     Control(name="battery_heater", meaning="battery heater power", at_low="0 W",
-            at_high="heater_power_max_w (3 kW)", uncontrolled="off"),
+            at_high="battery_heater_power_max_w (3 kW)", uncontrolled="off"),
     Control(name="cabin_heater", meaning="cabin PTC heater power", at_low="0 W",
-            at_high="ptc_power_max_w (5.5 kW)", uncontrolled="the stock climate controller"),
+            at_high="cabin_heater_power_max_w (5.5 kW)", uncontrolled="the stock climate controller"),
 )}
 HEATERS = ("battery_heater", "cabin_heater")
 # Built-in baselines of the benchmark that apply to any task (ev_gym.benchmark.policies.BUILTIN).
@@ -140,20 +140,20 @@ register(Task(name="preheat", summary="battery heater power (plugged window from
               "battery): heating energy vs lower resistance and more available power",
               actions=("battery_heater",), reward_terms=_ENERGY, thermal_mode="lumped",
               baselines=(*COMMON_BASELINES, "thermostat"),
-              trace_panels=("soc", "battery_temp_c", "heater_w", "speed_mps")))
+              trace_panels=("soc", "battery_temp_c", "battery_heater_command_w", "speed_mps")))
 register(Task(name="both", summary="regen share and battery heater",
               actions=("regen_frac", "battery_heater"), reward_terms=(*_ENERGY, "plating"), thermal_mode="lumped",
               baselines=(*COMMON_BASELINES, "thermostat"),
-              trace_panels=("soc", "battery_temp_c", "heater_w", "regen_frac", "battery_current_a")))
+              trace_panels=("soc", "battery_temp_c", "battery_heater_command_w", "regen_frac", "battery_current_a")))
 register(Task(name="cabin", summary="cabin PTC heater power (replaces the stock climate controller's heater "
               "command): grid vs battery energy vs comfort",
               actions=("cabin_heater",), reward_terms=(*_ENERGY, "comfort"),
               baselines=(*COMMON_BASELINES, "precondition-20min"),
-              trace_panels=("cabin_temp_c", "power_cabin_heater_w", "soc", "speed_mps")))
+              trace_panels=("cabin_temp_c", "cabin_heater_power_w", "soc", "speed_mps")))
 register(Task(name="all", summary="regen share, battery heater and cabin heater",
               actions=("regen_frac", "battery_heater", "cabin_heater"), reward_terms=(*_ENERGY, "plating", "comfort"),
               thermal_mode="lumped", baselines=(*COMMON_BASELINES, "precondition-20min"),
-              trace_panels=("cabin_temp_c", "power_cabin_heater_w", "soc", "battery_temp_c", "heater_w",
+              trace_panels=("cabin_temp_c", "cabin_heater_power_w", "soc", "battery_temp_c", "battery_heater_command_w",
                             "regen_frac")))
 
 

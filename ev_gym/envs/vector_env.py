@@ -78,8 +78,8 @@ def _reset_one(r, b, i: int, u) -> None:
 def _step_one(r, b, i: int, actions, u) -> None:
     """Sub-env i: step (same compiled functions as the single env), and on episode end keep its last
     observation/episode/state rows and reset it in place."""
-    regen, heater, cabin = env_obs.action_to_controls(actions[i], r.regen_col, r.heater_col, r.heater_max_w,
-                                                      r.cabin_col, r.cabin_heater_max_w)
+    regen, heater, cabin = env_obs.action_to_controls(actions[i], r.regen_col, r.battery_heater_col,
+                                                      r.battery_heater_max_w, r.cabin_col, r.cabin_heater_max_w)
     rew, te, tr = env_obs.advance(r.p, r.tab, b.s[i], b.o[i], b.ep[i], r.g, r.target_mps, r.grade_rad,
                                   r.plating_temp_c, r.plating_c_rate, regen, heater, b.terms[i], cabin)
     b.rewards[i], b.terminated[i], b.truncated[i] = rew, te, tr

@@ -72,7 +72,7 @@ def _aux(cfg, trip, v):
 DECLARED_BY = {"cabin_heating": "heater_power_w", "air_conditioning": "aircon_power_w"}
 
 # Rated electrical power of the BMW i3's high-voltage PTC coolant heater (5.5 kW): a fixed shape parameter of
-# cabin_heating (`max_power_w`, folded into `cabin.ptc_power_max_w`).
+# cabin_heating (`max_power_w`, folded into `cabin.cabin_heater_power_max_w`).
 HEATER_MAX_POWER_W = 5500.0
 
 
@@ -85,7 +85,7 @@ def trip_climate(cfg: ModelConfig, trip) -> ModelConfig:
     heater, aircon = (getattr(trip, DECLARED_BY[n]) is not None for n in ("cabin_heating", "air_conditioning"))
     if heater and aircon:
         return _rep(cfg, "cabin", enabled=False)
-    changes = {"ptc_power_max_w": 0.0} if heater else {}
+    changes = {"cabin_heater_power_max_w": 0.0} if heater else {}
     if aircon:
         changes["aircon_power_max_w"] = 0.0
     return _rep(cfg, "cabin", setpoint_c=setpoint_c(trip, cfg.cabin.setpoint_c), **changes)
@@ -110,7 +110,7 @@ def _heating(cfg, trip, v):
     return _rep(cfg, "cabin", enabled=True, cabin_ua_w_per_k=float(v["ua_w_per_k"]),
                 cabin_heat_capacity_j_per_k=float(v["heat_capacity_j_per_k"]),
                 controller_gain_w_per_k=float(v["gain_w_per_k"]),
-                ptc_power_max_w=float(v.get("max_power_w", HEATER_MAX_POWER_W))), None
+                cabin_heater_power_max_w=float(v.get("max_power_w", HEATER_MAX_POWER_W))), None
 
 
 def _aircon(cfg, trip, v):

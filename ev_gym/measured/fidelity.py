@@ -64,7 +64,7 @@ def trip_fidelity(trip, model: CalibratedModel) -> TripFidelity:
     corr = ratio = None
     if heater_meas is not None:
         h_meas = 0.5 * (heater_meas[:-1] + heater_meas[1:])
-        h_pred = pred["power_cabin_heater_w"]
+        h_pred = pred["cabin_heater_power_w"]
         corr = float(np.corrcoef(h_pred, h_meas)[0, 1]) if h_pred.std() > 0 and h_meas.std() > 0 else None
         ratio = float(h_pred.sum() / h_meas.sum()) if h_meas.sum() > 0 else None
     return TripFidelity(
@@ -75,7 +75,7 @@ def trip_fidelity(trip, model: CalibratedModel) -> TripFidelity:
                                                                                 meas["battery_temp_c"]),
         voltage_rmse_v=_rmse(pred["battery_voltage_v"], meas["battery_voltage_v"]),
         cabin_temp_rmse_k=cabin, heater_correlation=corr, heater_energy_ratio=ratio,
-        model_hvac_energy_kwh=float(np.sum(pred["power_cabin_heater_w"] + pred["power_aircon_w"]) * trip.dt_s
+        model_hvac_energy_kwh=float(np.sum(pred["cabin_heater_power_w"] + pred["power_aircon_w"]) * trip.dt_s
                                     / 3.6e6))
 
 

@@ -45,7 +45,7 @@ class CalibratedModel:
         the trip declares its measured heater/A/C)."""
         from ev_gym.measured.replay import replay
 
-        heater = replay(trip, self, channels=("power_cabin_heater_w",)).pred["power_cabin_heater_w"]
+        heater = replay(trip, self, channels=("cabin_heater_power_w",)).pred["cabin_heater_power_w"]
         return np.concatenate((heater, heater[-1:]))
 
     def to_dict(self) -> dict:

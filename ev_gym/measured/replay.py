@@ -21,7 +21,7 @@ from ev_gym.model.layout import OUT
 from ev_gym.simulate import simulate
 
 CHANNELS = ("battery_power_w", "battery_current_a", "battery_voltage_v", "soc", "battery_temp_c")
-CABIN_CHANNELS = ("cabin_temp_c", "power_cabin_heater_w", "power_aircon_w")
+CABIN_CHANNELS = ("cabin_temp_c", "cabin_heater_power_w", "power_aircon_w")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

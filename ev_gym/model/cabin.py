@@ -119,9 +119,10 @@ def cabin_climate(p, tab, s, o) -> None:
     c = P.cabin
     t_end, heater_w, aircon_w, loss_w = cabin_step(
         s[S.cabin_temp_c], o[O.ambient_temp_c], p[c.setpoint_c], p[c.enabled] > 0.5, p[c.cabin_heat_capacity_j_per_k],
-        p[c.conductance_w_per_k], p[c.controller_gain_w_per_k], p[c.solar_load_w], p[c.ptc_power_max_w],
-        p[c.ptc_efficiency_frac], p[c.aircon_power_max_w], p[c.aircon_cop], o[O.dt_s], o[O.cabin_heater_request_w])
-    o[O.cabin_temp_c], o[O.power_cabin_heater_w], o[O.power_aircon_w] = t_end, heater_w, aircon_w
+        p[c.conductance_w_per_k], p[c.controller_gain_w_per_k], p[c.solar_load_w], p[c.cabin_heater_power_max_w],
+        p[c.cabin_heater_efficiency_frac], p[c.aircon_power_max_w], p[c.aircon_cop], o[O.dt_s],
+        o[O.cabin_heater_request_w])
+    o[O.cabin_temp_c], o[O.cabin_heater_power_w], o[O.power_aircon_w] = t_end, heater_w, aircon_w
     o[O.power_cabin_hvac_w], o[O.cabin_heat_loss_w] = heater_w + aircon_w, loss_w
 
 

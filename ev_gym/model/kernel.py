@@ -43,7 +43,7 @@ def record_inputs(o, target_now_mps: float, target_next_mps: float, grade_rad: f
                   cabin_heater_w: float) -> None:
     """Write the step's inputs into the step record `o` (see `step` for their meaning)."""
     o[O.target_now_mps], o[O.target_speed_mps], o[O.grade_rad] = target_now_mps, target_next_mps, grade_rad
-    o[O.ambient_temp_c], o[O.extra_load_w], o[O.heater_request_w] = ambient_temp_c, extra_load_w, heater_w
+    o[O.ambient_temp_c], o[O.extra_load_w], o[O.battery_heater_request_w] = ambient_temp_c, extra_load_w, heater_w
     o[O.regen_frac_request], o[O.grid_supply], o[O.dt_s] = regen_frac, grid_supply, dt_s
     o[O.cabin_heater_request_w] = cabin_heater_w
 
@@ -92,7 +92,7 @@ def step(p, tab, s, o, target_now_mps: float, target_next_mps: float, grade_rad:
     grade_rad: mean road grade over the step (positive uphill); ambient_temp_c: degC.
     extra_load_w: electrical load beyond the constant aux (W, e.g. cabin heater), drawn from the
     battery unless `grid_supply` > 0.5 (plugged in: aux and heater come from the grid).
-    heater_w: battery heater electrical power (W), clipped to [0, heater_power_max_w].
+    heater_w: battery heater electrical power (W), clipped to [0, battery_heater_power_max_w].
     regen_frac: fraction (0..1) of the available regenerative torque used; friction brakes the rest.
     cabin_heater_w: cabin PTC heater command (W, clipped to the PTC's rating); < 0 (default -1,
     `cabin.STOCK_CLIMATE_W`) = the stock climate controller decides.

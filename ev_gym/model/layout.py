@@ -108,13 +108,13 @@ OUT_NAMES = (
     "force_friction_brake_n", "torque_demand_nm", "motor_torque_nm", "motor_speed_radps",
     "power_aero_w", "power_rolling_w", "power_grade_w", "power_inertia_w", "power_wheel_w",
     "power_friction_brake_w", "power_diff_loss_w", "power_motor_mech_w", "power_motor_loss_w",
-    "power_motor_elec_w", "power_aux_w", "power_heater_w", "power_grid_w", "battery_power_w",
+    "power_motor_elec_w", "power_aux_w", "battery_heater_power_w", "power_grid_w", "battery_power_w",
     "battery_chem_power_w", "battery_loss_w", "battery_heat_w", "battery_current_a", "battery_voltage_v",
     "ocv_v", "v_rc_v", "r0_ohm", "r1_ohm", "r_int_ohm", "soc", "battery_temp_c",
     "limit_discharge_w", "limit_charge_w", "limiter_state", "regen_available_nm", "clamp_flags",
     "unmet_power_w",
     # step inputs (kernel.record_inputs); target_speed_mps and grade_rad above
-    "target_now_mps", "ambient_temp_c", "extra_load_w", "heater_request_w", "regen_frac_request",
+    "target_now_mps", "ambient_temp_c", "extra_load_w", "battery_heater_request_w", "regen_frac_request",
     "grid_supply", "dt_s", "cabin_heater_request_w",
     # vehicle.road_conditions
     "air_density_kgpm3", "cos_grade", "sin_grade", "rolling_coeff",
@@ -131,7 +131,7 @@ OUT_NAMES = (
     # battery.battery_current
     "v_rc_mean_v", "battery_power_infeasible",
     # cabin.cabin_climate (end-of-step cabin temperature; electrical powers over the step)
-    "cabin_temp_c", "power_cabin_heater_w", "power_aircon_w", "power_cabin_hvac_w", "cabin_heat_loss_w",
+    "cabin_temp_c", "cabin_heater_power_w", "power_aircon_w", "power_cabin_hvac_w", "cabin_heat_loss_w",
     # bms.bms_charge_envelope (W, charging negative: the envelope as a charge limit)
     "bms_charge_limit_w",
 )

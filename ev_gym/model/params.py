@@ -233,16 +233,16 @@ class ThermalParams:
     mode: str = "isothermal"
     heat_capacity_j_per_k: float = 2.3e5       # estimate: ~230 kg pack at ~1000 J/(kg K)
     ua_ambient_w_per_k: float = 12.0           # estimate: insulated pack, ~5 h time constant parked
-    heater_power_max_w: float = 3000.0         # estimate for an i3-class battery heater
-    heater_efficiency_frac: float = 1.0        # resistive heater
+    battery_heater_power_max_w: float = 3000.0 # estimate for an i3-class battery heater
+    battery_heater_efficiency_frac: float = 1.0  # resistive heater
 
     def __post_init__(self) -> None:
         _require(self.mode in ("isothermal", "lumped"), "ThermalParams", "mode", self.mode,
                  "'isothermal' or 'lumped'")
         _positive(self, "heat_capacity_j_per_k", "ua_ambient_w_per_k")
-        _fraction(self, "heater_efficiency_frac")
-        _require(self.heater_power_max_w >= 0, "ThermalParams", "heater_power_max_w",
-                 self.heater_power_max_w, ">= 0")
+        _fraction(self, "battery_heater_efficiency_frac")
+        _require(self.battery_heater_power_max_w >= 0, "ThermalParams", "battery_heater_power_max_w",
+                 self.battery_heater_power_max_w, ">= 0")
 
     @property
     def is_lumped(self) -> float:
@@ -325,20 +325,20 @@ class CabinParams:
     ventilation_w_per_k: float = 0.0           # fresh-air mass flow x cp (W/K); in cabin_ua_w_per_k if fitted
     solar_load_w: float = 0.0                  # heat into the cabin from the sun (W), optional
     controller_gain_w_per_k: float = 600.0     # calibration: warm-up time constant C / (UA + K) ~ 210 s
-    ptc_power_max_w: float = 5500.0            # BMW: i3 high-voltage PTC coolant heater, 5.5 kW electrical
-    ptc_efficiency_frac: float = 1.0           # resistive heater: all electrical power becomes heat
+    cabin_heater_power_max_w: float = 5500.0   # BMW: i3 high-voltage PTC coolant heater, 5.5 kW electrical
+    cabin_heater_efficiency_frac: float = 1.0  # resistive heater: all electrical power becomes heat
     aircon_power_max_w: float = 3000.0         # estimate: TUM summer trips' A/C channel peaks at 2.9 kW
     aircon_cop: float = 2.5                    # estimate: electric scroll compressor at moderate ambient
 
     def __post_init__(self) -> None:
         _require(isinstance(self.enabled, bool), "CabinParams", "enabled", self.enabled, "true or false")
         _positive(self, "cabin_heat_capacity_j_per_k", "cabin_ua_w_per_k", "aircon_cop")
-        _fraction(self, "ptc_efficiency_frac")
-        _require(self.ptc_efficiency_frac > 0, "CabinParams", "ptc_efficiency_frac", self.ptc_efficiency_frac,
-                 "> 0")
+        _fraction(self, "cabin_heater_efficiency_frac")
+        _require(self.cabin_heater_efficiency_frac > 0, "CabinParams", "cabin_heater_efficiency_frac",
+                 self.cabin_heater_efficiency_frac, "> 0")
         _require(math.isfinite(self.setpoint_c) and -40.0 <= self.setpoint_c <= 40.0, "CabinParams",
                  "setpoint_c", self.setpoint_c, "within [-40, 40] degC")
-        for name in ("ventilation_w_per_k", "solar_load_w", "controller_gain_w_per_k", "ptc_power_max_w",
+        for name in ("ventilation_w_per_k", "solar_load_w", "controller_gain_w_per_k", "cabin_heater_power_max_w",
                      "aircon_power_max_w"):
             value = getattr(self, name)
             _require(math.isfinite(value) and value >= 0, "CabinParams", name, value, ">= 0")

@@ -17,7 +17,7 @@ from ev_gym.model.layout import O, P, S
 def thermal_balance(p, tab, s, o) -> None:
     """Stage: battery heat (W, Joule + RC losses; + eta_h x heater into the pack) and end-of-step temperature."""
     th, i = P.thermal, o[O.battery_current_a]
-    heater_heat_w = p[th.heater_efficiency_frac] * o[O.power_heater_w]
+    heater_heat_w = p[th.battery_heater_efficiency_frac] * o[O.battery_heater_power_w]
     heat_w = o[O.r0_ohm] * i * i + o[O.v_rc_mean_v] * i + heater_heat_w
     o[O.battery_heat_w] = heat_w - heater_heat_w
     amb, dt_s = o[O.ambient_temp_c], o[O.dt_s]

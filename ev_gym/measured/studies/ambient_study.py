@@ -71,7 +71,7 @@ def model_udds(temps_c=UDDS_TEMPS_C, config=None) -> list[dict]:
         res = simulate("udds", config, ambient_temp_c=t, initial_soc=0.9)
         tr, km = res.trace, res.summary["distance_km"]
         wh = float(tr["battery_power_w"].sum() * 1.0 / 3600.0)
-        hvac = float((tr["power_cabin_heater_w"] + tr["power_aircon_w"]).sum() / 3.6e6)
+        hvac = float((tr["cabin_heater_power_w"] + tr["power_aircon_w"]).sum() / 3.6e6)
         rows.append({"vehicle": label, "ambient_temp_c": t, "wh_per_km": wh / km, "hvac_kwh": hvac})
     return rows
 

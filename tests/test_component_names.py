@@ -1,0 +1,58 @@
+"""One name per component at the edges: every public name that mentions a heater says which one
+(`battery_heater_*` or `cabin_heater_*`), from the config to the benchmark's columns."""
+
+import dataclasses
+import inspect
+import re
+
+import gymnasium as gym
+import numpy as np
+
+import ev_gym
+from ev_gym.benchmark import loop as bench_loop
+from ev_gym.benchmark import run as bench_run
+from ev_gym.envs import tasks
+from ev_gym.envs.observation import OBS_NAMES, REWARD_TERMS
+from ev_gym.model.layout import OUT_NAMES, PARAM, STATE_NAMES
+from ev_gym.model.params import SECTION_CLASSES
+
+BARE_HEATER = re.compile(r"(?<!battery_)(?<!cabin_)heater")
+
+
+def _bare(names) -> list[str]:
+    return sorted({n for n in names if BARE_HEATER.search(n)})
+
+
+def _episode_names() -> tuple[set, set]:
+    env = gym.make("EVColdCycle-v0", task="all", cycle="udds", ambient_temp_c=-10.0, preconditioning_s=2.0)
+    env.reset(seed=0)
+    step_keys, metric_keys = set(), set()
+    while True:
+        _, _, te, tr, info = env.step(np.zeros(3, dtype=np.float32))
+        step_keys |= set(info["step"]) | set(info["reward_terms"])
+        if te or tr:
+            metric_keys |= set(info["episode_metrics"])
+            return step_keys, metric_keys
+
+
+def test_no_public_name_has_a_bare_heater():
+    config_fields = [f"{s}.{f.name}" for s, cls in SECTION_CLASSES.items() for f in dataclasses.fields(cls)]
+    summary = ev_gym.simulate("udds", ambient_temp_c=-10.0, initial_soc=0.9, trace=False).summary
+    step_keys, metric_keys = _episode_names()
+    names = {
+        "config fields": config_fields, "kernel parameters": list(PARAM), "kernel state": STATE_NAMES,
+        "kernel step record": OUT_NAMES, "observation": OBS_NAMES, "reward terms": REWARD_TERMS,
+        "simulate arguments": list(inspect.signature(ev_gym.simulate).parameters),
+        "simulate summary": [*summary, *summary["energy_breakdown_kwh"]],
+        "env step info": step_keys, "episode metrics": metric_keys,
+        "benchmark columns": [*bench_loop.METRICS, *bench_loop.EXTRA_METRICS, *bench_loop.STEP_COLUMNS,
+                              *bench_run.TRACE_COLUMNS],
+        "task controls": list(tasks.CONTROLS),
+    }
+    bare = {where: _bare(found) for where, found in names.items() if _bare(found)}
+    assert not bare, f"names with a bare 'heater' (say battery_heater_* or cabin_heater_*): {bare}"
+
+
+def test_the_scan_catches_a_bare_heater():
+    assert _bare(["power_heater_w", "battery_heater_power_w", "cabin_heater_power_w", "heater_j"]) == \
+        ["heater_j", "power_heater_w"]
