@@ -57,7 +57,7 @@ def vector_throughput(n: int, parallel: bool, seconds: float) -> tuple[float, fl
 def kernel_step_ns(temp_c: float, repeats: int) -> float:
     """Best wall time per `kernel.step` (ns) over the train-split cycles at `temp_c`: the floor of an env step."""
     from ev_gym import cycles
-    from ev_gym.model.kernel import run_cycle
+    from ev_gym.model.kernel import cycle_inputs, run_inputs
     from ev_gym.model.layout import N_OUT
 
     try:
@@ -73,11 +73,12 @@ def kernel_step_ns(temp_c: float, repeats: int) -> float:
         cyc = cycles.load(name)
         n = cyc.speed_mps.size - 1
         zeros, ones, trace = np.zeros(n), np.ones(n), np.empty((n, N_OUT))
+        u_steps = cycle_inputs(cyc.speed_mps, zeros, temp_c, zeros, zeros, ones, 1.0)
         times = []
         for _ in range(repeats):
             s = initial_state(speed_mps=float(cyc.speed_mps[0]), soc=0.9, battery_temp_c=temp_c)
             t0 = time.perf_counter()
-            run_cycle(model.p, model.tab, s, cyc.speed_mps, zeros, temp_c, zeros, zeros, ones, 1.0, trace)
+            run_inputs(model.p, model.tab, s, u_steps, trace)
             times.append(time.perf_counter() - t0)
         best += min(times)
         steps += n
@@ -116,7 +117,7 @@ def main() -> None:
     cart_again_us = median_step_us(cart, lambda: 1, n_steps)
     print(f"  CartPole-v1 step measured again after the vector runs: {cart_again_us:.2f} us")
 
-    print("\nfloor: one kernel.step alone (run_cycle over the train split, lumped thermal, best of repeats):")
+    print("\nfloor: one kernel.step alone (run_inputs over the train split, lumped thermal, best of repeats):")
     for temp_c in (10.0, -7.0, -25.0):
         print(f"  {temp_c:+5.0f} degC: {kernel_step_ns(temp_c, 5 if args.quick else 30):6.0f} ns per step")
 

@@ -11,7 +11,7 @@ import pandas as pd
 from ev_gym.config import load_config
 from ev_gym.cycles import Cycle, load
 from ev_gym.errors import ConfigError, TableRangeError
-from ev_gym.model.kernel import run_cycle
+from ev_gym.model.kernel import cycle_inputs, run_inputs
 from ev_gym.model.layout import N_OUT, OUT, S
 from ev_gym.model.pack import Packed, initial_state, pack
 from ev_gym.model.params import ModelConfig
@@ -133,8 +133,9 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
     state = initial_state(speed_mps=float(cyc.speed_mps[0]), soc=float(initial_soc),
                           battery_temp_c=float(battery_temp_c), cabin_temp_c=float(cabin_temp_c))
     matrix = np.empty((n_steps, N_OUT))
-    run_cycle(model.p, model.tab, state, np.ascontiguousarray(cyc.speed_mps, dtype=np.float64), grade,
-              float(ambient_temp_c), extra, heater, regen, float(cyc.dt_s), matrix)
+    u_steps = cycle_inputs(np.asarray(cyc.speed_mps, dtype=np.float64), grade, float(ambient_temp_c), extra, heater,
+                           regen, float(cyc.dt_s))
+    run_inputs(model.p, model.tab, state, u_steps, matrix)
 
     clamped_temp, clamped_soc = int(state[S.n_clamp_temp]), int(state[S.n_clamp_soc])
     if out_of_range == "raise" and (clamped_temp or clamped_soc):

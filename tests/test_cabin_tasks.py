@@ -12,8 +12,8 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ev_gym
 from ev_gym.config import load_config
+from ev_gym.envs.core import EP
 from ev_gym.envs.env import EVColdCycleEnv, decode_observation
-from ev_gym.envs.observation import EP
 from ev_gym.envs.policies import ClimatePolicy, PreconditionPolicy, StockPolicy
 from ev_gym.errors import ConfigError
 from ev_gym.model.cabin import climate_demand_w, hvac_electric_w
@@ -26,7 +26,7 @@ CABIN = load_config("i3_tum").cabin
 def _stock_cabin_action(env) -> float:
     """The kernel controller's heater command at the env's exact state, as a float64 action in [-1, 1]."""
     base = env.unwrapped
-    demand = climate_demand_w(base._s[S.cabin_temp_c], base._ep[EP['ambient_c']], CABIN.setpoint_c,
+    demand = climate_demand_w(base._s[S.cabin_temp_c], base._ep[EP['ambient_temp_c']], CABIN.setpoint_c,
                               CABIN.conductance_w_per_k, CABIN.controller_gain_w_per_k, CABIN.solar_load_w)
     heater_w, _ = hvac_electric_w(demand, CABIN.cabin_heater_power_max_w, CABIN.cabin_heater_efficiency_frac,
                                   CABIN.aircon_power_max_w, CABIN.aircon_cop)

@@ -12,7 +12,8 @@ import ev_gym
 from ev_gym.benchmark import loop as bench_loop
 from ev_gym.benchmark import run as bench_run
 from ev_gym.envs import tasks
-from ev_gym.envs.observation import OBS_NAMES, REWARD_TERMS
+from ev_gym.envs.core import REWARD_TERMS
+from ev_gym.envs.observation import OBS_NAMES
 from ev_gym.model.layout import OUT_NAMES, PARAM, STATE_NAMES
 from ev_gym.model.params import SECTION_CLASSES
 

@@ -83,10 +83,13 @@ def test_episode_metrics_keys_and_truncation_at_cycle_end():
     assert len(rewards) == 600  # 601 samples -> 600 steps
     m = info["episode_metrics"]
     for key in ("battery_wh_per_km", "battery_energy_wh", "grid_energy_wh", "total_energy_wh", "plating_metric_as",
-                "final_soc", "estimated_range_km", "missed_trace_steps", "distance_km", "cycle", "ambient_temp_c"):
+                "final_soc", "estimated_range_km", "missed_trace_steps", "distance_km", "cycle_index",
+                "ambient_temp_c"):
         assert key in m
     assert m["total_energy_wh"] == pytest.approx(m["battery_energy_wh"] + m["grid_energy_wh"])
-    assert m["cycle"] == "us06" and not m["terminated"]
+    assert info["episode_cycle"] == "us06" and m["cycle_index"] == 0 and not m["terminated"]
+    # numbers only (clients such as Tianshou turn strings into NaN): the cycle name is info["episode_cycle"]
+    assert all(isinstance(v, int | float) for v in m.values()), {k: v for k, v in m.items() if isinstance(v, str)}
     assert decode_observation(obs[-1])["progress_frac"] == pytest.approx(1.0)
 
 
@@ -265,3 +268,13 @@ def test_full_regen_charge_current_is_zero_while_plugged():
         assert d["plugged"] == 1.0 and d["full_regen_charge_current_a"] == 0.0
         assert d["plating_free_regen_share"] == 1.0
         obs, *_ = env.step(np.array([1.0], dtype=np.float32))
+
+
+def test_episode_metrics_are_the_declared_table_and_the_benchmark_reads_only_declared_metrics():
+    from ev_gym.benchmark.loop import EXTRA_METRICS, METRICS
+    from ev_gym.envs.core import METRIC_NAMES
+
+    env = gym.make("EVColdCycle-v0", cycle="us06", step_info=False)
+    _, _, info = _run(env, lambda obs: np.array([0.0], dtype=np.float32))
+    assert tuple(info["episode_metrics"]) == METRIC_NAMES
+    assert set(METRICS) | (set(EXTRA_METRICS) - {"episode_reward"}) <= set(METRIC_NAMES)

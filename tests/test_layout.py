@@ -12,6 +12,7 @@ from ev_gym.cycles import load
 from ev_gym.envs.observation import OBS, OBS_NAMES
 from ev_gym.model import kernel
 from ev_gym.model.layout import (
+    INPUT_NAMES,
     N_OUT,
     N_PARAM,
     OUT_NAMES,
@@ -21,6 +22,7 @@ from ev_gym.model.layout import (
     O,
     P,
     S,
+    U,
     namespace,
     numeric_fields,
     param_namespace,
@@ -107,22 +109,24 @@ def _cases():
     for temp_c, v0, v1, grid in ((25.0, 0.0, 0.0, 0.0), (25.0, 5.0, 8.0, 0.0), (-20.0, 20.0, 24.0, 0.0),
                                  (-20.0, 20.0, 14.0, 0.0), (0.0, 10.0, 6.0, 0.0), (-10.0, 0.0, 0.0, 1.0)):
         s = initial_state(speed_mps=v0, soc=0.9, battery_temp_c=temp_c)
-        cases.append((s, (v0, v1, 0.01, temp_c, 500.0, 1000.0, 0.7, grid, 1.0)))
+        cases.append((s, kernel.inputs(target_now_mps=v0, target_next_mps=v1, grade_rad=0.01, ambient_temp_c=temp_c,
+                                       extra_load_w=500.0, battery_heater_request_w=1000.0, regen_frac=0.7,
+                                       grid_supply=grid, dt_s=1.0)))
     return cases
 
 
 def test_solve_step_writes_every_quantity_of_the_step_record_and_leaves_the_state():
     model = pack(ModelConfig())
-    for s, inputs in _cases():
+    for s, u in _cases():
         o = np.full(N_OUT, np.nan)
         before = s.copy()
-        kernel.solve_step(model.p, model.tab, s, o, *inputs)
+        kernel.solve_step(model.p, model.tab, s, u, o)
         missing = [OUT_NAMES[i] for i in np.flatnonzero(np.isnan(o))]
-        assert not missing, f"inputs {inputs}: not written {missing}"
+        assert not missing, f"inputs {u}: not written {missing}"
         np.testing.assert_array_equal(s, before)
         # and step == solve_step + advance: the same record
         o_step = np.full(N_OUT, np.nan)
-        kernel.step(model.p, model.tab, s, o_step, *inputs)
+        kernel.step(model.p, model.tab, s, u, o_step)
         np.testing.assert_array_equal(o_step, o)
 
 
@@ -133,13 +137,13 @@ def test_charge_current_probe_equals_the_full_solve_step_along_a_cold_drive():
     o, full, fast = np.zeros(N_OUT), np.zeros(N_OUT), np.zeros(N_OUT)
     charging = 0
     for k in range(speed.size - 1):
-        inputs = (float(speed[k]), float(speed[k + 1]), 0.0, -15.0, 0.0, 0.0, 1.0, 0.0, 1.0)
-        kernel.solve_step(model.p, model.tab, s, full, *inputs)
+        u = kernel.inputs(target_now_mps=speed[k], target_next_mps=speed[k + 1], ambient_temp_c=-15.0, dt_s=1.0)
+        kernel.solve_step(model.p, model.tab, s, u, full)
         expected = max(0.0, -full[O.battery_current_a])
-        assert kernel.probe_charge_current_a(model.p, model.tab, s, fast, *inputs) == expected
+        assert kernel.probe_charge_current_a(model.p, model.tab, s, u, fast) == expected
         charging += expected > 0
-        kernel.step(model.p, model.tab, s, o, float(speed[k]), float(speed[k + 1]), 0.0, -15.0, 0.0, 0.0,
-                    0.5, 0.0, 1.0)
+        u[U.regen_frac] = 0.5
+        kernel.step(model.p, model.tab, s, u, o)
     assert charging > 50  # the braking branch of the probe was exercised
 
 
@@ -155,3 +159,15 @@ def test_kernel_stage_list_is_the_call_order_of_step():
     assert tuple(advances) == kernel.ADVANCES
     for name in kernel.STAGES + kernel.ADVANCES:  # each lives in the file of its component
         assert getattr(kernel, name).__module__.startswith("ev_gym.model.")
+
+
+def test_every_step_input_is_recorded_under_its_name():
+    model = pack(ModelConfig())
+    u = kernel.inputs(**{name: 0.25 + i for i, name in enumerate(INPUT_NAMES) if name != "dt_s"}, dt_s=1.0)
+    o = np.zeros(N_OUT)
+    kernel.solve_step(model.p, model.tab, initial_state(speed_mps=0.0, soc=0.9, battery_temp_c=20.0), u, o)
+    recorded = {"target_next_mps": "target_speed_mps", "regen_frac": "regen_frac_request"}
+    for name in INPUT_NAMES:
+        assert o[OUT_NAMES.index(recorded.get(name, name))] == u[getattr(U, name)], name
+    with pytest.raises(ValueError, match="unknown input"):
+        kernel.inputs(heater_w=1.0)

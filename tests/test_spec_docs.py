@@ -6,8 +6,9 @@ from pathlib import Path
 import pytest
 
 from ev_gym.envs import spec_docs
+from ev_gym.envs.core import REWARD_TERMS
 from ev_gym.envs.env import EVColdCycleEnv
-from ev_gym.envs.observation import OBS_NAMES, OBS_TABLE, REWARD_TERMS
+from ev_gym.envs.observation import OBS_NAMES, OBS_TABLE
 
 ROOT = Path(__file__).resolve().parents[1]
 

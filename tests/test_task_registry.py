@@ -112,7 +112,7 @@ def test_a_task_declaration_is_checked():
 
 
 def test_reward_terms_of_every_task_are_env_reward_terms():
-    from ev_gym.envs.observation import REWARD_TERMS
+    from ev_gym.envs.core import REWARD_TERMS
 
     for name in tasks.names():
         assert set(tasks.get(name).reward_terms) <= set(REWARD_TERMS), name

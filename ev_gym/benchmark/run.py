@@ -91,7 +91,7 @@ def run_job(job: Job) -> tuple[dict[str, Any], pd.DataFrame | None]:
         metrics, rows = run_episode(policy, env, seed=env_seed, trace=job.trace)
     env.close()
     row = {"task": job.task, "policy": job.policy, "cycle": job.cycle, "ambient_temp_c": float(job.ambient_temp_c),
-           "seed": job.seed, **{k: v for k, v in metrics.items() if k not in ("cycle", "ambient_temp_c", "task")},
+           "seed": job.seed, **{k: v for k, v in metrics.items() if k not in ("cycle_index", "ambient_temp_c")},
            **extra}
     trace = pd.DataFrame(rows)[[c for c in TRACE_COLUMNS if rows and c in rows[0]]] if rows else None
     return row, trace

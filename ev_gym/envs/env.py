@@ -1,7 +1,7 @@
 """EVColdCycle-v0: a Gymnasium environment around the ev_gym powertrain kernel (BMW i3 60 Ah, cold weather).
 
-The env drives the same `ev_gym.model.kernel.step` as `ev_gym.simulate` (through `ev_gym.envs.observation`, shared with
-the vector env): there is no second copy of the physics. See `EVColdCycleEnv` for the spec.
+The env drives the same `ev_gym.model.kernel.step` as `ev_gym.simulate` (through the compiled core `ev_gym.envs.core`,
+shared with the vector env): there is no second copy of the physics. See `EVColdCycleEnv` for the spec.
 """
 
 from __future__ import annotations
@@ -17,21 +17,13 @@ from gymnasium import spaces
 from ev_gym import cycles as cycles_mod
 from ev_gym.config import load_config
 from ev_gym.cycles import Cycle
+from ev_gym.envs import core, entry
 from ev_gym.envs import observation as env_obs
 from ev_gym.envs import tasks as task_registry
-from ev_gym.envs.observation import (
-    EP,
-    N_EP,
-    N_G,
-    N_OBS,
-    OBS_HIGH,
-    OBS_LOW,
-    REWARD_TERMS,
-    RunArrays,
-    decode_observation,
-)
+from ev_gym.envs.core import EP, N_G, N_W, REWARD_TERMS, G, RunArrays, buffer_views
+from ev_gym.envs.observation import N_OBS, OBS_HIGH, OBS_LOW, decode_observation
 from ev_gym.errors import ConfigError, UnsupportedRenderModeError
-from ev_gym.model.layout import N_OUT, N_STATE, OUT, S
+from ev_gym.model.layout import OUT, S
 from ev_gym.model.params import ModelConfig
 from ev_gym.model.plating import load_derating
 from ev_gym.simulate import packed_model
@@ -233,7 +225,8 @@ class Run:
     @property
     def n_draws(self) -> int:
         """Uniform draws per reset: cycle, ambient, SOC, and the plugged window when it is a range."""
-        return 4 if self.arrays.n_pre_hi > self.arrays.n_pre else 3
+        g = self.arrays.g
+        return 4 if g[G.n_pre_hi] > g[G.n_pre] else 3
 
     @classmethod
     def build(cls, options: EnvOptions) -> Run:
@@ -250,31 +243,28 @@ class Run:
             at += cyc.speed_mps.size
         dt_s = float(options.dt_s)
         g = np.zeros(N_G)
-        G = env_obs.G
         g[G.dt_s], g[G.soc_floor] = dt_s, float(options.soc_floor)
         g[G.tolerance_mps], g[G.capacity_ah] = cfg.driver.missed_trace_tolerance_mps, cfg.battery.pack_capacity_ah
         g[G.comfort_band_k], g[G.comfort_grace_s] = float(options.comfort_band_k), float(options.comfort_grace_s)
         g[G.comfort_on] = 1.0 if cfg.cabin.enabled else 0.0   # no climate in the model: no comfort to score
         g[G.w_battery_per_wh:G.w_battery_per_wh + len(REWARD_TERMS)] = r.weights.as_array()
-        derating = load_derating()
         task = task_registry.get(options.task)
-        regen_col, battery_heater_col = task.column("regen_frac"), task.column("battery_heater")
-        cabin_col = task.column("cabin_heater")
-        (amb_lo, amb_hi), (soc_lo, soc_hi) = r.ambient_range_c, r.soc_range
+        g[G.regen_col], g[G.battery_heater_col] = task.column("regen_frac"), task.column("battery_heater")
+        g[G.cabin_heater_col] = task.column("cabin_heater")
+        g[G.battery_heater_max_w] = cfg.thermal.battery_heater_power_max_w
+        g[G.cabin_heater_max_w] = cfg.cabin.cabin_heater_power_max_w
+        g[G.n_pre] = int(round(r.preconditioning_range_s[0] / dt_s))
+        g[G.n_pre_hi] = int(round(r.preconditioning_range_s[1] / dt_s))
+        (g[G.ambient_lo_c], g[G.ambient_hi_c]), (g[G.soc_lo], g[G.soc_hi]) = r.ambient_range_c, r.soc_range
         tb = options.initial_battery_temp_c
+        g[G.battery_temp_fixed_c] = float("nan") if tb is None else float(tb)
+        derating = load_derating()
         arrays = RunArrays(
             p=model.p, tab=model.tab, g=g, target_mps=np.ascontiguousarray(np.concatenate(targets)),
             grade_rad=np.ascontiguousarray(np.concatenate(grades)), offsets=np.array(offsets, dtype=np.int64),
             n_drive=np.array(n_drive, dtype=np.int64), plating_temp_c=derating.temp_c,
             plating_c_rate=derating.c_rate_per_h,
-            preview_steps=np.array([max(1, round(t / dt_s)) for t in env_obs.PREVIEW_S], dtype=np.int64),
-            regen_col=regen_col, battery_heater_col=battery_heater_col,
-            battery_heater_max_w=float(cfg.thermal.battery_heater_power_max_w),
-            cabin_col=cabin_col, cabin_heater_max_w=float(cfg.cabin.cabin_heater_power_max_w),
-            n_pre=int(round(r.preconditioning_range_s[0] / dt_s)),
-            n_pre_hi=int(round(r.preconditioning_range_s[1] / dt_s)),
-            ambient_lo_c=float(amb_lo), ambient_hi_c=float(amb_hi),
-            soc_lo=float(soc_lo), soc_hi=float(soc_hi), battery_temp_fixed_c=float("nan") if tb is None else float(tb))
+            preview_steps=np.array([max(1, round(t / dt_s)) for t in env_obs.PREVIEW_S], dtype=np.int64))
         return cls(options=options, resolved=r, config=cfg, arrays=arrays, cycle_names=tuple(c.name for c in cycs),
                    weights=r.weights)
 
@@ -284,39 +274,32 @@ class Run:
     def action_space(self) -> spaces.Box:
         return spaces.Box(-1.0, 1.0, shape=(self.n_actions,), dtype=np.float32)
 
-    def episode_metrics(self, ep: np.ndarray, s: np.ndarray, terminated: bool) -> dict:
-        """The `info["episode_metrics"]` dict of a finished episode (see EVColdCycleEnv)."""
+    def episode_metrics(self, ep: np.ndarray, s: np.ndarray, terminated: bool) -> dict[str, float | int | bool]:
+        """The `info["episode_metrics"]` dict of a finished episode, numbers only: the episode vector's declared
+        metrics (`core.EPISODE_TABLE`, energies in Wh) and the derived ones (`core.DERIVED_METRICS`)."""
         cfg = self.config
+        out: dict[str, float | int | bool] = {
+            name: int(ep[i]) if name in core.COUNTS else float(ep[i]) / divisor
+            for name, i, divisor in core.EPISODE_METRICS}
         distance_km = float(s[S.distance_m]) / 1000.0
-        battery_wh, grid_wh = float(ep[EP["battery_j"]]) / 3600.0, float(ep[EP["grid_j"]]) / 3600.0
+        battery_wh = out["battery_energy_wh"]
         wh_per_km = battery_wh / distance_km if distance_km > 0 else float("nan")
-        usable_wh = (float(ep[EP["initial_soc"]]) - self.options.soc_floor) * cfg.battery.pack_capacity_ah * \
+        usable_wh = (out["initial_soc"] - self.options.soc_floor) * cfg.battery.pack_capacity_ah * \
             cfg.battery.pack_nominal_voltage_v
-        range_km = usable_wh / wh_per_km if wh_per_km > 0 else float("inf")
-        return {
-            "battery_wh_per_km": wh_per_km, "battery_energy_wh": battery_wh, "grid_energy_wh": grid_wh,
-            "total_energy_wh": battery_wh + grid_wh, "plating_metric_as": float(ep[EP["plating_as"]]),
-            "final_soc": float(s[S.soc]), "estimated_range_km": range_km,
-            "missed_trace_steps": int(ep[EP["missed"]]), "distance_km": distance_km,
-            "cycle": self.cycle_names[int(ep[EP["cycle_index"]])], "ambient_temp_c": float(ep[EP["ambient_c"]]),
-            "initial_soc": float(ep[EP["initial_soc"]]),
-            "initial_battery_temp_c": float(ep[EP["initial_battery_temp_c"]]),
-            "final_battery_temp_c": float(s[S.battery_temp_c]),
-            "battery_heater_energy_wh": float(ep[EP["battery_heater_j"]]) / 3600.0,
-            "cabin_heater_energy_wh": float(ep[EP["cabin_heater_j"]]) / 3600.0,
-            "comfort_ks": float(ep[EP["comfort_ks"]]), "final_cabin_temp_c": float(s[S.cabin_temp_c]),
-            "regen_recovered_wh": float(ep[EP["regen_j"]]) / 3600.0,
-            "trace_shortfall_m": float(ep[EP["shortfall_m"]]),
-            "preconditioning_s": float(ep[EP["n_pre"]]) * self.options.dt_s,
-            "task": self.options.task, "terminated": bool(terminated),
-        }
+        out.update(battery_wh_per_km=wh_per_km, total_energy_wh=battery_wh + out["grid_energy_wh"],
+                   estimated_range_km=usable_wh / wh_per_km if wh_per_km > 0 else float("inf"),
+                   final_soc=float(s[S.soc]), distance_km=distance_km, final_battery_temp_c=float(s[S.battery_temp_c]),
+                   final_cabin_temp_c=float(s[S.cabin_temp_c]),
+                   preconditioning_s=float(ep[EP["n_pre"]]) * self.options.dt_s, terminated=bool(terminated))
+        return out
+
+    def episode_cycle(self, ep: np.ndarray) -> str:
+        """The name of the episode's cycle (`info["episode_cycle"]` at the episode end)."""
+        return self.cycle_names[int(ep[EP["cycle_index"]])]
 
 
-_STEP_INFO = ("speed_mps", "target_speed_mps", "battery_power_w", "battery_chem_power_w", "battery_current_a",
-              "battery_voltage_v", "battery_loss_w", "power_motor_elec_w", "power_motor_loss_w",
-              "power_friction_brake_w", "battery_heater_power_w", "power_grid_w", "regen_available_nm", "limiter_state",
-              "soc", "battery_temp_c", "power_aux_w", "cabin_heater_power_w", "power_aircon_w", "cabin_temp_c")
-_STEP_INFO_IDX = np.array([OUT[k] for k in _STEP_INFO])
+_STEP_INFO_IDX = np.array([OUT[column] for _, column in core.STEP_INFO])
+_STEP_INFO_NAMES = tuple(name for name, _ in core.STEP_INFO)
 
 
 class EVColdCycleEnv(gym.Env):
@@ -461,28 +444,23 @@ class EVColdCycleEnv(gym.Env):
         self.observation_space = self.run.observation_space()
         self.action_space = self.run.action_space()
         self._n_actions = self.run.n_actions
-        self._s = np.zeros(N_STATE)
-        self._o = np.zeros(N_OUT)
-        self._probe_o = np.zeros(N_OUT)
-        self._ep = np.zeros(N_EP)
+        self._args = tuple(self.run.arrays)   # the compiled entry points take the RunArrays fields flat
+        self._w = np.zeros(N_W)               # the sub-env buffer; _s, _o, _ep, _terms, ... are views of it
+        self._s, self._o, self._probe_o, self._ep, self._u, self._probe_u, self._terms = buffer_views(self._w)
         self._obs = np.zeros(N_OBS, dtype=np.float32)
-        self._terms = np.zeros(len(REWARD_TERMS))
         self._done = True
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if options:
             raise ConfigError(f"reset(options={options!r}): EVColdCycle-v0 takes no reset options")
-        run, r = self.run, self.run.arrays
+        run, g = self.run, self.run.arrays.g
         u = self.np_random.random(run.n_draws)
-        index, ambient_c, soc0 = env_obs.sample_episode(u[0], u[1], u[2], len(run.cycle_names), r.ambient_lo_c,
-                                                        r.ambient_hi_c, r.soc_lo, r.soc_hi)
-        n_pre = env_obs.sample_n_pre(u[3], r.n_pre, r.n_pre_hi) if run.n_draws > 3 else r.n_pre
+        index, ambient_c, soc0 = core.sample_episode(u[0], u[1], u[2], len(run.cycle_names), g[G.ambient_lo_c],
+                                                     g[G.ambient_hi_c], g[G.soc_lo], g[G.soc_hi])
+        n_pre = core.sample_n_pre(u[3], int(g[G.n_pre]), int(g[G.n_pre_hi])) if run.n_draws > 3 else int(g[G.n_pre])
         tb0 = ambient_c if self.options.initial_battery_temp_c is None else float(self.options.initial_battery_temp_c)
-        env_obs.reset_episode(r.p, r.tab, self._s, self._o, self._ep, r.g, r.target_mps, index,
-                              int(r.offsets[index]), int(r.n_drive[index]), n_pre, ambient_c, soc0, tb0)
-        env_obs.encode(r.p, r.tab, self._s, self._o, self._probe_o, self._ep, r.g, r.target_mps, r.grade_rad,
-                       r.plating_temp_c, r.plating_c_rate, r.preview_steps, self._obs)
+        entry.env_reset(*self._args, self._w, index, n_pre, ambient_c, soc0, tb0, self._obs)
         self._done = False
         return self._obs.copy(), {"cycle": run.cycle_names[index], "ambient_temp_c": ambient_c, "initial_soc": soc0,
                                   "initial_battery_temp_c": tb0, "preconditioning_s": n_pre * self.options.dt_s}
@@ -494,24 +472,19 @@ class EVColdCycleEnv(gym.Env):
         if a.shape != (self._n_actions,):
             raise ValueError(f"EVColdCycle-v0 (task {self.options.task!r}): action must have shape "
                              f"({self._n_actions},), got {a.shape}")
-        run, r = self.run, self.run.arrays
-        # simulate -> observe -> reward terms -> terminated/truncated, in one compiled call (env_obs.env_step)
-        ok, reward, terminated, truncated, regen, heater, cabin = env_obs.env_step(
-            r.p, r.tab, self._s, self._o, self._probe_o, self._ep, r.g, r.target_mps, r.grade_rad, r.plating_temp_c,
-            r.plating_c_rate, r.preview_steps, a, r.regen_col, r.battery_heater_col, r.battery_heater_max_w, self._obs,
-            self._terms, r.cabin_col, r.cabin_heater_max_w)
+        # controls -> drive -> accumulate -> done -> reward terms -> observe, in one compiled call (entry.env_step)
+        ok, reward, terminated, truncated = entry.env_step(*self._args, self._w, a, self._obs)
         if not ok:
             raise ValueError(f"EVColdCycle-v0: action contains NaN or inf: {action!r}")
         info = {}
         if self.options.step_info:
-            step_info = dict(zip(_STEP_INFO, self._o[_STEP_INFO_IDX].tolist(), strict=True))
-            step_info["regen_frac"], step_info["battery_heater_command_w"] = regen, heater
-            step_info["cabin_heater_command_w"] = cabin   # < 0: the stock climate controller decided
-            step_info["plugged"] = bool(self._ep[EP["k"]] <= self._ep[EP["n_pre"]])
+            step_info = dict(zip(_STEP_INFO_NAMES, self._o[_STEP_INFO_IDX].tolist(), strict=True))
+            step_info["plugged"] = bool(self._o[OUT["grid_supply"]] > 0.5)
             info = {"reward_terms": dict(zip(REWARD_TERMS, self._terms.tolist(), strict=True)), "step": step_info}
         if terminated or truncated:
             self._done = True
-            info["episode_metrics"] = run.episode_metrics(self._ep, self._s, terminated)
+            info["episode_metrics"] = self.run.episode_metrics(self._ep, self._s, terminated)
+            info["episode_cycle"] = self.run.episode_cycle(self._ep)
         return self._obs.copy(), reward, terminated, truncated, info
 
     def render(self) -> None:

@@ -5,7 +5,7 @@ A task is which controls the agent holds (action columns, in order), the reward 
 settings it implies (thermal mode, default plugged window), its default evaluation settings, the built-in
 baselines that run on it in the benchmark and the trace panels of its plots. Adding a task is one
 `register(Task(...))` (here for a shipped task) plus, when it needs a new reward term, that term in
-`ev_gym.envs.observation.REWARD_TABLE` and the compiled core. This module imports nothing of the physics.
+`ev_gym.envs.core.REWARD_TABLE` and its line in `core.reward_terms`. This module imports nothing of the physics.
 """
 
 from __future__ import annotations

@@ -4,8 +4,9 @@
 episode ends, the returned observation is already the first of its next episode; the last one is in
 `info["final_obs"]`, the episode's metrics in `info["episode_metrics"]`, masks `info["_final_obs"]`,
 `info["_episode_metrics"]`). Per-sub-env state lives in 2-D arrays (one row per sub-env) and the same
-compiled functions as the single env (`ev_gym.envs.observation`) do the step, the observation, the reward and
-the reset, so a sub-env follows exactly the trajectory of `EVColdCycleEnv` given the same start.
+compiled functions as the single env (`ev_gym.envs.core`, `ev_gym.envs.observation`) do the step, the
+observation, the reward and the reset, so a sub-env follows exactly the trajectory of `EVColdCycleEnv` given the
+same start.
 
 Randomness: every step draws the start conditions a sub-env would use if it resets (three uniforms per
 sub-env, a fourth when the plugged window is a range) from `self.np_random`; same seed -> same trajectories.
@@ -23,26 +24,35 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import njit, prange
 
-from ev_gym.envs import observation as env_obs
+from ev_gym.envs.core import (
+    EP,
+    N_EP,
+    N_W,
+    REWARD_TERMS,
+    G,
+    RunArrays,
+    advance,
+    buffer_views,
+    buffers,
+    reset_episode,
+    sample_episode,
+    sample_n_pre,
+)
 from ev_gym.envs.env import EnvOptions, Run
-from ev_gym.envs.observation import EP, N_EP, N_OBS, N_TERMS, REWARD_TERMS, RunArrays
+from ev_gym.envs.observation import N_OBS, encode
 from ev_gym.errors import ConfigError
 from ev_gym.model.jit import NO_ALLOC
-from ev_gym.model.layout import N_OUT, N_STATE
+from ev_gym.model.layout import N_STATE
 
 
 class BatchArrays(NamedTuple):
     """Per-sub-env arrays, one row per sub-env (written by the batched step)."""
 
-    s: np.ndarray                 # kernel state (N_STATE)
-    o: np.ndarray                 # last step record (N_OUT)
-    probe_o: np.ndarray           # scratch step record of the observation's probe (N_OUT)
-    ep: np.ndarray                # episode vector (N_EP)
+    w: np.ndarray                 # sub-env buffers (N_W): state, records, episode, inputs, terms (core.buffers)
     obs: np.ndarray               # float32 observations (N_OBS)
     rewards: np.ndarray
     terminated: np.ndarray        # bool
     truncated: np.ndarray         # bool
-    terms: np.ndarray             # unweighted reward terms (N_TERMS)
     final_obs: np.ndarray         # last observation, episode vector and state of an episode that just ended
     final_ep: np.ndarray
     final_s: np.ndarray
@@ -50,52 +60,43 @@ class BatchArrays(NamedTuple):
     @classmethod
     def zeros(cls, n: int) -> BatchArrays:
         f = np.zeros
-        return cls(s=f((n, N_STATE)), o=f((n, N_OUT)), probe_o=f((n, N_OUT)), ep=f((n, N_EP)),
-                   obs=f((n, N_OBS), dtype=np.float32), rewards=f(n), terminated=f(n, dtype=np.bool_),
-                   truncated=f(n, dtype=np.bool_), terms=f((n, N_TERMS)), final_obs=f((n, N_OBS), dtype=np.float32),
-                   final_ep=f((n, N_EP)), final_s=f((n, N_STATE)))
-
-
-@njit(cache=True)
-def _encode(r, b, i: int, obs) -> None:
-    env_obs.encode(r.p, r.tab, b.s[i], b.o[i], b.probe_o[i], b.ep[i], r.g, r.target_mps, r.grade_rad,
-                   r.plating_temp_c, r.plating_c_rate, r.preview_steps, obs)
+        return cls(w=f((n, N_W)), obs=f((n, N_OBS), dtype=np.float32), rewards=f(n), terminated=f(n, dtype=np.bool_),
+                   truncated=f(n, dtype=np.bool_), final_obs=f((n, N_OBS), dtype=np.float32), final_ep=f((n, N_EP)),
+                   final_s=f((n, N_STATE)))
 
 
 @njit(cache=True)
 def _reset_one(r, b, i: int, u) -> None:
     """Sub-env i: draw a start from its row of uniforms (3, or 4 with a plugged-window range) and reset it in
     place (the single env's reset)."""
-    c, amb, soc0 = env_obs.sample_episode(u[i, 0], u[i, 1], u[i, 2], r.offsets.size, r.ambient_lo_c, r.ambient_hi_c,
-                                          r.soc_lo, r.soc_hi)
-    n_pre = env_obs.sample_n_pre(u[i, 3], r.n_pre, r.n_pre_hi) if u.shape[1] > 3 else r.n_pre
-    tb0 = amb if np.isnan(r.battery_temp_fixed_c) else r.battery_temp_fixed_c
-    env_obs.reset_episode(r.p, r.tab, b.s[i], b.o[i], b.ep[i], r.g, r.target_mps, c, r.offsets[c], r.n_drive[c],
-                          n_pre, amb, soc0, tb0)
+    g = r.g
+    c, amb, soc0 = sample_episode(u[i, 0], u[i, 1], u[i, 2], r.offsets.size, g[G.ambient_lo_c], g[G.ambient_hi_c],
+                                  g[G.soc_lo], g[G.soc_hi])
+    n_pre = sample_n_pre(u[i, 3], int(g[G.n_pre]), int(g[G.n_pre_hi])) if u.shape[1] > 3 else int(g[G.n_pre])
+    tb0 = amb if np.isnan(g[G.battery_temp_fixed_c]) else g[G.battery_temp_fixed_c]
+    reset_episode(r, buffers(b.w[i]), c, n_pre, amb, soc0, tb0)
 
 
 @njit(cache=True)
 def _step_one(r, b, i: int, actions, u) -> None:
     """Sub-env i: step (same compiled functions as the single env), and on episode end keep its last
     observation/episode/state rows and reset it in place."""
-    regen, heater, cabin = env_obs.action_to_controls(actions[i], r.regen_col, r.battery_heater_col,
-                                                      r.battery_heater_max_w, r.cabin_col, r.cabin_heater_max_w)
-    rew, te, tr = env_obs.advance(r.p, r.tab, b.s[i], b.o[i], b.ep[i], r.g, r.target_mps, r.grade_rad,
-                                  r.plating_temp_c, r.plating_c_rate, regen, heater, b.terms[i], cabin)
+    e = buffers(b.w[i])
+    rew, te, tr = advance(r, e, actions[i])
     b.rewards[i], b.terminated[i], b.truncated[i] = rew, te, tr
     if te or tr:
-        _encode(r, b, i, b.final_obs[i])
-        for j in range(b.ep.shape[1]):
-            b.final_ep[i, j] = b.ep[i, j]
-        for j in range(b.s.shape[1]):
-            b.final_s[i, j] = b.s[i, j]
+        encode(r, e, b.final_obs[i])
+        for j in range(e.ep.size):
+            b.final_ep[i, j] = e.ep[j]
+        for j in range(e.s.size):
+            b.final_s[i, j] = e.s[j]
         _reset_one(r, b, i, u)
-    _encode(r, b, i, b.obs[i])
+    encode(r, buffers(b.w[i]), b.obs[i])
 
 
 @njit(**NO_ALLOC)
 def _loop_serial(r, b, actions, u) -> None:
-    for i in range(b.s.shape[0]):
+    for i in range(b.w.shape[0]):
         _step_one(r, b, i, actions, u)
 
 
@@ -108,15 +109,15 @@ def _step_one_called(r, b, i: int, actions, u) -> None:
 
 @njit(cache=True, parallel=True)
 def _loop_parallel(r, b, actions, u) -> None:
-    for i in prange(b.s.shape[0]):
+    for i in prange(b.w.shape[0]):
         _step_one_called(r, b, i, actions, u)
 
 
 @njit(**NO_ALLOC)
 def _reset_all(r, b, u) -> None:
-    for i in range(b.s.shape[0]):
+    for i in range(b.w.shape[0]):
         _reset_one(r, b, i, u)
-        _encode(r, b, i, b.obs[i])
+        encode(r, buffers(b.w[i]), b.obs[i])
 
 
 class EVColdCycleVectorEnv(VectorEnv):
@@ -150,6 +151,7 @@ class EVColdCycleVectorEnv(VectorEnv):
         self._loop = _loop_parallel if parallel else _loop_serial
         self._r: RunArrays = run.arrays
         self._b = BatchArrays.zeros(self.num_envs)
+        self._e = buffer_views(self._b.w)   # (num_envs, ...) views: state, records, episode, inputs, terms
         self._needs_reset = True
 
     @property
@@ -180,21 +182,24 @@ class EVColdCycleVectorEnv(VectorEnv):
             raise ValueError(f"EVColdCycleVectorEnv: actions contain NaN or inf (first at {bad})")
         b = self._b
         self._loop(self._r, b, a, self.np_random.random((self.num_envs, self.run.n_draws)))
-        info = {"reward_terms": {name: b.terms[:, j].copy() for j, name in enumerate(REWARD_TERMS)}} \
+        info = {"reward_terms": {name: self._e.terms[:, j].copy() for j, name in enumerate(REWARD_TERMS)}} \
             if self.options.step_info else {}
         mask = b.terminated | b.truncated
         if mask.any():
             final_obs = np.full(self.num_envs, None, dtype=object)
             metrics = np.full(self.num_envs, None, dtype=object)
+            cycles = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(mask):
                 final_obs[i] = b.final_obs[i].copy()
                 metrics[i] = self.run.episode_metrics(b.final_ep[i], b.final_s[i], bool(b.terminated[i]))
-            info.update(final_obs=final_obs, _final_obs=mask, episode_metrics=metrics, _episode_metrics=mask)
+                cycles[i] = self.run.episode_cycle(b.final_ep[i])
+            info.update(final_obs=final_obs, _final_obs=mask, episode_metrics=metrics, _episode_metrics=mask,
+                        episode_cycle=cycles, _episode_cycle=mask)
         return b.obs.copy(), b.rewards.copy(), b.terminated.copy(), b.truncated.copy(), info
 
     def episode_steps(self) -> np.ndarray:
         """Steps taken in each sub-env's current episode."""
-        return self._b.ep[:, EP["k"]].astype(np.int64)
+        return self._e.ep[:, EP["k"]].astype(np.int64)
 
     # Gymnasium VectorEnv calls that clients make (skrl, wrappers). There are no per-sub-env objects: an
     # attribute or method is one of the batch, so `call`/`get_attr` evaluate it once and return that value for

@@ -2,10 +2,11 @@
 
 `step` records the step's inputs in the step record `o`, runs the stages (each in the file of its component;
 each reads parameters `p`, tables `tab`, the state `s` and what earlier stages wrote to `o`, and writes its
-named quantities to `o`, never to `s`), then advances the state from `o`. `run_cycle` loops it over a speed
-trace. `simulate`, the Gymnasium env, the vector env, calibration and benchmarks all call these functions:
-there is no second copy of the physics. Names: `ev_gym.model.layout` (P, S, O); how to add a stage:
-docs/architecture.md.
+named quantities to `o`, never to `s`), then advances the state from `o`. Every entry point is
+`f(p, tab, s, u, o)`, with the step's inputs in one array `u` (layout.U). `run_inputs` loops `step` over rows of
+inputs (`cycle_inputs` builds them for a speed trace). `simulate`, the Gymnasium env, the vector env,
+calibration and benchmarks all call these functions: there is no second copy of the physics. Names:
+`ev_gym.model.layout` (P, S, U, O); how to add a stage: docs/architecture.md.
 
 Step inputs are means over the step [t, t+dt]; outputs (layout.O) are step means, except `speed_mps`, `soc`,
 `v_rc_v`, `battery_temp_c`, which are end-of-step values.
@@ -19,10 +20,10 @@ from numba import njit
 from ev_gym.model.battery import battery_advance, battery_current, battery_source
 from ev_gym.model.bms import bms_charge_envelope
 from ev_gym.model.braking import braking_split
-from ev_gym.model.cabin import cabin_advance, cabin_climate
+from ev_gym.model.cabin import STOCK_CLIMATE_W, cabin_advance, cabin_climate
 from ev_gym.model.driver import driver_advance, driver_demand
 from ev_gym.model.jit import NO_ALLOC
-from ev_gym.model.layout import N_OUT, O
+from ev_gym.model.layout import INPUT_NAMES, N_INPUT, O, U
 from ev_gym.model.limiter import limiter_advance, limiter_envelope, limiter_torque
 from ev_gym.model.loads import electrical_loads
 from ev_gym.model.motor import motor_power
@@ -38,14 +39,27 @@ ADVANCES = ("driver_advance", "vehicle_advance", "battery_advance", "thermal_adv
 
 
 @njit(cache=True)
-def record_inputs(o, target_now_mps: float, target_next_mps: float, grade_rad: float, ambient_temp_c: float,
-                  extra_load_w: float, heater_w: float, regen_frac: float, grid_supply: float, dt_s: float,
-                  cabin_heater_w: float) -> None:
-    """Write the step's inputs into the step record `o` (see `step` for their meaning)."""
-    o[O.target_now_mps], o[O.target_speed_mps], o[O.grade_rad] = target_now_mps, target_next_mps, grade_rad
-    o[O.ambient_temp_c], o[O.extra_load_w], o[O.battery_heater_request_w] = ambient_temp_c, extra_load_w, heater_w
-    o[O.regen_frac_request], o[O.grid_supply], o[O.dt_s] = regen_frac, grid_supply, dt_s
-    o[O.cabin_heater_request_w] = cabin_heater_w
+def record_inputs(o, u) -> None:
+    """Copy the step's inputs `u` (layout.U) into the step record `o`."""
+    o[O.target_now_mps], o[O.target_speed_mps], o[O.grade_rad] = u[U.target_now_mps], u[U.target_next_mps], \
+        u[U.grade_rad]
+    o[O.ambient_temp_c], o[O.extra_load_w] = u[U.ambient_temp_c], u[U.extra_load_w]
+    o[O.battery_heater_request_w] = u[U.battery_heater_request_w]
+    o[O.regen_frac_request], o[O.grid_supply], o[O.dt_s] = u[U.regen_frac], u[U.grid_supply], u[U.dt_s]
+    o[O.cabin_heater_request_w] = u[U.cabin_heater_request_w]
+
+
+def inputs(**values: float) -> np.ndarray:
+    """A step-input array `u` (layout.U) by name; unnamed inputs are 0, except regen_frac = 1 (stock regen) and
+    cabin_heater_request_w = -1 (the stock climate controller). ValueError naming an unknown input."""
+    unknown = [k for k in values if k not in INPUT_NAMES]
+    if unknown:
+        raise ValueError(f"kernel.inputs: unknown input(s) {unknown}; inputs {list(INPUT_NAMES)}")
+    u = np.zeros(N_INPUT)
+    u[U.regen_frac], u[U.cabin_heater_request_w] = 1.0, STOCK_CLIMATE_W
+    for name, value in values.items():
+        u[getattr(U, name)] = float(value)
+    return u
 
 
 @njit(cache=True)
@@ -83,50 +97,34 @@ def advance_state(p, s, o) -> None:
 
 
 @njit(**NO_ALLOC)
-def step(p, tab, s, o, target_now_mps: float, target_next_mps: float, grade_rad: float,
-         ambient_temp_c: float, extra_load_w: float, heater_w: float, regen_frac: float,
-         grid_supply: float, dt_s: float, cabin_heater_w: float = -1.0) -> None:
-    """Advance state `s` by dt_s (s) in place and write the step's quantities into `o` (layout.O).
+def step(p, tab, s, u, o) -> None:
+    """Advance state `s` by u[U.dt_s] (s) in place and write the step's quantities into `o` (layout.O).
 
-    target_now_mps, target_next_mps: target speed at the start and end of the step (m/s).
-    grade_rad: mean road grade over the step (positive uphill); ambient_temp_c: degC.
-    extra_load_w: electrical load beyond the constant aux (W, e.g. cabin heater), drawn from the
-    battery unless `grid_supply` > 0.5 (plugged in: aux and heater come from the grid).
-    heater_w: battery heater electrical power (W), clipped to [0, battery_heater_power_max_w].
-    regen_frac: fraction (0..1) of the available regenerative torque used; friction brakes the rest.
-    cabin_heater_w: cabin PTC heater command (W, clipped to the PTC's rating); < 0 (default -1,
-    `cabin.STOCK_CLIMATE_W`) = the stock climate controller decides.
+    `u`: the step's inputs (layout.U, `INPUT_NAMES` says what each is), recorded in `o` first.
     """
-    record_inputs(o, target_now_mps, target_next_mps, grade_rad, ambient_temp_c, extra_load_w, heater_w,
-                  regen_frac, grid_supply, dt_s, cabin_heater_w)
+    record_inputs(o, u)
     demand_stages(p, tab, s, o)
     response_stages(p, tab, s, o)
     advance_state(p, s, o)
 
 
 @njit(**NO_ALLOC)
-def solve_step(p, tab, s, o, target_now_mps: float, target_next_mps: float, grade_rad: float,
-               ambient_temp_c: float, extra_load_w: float, heater_w: float, regen_frac: float,
-               grid_supply: float, dt_s: float, cabin_heater_w: float = -1.0) -> None:
+def solve_step(p, tab, s, u, o) -> None:
     """`step` without advancing the state: the step's quantities in `o`, `s` untouched (a probe)."""
-    record_inputs(o, target_now_mps, target_next_mps, grade_rad, ambient_temp_c, extra_load_w, heater_w,
-                  regen_frac, grid_supply, dt_s, cabin_heater_w)
+    record_inputs(o, u)
     demand_stages(p, tab, s, o)
     response_stages(p, tab, s, o)
 
 
 @njit(**NO_ALLOC)
-def probe_charge_current_a(p, tab, s, o, target_now_mps: float, target_next_mps: float, grade_rad: float,
-                           ambient_temp_c: float, extra_load_w: float, heater_w: float, regen_frac: float,
-                           grid_supply: float, dt_s: float, cabin_heater_w: float = -1.0) -> float:
-    """Charge current (A, >= 0; 0 when discharging) of `solve_step` with these inputs; `s` untouched.
+def probe_charge_current_a(p, tab, s, u, o) -> float:
+    """Charge current (A, >= 0; 0 when discharging) of `solve_step` with inputs `u`; `s` untouched.
 
     Exact shortcut: when the driver holds or demands traction (torque demand >= 0) the motor's electrical
     power is >= 0 (losses >= 0, motor speed >= 0) and the loads are >= 0, so the battery discharges and the
     charge current is 0; only braking steps run the response stages (`o` is then complete).
     """
-    record_inputs(o, target_now_mps, target_next_mps, grade_rad, ambient_temp_c, extra_load_w, heater_w,
-                  regen_frac, grid_supply, dt_s, cabin_heater_w)
+    record_inputs(o, u)
     demand_stages(p, tab, s, o)
     if o[O.driver_hold] > 0.5 or o[O.torque_demand_nm] >= 0.0:
         return 0.0
@@ -134,15 +132,22 @@ def probe_charge_current_a(p, tab, s, o, target_now_mps: float, target_next_mps:
     return max(0.0, -o[O.battery_current_a])
 
 
-@njit(cache=True)
-def run_cycle(p, tab, s, target_mps, grade_rad, ambient_temp_c: float, extra_load_w, heater_w, regen_frac,
-              dt_s: float, trace) -> None:
-    """Run `step` over a speed trace (n samples -> n-1 steps); row k of `trace` is step k -> k+1.
+@njit(**NO_ALLOC)
+def run_inputs(p, tab, s, u_steps, trace) -> None:
+    """Run `step` over a sequence of inputs: row k of `u_steps` (n, N_INPUT) is step k's `u`, row k of `trace`
+    (n, N_OUT) its step record."""
+    for k in range(u_steps.shape[0]):
+        step(p, tab, s, u_steps[k], trace[k])
 
-    Per-step input arrays (extra_load_w, heater_w, regen_frac, grade_rad) have n-1 entries.
-    """
-    o = np.zeros(N_OUT)
-    for k in range(target_mps.size - 1):
-        step(p, tab, s, o, target_mps[k], target_mps[k + 1], grade_rad[k], ambient_temp_c, extra_load_w[k],
-             heater_w[k], regen_frac[k], 0.0, dt_s)
-        trace[k, :] = o
+
+def cycle_inputs(target_mps, grade_rad, ambient_temp_c: float, extra_load_w, battery_heater_request_w, regen_frac,
+                 dt_s: float) -> np.ndarray:
+    """The (n-1, N_INPUT) inputs of a speed trace of n samples driven off the grid with the stock climate
+    controller; per-step arrays (grade_rad, extra_load_w, battery_heater_request_w, regen_frac) have n-1 entries."""
+    n = np.asarray(target_mps).size - 1
+    u = np.zeros((n, N_INPUT))
+    u[:, U.target_now_mps], u[:, U.target_next_mps] = target_mps[:-1], target_mps[1:]
+    u[:, U.grade_rad], u[:, U.ambient_temp_c], u[:, U.extra_load_w] = grade_rad, ambient_temp_c, extra_load_w
+    u[:, U.battery_heater_request_w], u[:, U.regen_frac], u[:, U.dt_s] = battery_heater_request_w, regen_frac, dt_s
+    u[:, U.cabin_heater_request_w] = STOCK_CLIMATE_W
+    return u

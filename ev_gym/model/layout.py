@@ -8,6 +8,8 @@ and the step record `o`. Their index constants are GENERATED here, never retyped
   (`PARAM_DERIVED`, properties of the dataclass) and the packing's own entries (`SITE`, loss-map and
   cell-table descriptors). `p[P.vehicle.mass_kg]` is `config.vehicle.mass_kg`.
 * `S.<name>`: the state, `STATE_NAMES`.
+* `U.<name>`: the step's inputs, `INPUT_NAMES` (target speeds, grade, ambient, loads, heater requests, regen
+  share, grid supply, dt); `kernel.step(p, tab, s, u, o)` copies them into the step record.
 * `O.<name>`: the step record, `OUT_NAMES` (inputs, every stage's named quantities, end-of-step state);
   one row of `simulate`'s trace.
 
@@ -97,6 +99,22 @@ STATE_NAMES = (
 S = namespace("S", STATE_NAMES)
 STATE = dict(S._asdict())
 N_STATE = len(STATE_NAMES)
+
+# The step's inputs (means over the step [t, t+dt]); `kernel.record_inputs` copies each into the step record,
+# under the same name except target_next_mps (O.target_speed_mps) and regen_frac (O.regen_frac_request).
+INPUT_NAMES = (
+    "target_now_mps", "target_next_mps",   # target speed at the start and end of the step (m/s)
+    "grade_rad",                           # mean road grade, positive uphill
+    "ambient_temp_c",
+    "extra_load_w",                        # electrical load beyond the constant aux (W)
+    "battery_heater_request_w",            # clipped to [0, thermal.battery_heater_power_max_w]
+    "regen_frac",                          # share (0..1) of the available regen used; friction brakes the rest
+    "grid_supply",                         # > 0.5: plugged in (aux and heaters from the grid)
+    "dt_s",
+    "cabin_heater_request_w",              # < 0 (cabin.STOCK_CLIMATE_W): the stock climate controller decides
+)
+U = namespace("U", INPUT_NAMES)
+N_INPUT = len(INPUT_NAMES)
 
 # The step record, grouped by the stage that writes it. Powers in W (mean over the step), battery current
 # positive on discharge, terminal power positive out of the battery, forces resist motion when positive.
