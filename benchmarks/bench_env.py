@@ -73,7 +73,7 @@ def kernel_step_ns(temp_c: float, repeats: int) -> float:
         cyc = cycles.load(name)
         n = cyc.speed_mps.size - 1
         zeros, ones, trace = np.zeros(n), np.ones(n), np.empty((n, N_OUT))
-        u_steps = cycle_inputs(cyc.speed_mps, zeros, temp_c, zeros, zeros, ones, 1.0)
+        u_steps = cycle_inputs(cyc.speed_mps, np.zeros(n + 1), temp_c, zeros, zeros, ones, 1.0)
         times = []
         for _ in range(repeats):
             s = initial_state(speed_mps=float(cyc.speed_mps[0]), soc=0.9, battery_temp_c=temp_c)

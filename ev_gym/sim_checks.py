@@ -19,10 +19,12 @@ import numbers
 import os
 
 import numpy as np
+from numba import njit
 
 from ev_gym.errors import ConfigError
 from ev_gym.model.params import GRAVITY_MPS2
 from ev_gym.model.units import mps_to_kmh
+from ev_gym.model.vehicle import rolling_coeff_of
 
 MAX_DT_S = 10.0                          # driver model (and env) step limit, s
 PRESSURE_RANGE_PA = (30e3, 110e3)        # Everest summit ~34 kPa .. Dead Sea shore ~107 kPa
@@ -88,6 +90,23 @@ def vehicle_top_speed_mps(config) -> float:
     return config.motor.speed_max_radps / config.vehicle.overall_ratio * config.vehicle.tyre_radius_m
 
 
+@njit(cache=True)
+def cycle_extremes(speed_mps, grade_rad):
+    """One pass over a cycle: (index of the steepest |grade|, index of the top speed, index k of the largest
+    |speed[k+1] - speed[k]|) - the first of equal values, as np.argmax."""
+    i_grade, j_speed, k_dv = 0, 0, 0
+    for i in range(grade_rad.size):
+        if abs(grade_rad[i]) > abs(grade_rad[i_grade]):
+            i_grade = i
+    for j in range(speed_mps.size):
+        if speed_mps[j] > speed_mps[j_speed]:
+            j_speed = j
+    for k in range(speed_mps.size - 1):
+        if abs(speed_mps[k + 1] - speed_mps[k]) > abs(speed_mps[k_dv + 1] - speed_mps[k_dv]):
+            k_dv = k
+    return i_grade, j_speed, k_dv
+
+
 def cycle_notes(cyc, config) -> list[str]:
     """Errors for a cycle the model cannot run (step > MAX_DT_S, grade >= 90 deg); notes for one it runs but
     that looks wrong (faster than the vehicle, accelerations beyond grip, grade steeper than any road)."""
@@ -95,24 +114,21 @@ def cycle_notes(cyc, config) -> list[str]:
         raise ConfigError(f"cycle {cyc.name!r}: time step {cyc.dt_s:g} s is above the {MAX_DT_S:g} s the driver "
                           f"model supports; resample it (Cycle.resample(1.0))")
     notes = []
-    steep = np.abs(cyc.grade_rad)
-    i = int(np.argmax(steep))
-    if steep[i] >= math.pi / 2:
+    i, j, k = cycle_extremes(cyc.speed_mps, cyc.grade_rad)
+    if abs(cyc.grade_rad[i]) >= math.pi / 2:
         raise ConfigError(f"cycle {cyc.name!r}: grade {cyc.grade_rad[i]!r} rad at t = {cyc.time_s[i]:g} s is "
                           "not a road (|grade| must be < pi/2 rad)")
-    if math.tan(steep[i]) > MAX_ROAD_GRADE_FRAC:
+    if math.tan(abs(cyc.grade_rad[i])) > MAX_ROAD_GRADE_FRAC:
         notes.append(f"cycle {cyc.name!r}: grade {100 * math.tan(cyc.grade_rad[i]):.0f} % at t = "
                      f"{cyc.time_s[i]:g} s is steeper than any public road ({100 * MAX_ROAD_GRADE_FRAC:.0f} %)")
     top = vehicle_top_speed_mps(config)
-    j = int(np.argmax(cyc.speed_mps))
     if cyc.speed_mps[j] > top:
         notes.append(f"cycle {cyc.name!r}: speed {cyc.speed_mps[j]:.1f} m/s at t = {cyc.time_s[j]:g} s is above "
                      f"the vehicle's top speed {top:.1f} m/s ({mps_to_kmh(top):.0f} km/h); the trace cannot be "
                      "followed (is the speed column in km/h? name it speed_kmh)")
-    accel = np.abs(np.diff(cyc.speed_mps)) / cyc.dt_s
-    k = int(np.argmax(accel))
-    if accel[k] > MAX_ACCEL_MPS2:
-        notes.append(f"cycle {cyc.name!r}: acceleration {accel[k]:.1f} m/s^2 at t = {cyc.time_s[k]:g} s is beyond "
+    accel_k = abs(float(cyc.speed_mps[k + 1] - cyc.speed_mps[k])) / cyc.dt_s
+    if accel_k > MAX_ACCEL_MPS2:
+        notes.append(f"cycle {cyc.name!r}: acceleration {accel_k:.1f} m/s^2 at t = {cyc.time_s[k]:g} s is beyond "
                      f"tyre grip ({MAX_ACCEL_MPS2:.1f} m/s^2); speed in the wrong unit or time in the wrong unit?")
     return notes
 
@@ -123,7 +139,7 @@ def rolling_clamp(config, ambient_temp_c: float) -> dict:
     and f is held at its floor value there: no measured trip is colder, nothing is extrapolated)."""
     v = config.vehicle
     held = bool(v.rolling_cold_slope_per_k > 0.0 and ambient_temp_c < v.rolling_cold_floor_temp_c)
-    return {"rolling_coeff": v.rolling_coeff_at(ambient_temp_c), "rolling_coeff_held": held}
+    return {"rolling_coeff": rolling_coeff_of(v, ambient_temp_c), "rolling_coeff_held": held}
 
 
 def trace_notes(summary: dict) -> list[str]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -45,6 +46,10 @@ def packed_model(config: ModelConfig, *, pressure_pa: float = STANDARD_PRESSURE_
 
 
 def _per_step(value, n_steps: int, name: str, *, lo: float, hi: float) -> np.ndarray:
+    if isinstance(value, int | float) and not isinstance(value, bool):   # a scalar: one check
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise ConfigError(f"{name}[0] = {float(value)!r}: must be finite within [{lo}, {hi}]")
+        return np.full(n_steps, float(value))
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim == 0:
         arr = np.full(n_steps, float(arr))
@@ -126,14 +131,14 @@ def simulate(cycle: Cycle | str, config: ModelConfig | str | None = None, *, amb
                  notes)
 
     n_steps = cyc.speed_mps.size - 1
-    grade = np.ascontiguousarray(0.5 * (cyc.grade_rad[:-1] + cyc.grade_rad[1:]))
     extra = _per_step(aux_power_w, n_steps, "aux_power_w", lo=0.0, hi=1e6)
     heater = _per_step(battery_heater_power_w, n_steps, "battery_heater_power_w", lo=0.0, hi=1e6)
     regen = _per_step(regen_frac, n_steps, "regen_frac", lo=0.0, hi=1.0)
     state = initial_state(speed_mps=float(cyc.speed_mps[0]), soc=float(initial_soc),
                           battery_temp_c=float(battery_temp_c), cabin_temp_c=float(cabin_temp_c))
     matrix = np.empty((n_steps, N_OUT))
-    u_steps = cycle_inputs(np.asarray(cyc.speed_mps, dtype=np.float64), grade, float(ambient_temp_c), extra, heater,
+    u_steps = cycle_inputs(np.ascontiguousarray(cyc.speed_mps, dtype=np.float64),
+                           np.ascontiguousarray(cyc.grade_rad, dtype=np.float64), float(ambient_temp_c), extra, heater,
                            regen, float(cyc.dt_s))
     run_inputs(model.p, model.tab, state, u_steps, matrix)
 

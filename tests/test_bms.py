@@ -93,7 +93,7 @@ def test_kernel_stage_caps_charging_at_the_envelope_of_the_step_start_state():
 
     cfg = dataclasses.replace(load_config("i3_stock"), bms=_cold_envelope())
     m = simulate("us06", cfg, ambient_temp_c=-10.0, initial_soc=0.9).matrix
-    env = cfg.bms.envelope()
+    env = ChargeEnvelope.of(cfg.bms)
     lim = m[:, OUT["bms_charge_limit_w"]]
     start = [env.limit_w(t, s) for t, s in zip(m[:-1, OUT["battery_temp_c"]], m[:-1, OUT["soc"]], strict=True)]
     assert np.allclose(-lim[1:], start, rtol=1e-12)
@@ -113,7 +113,7 @@ def test_bms_section_round_trips_through_toml_and_is_optional(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text(to_toml(cfg))
     assert load_config(path) == cfg and "[bms]" in path.read_text()
-    assert load_config("i3_stock").bms.envelope().is_cap is False      # i3_stock has no [bms]: no envelope
+    assert ChargeEnvelope.of(load_config("i3_stock").bms).is_cap is False      # i3_stock has no [bms]: no envelope
 
 
 def test_bms_table_shape_errors_name_the_field():

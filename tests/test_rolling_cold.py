@@ -11,7 +11,7 @@ from ev_gym.config import load_config
 from ev_gym.cycles import Cycle
 from ev_gym.errors import ConfigError
 from ev_gym.model.params import GRAVITY_MPS2, VehicleParams
-from ev_gym.model.vehicle import rolling_coeff_at_ambient
+from ev_gym.model.vehicle import rolling_coeff_at_ambient, rolling_coeff_of
 
 
 def test_rolling_coefficient_at_ambient_by_hand():
@@ -60,7 +60,7 @@ def test_below_the_floor_the_clamp_is_reported_in_the_summary():
     _, cold = _cruise("i3_tum", -20.0)
     _, mild = _cruise("i3_tum", 5.0)
     v = load_config("i3_tum").vehicle
-    assert cold["rolling_coeff_held"] and cold["rolling_coeff"] == v.rolling_coeff_at(v.rolling_cold_floor_temp_c)
+    assert cold["rolling_coeff_held"] and cold["rolling_coeff"] == rolling_coeff_of(v, v.rolling_cold_floor_temp_c)
     assert not mild["rolling_coeff_held"] and mild["rolling_coeff"] == pytest.approx(
         v.rolling_coeff_f + 10.0 * v.rolling_cold_slope_per_k)
     _, stock = _cruise("i3_stock", -20.0)         # no slope: nothing is held
@@ -76,8 +76,8 @@ def test_default_model_rolling_coefficient_rises_in_the_cold_as_the_loop_fitted(
 
     v = load_config().vehicle
     assert 0.007 < v.rolling_coeff_f < 0.011                      # summer fit ~0.009
-    assert 0.014 < v.rolling_coeff_at(0.0) < 0.02                 # winter: winter tyres, cold and wet roads
-    assert v.rolling_coeff_at(20.0) == v.rolling_coeff_f          # the summer trips keep the summer f
+    assert 0.014 < rolling_coeff_of(v, 0.0) < 0.02                 # winter: winter tyres, cold and wet roads
+    assert rolling_coeff_of(v, 20.0) == v.rolling_coeff_f          # the summer trips keep the summer f
     stages = tomllib.loads((CONFIG_DIR / "i3_tum.toml").read_text())["provenance"]["stages"]
     fit = next(st["effects"]["rolling_resistance_cold"] for st in stages
                if "rolling_resistance_cold" in st.get("effects", {}))   # the winter stage with the HVAC fed

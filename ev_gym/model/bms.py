@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ev_gym.errors import ConfigError
 from ev_gym.model.layout import O, P, S
+from ev_gym.model.params import BmsParams, check_charge_envelope
 
 NO_CAP_W = 1e9
 
@@ -32,14 +32,14 @@ class ChargeEnvelope:
     source: str = "none: no envelope"
 
     def __post_init__(self) -> None:
-        t, s, v = (np.asarray(x, float) for x in (self.temp_c, self.soc, self.charge_power_max_w))
-        if t.size < 1 or s.size < 1 or v.size != t.size * s.size:
-            raise ConfigError(f"ChargeEnvelope: charge_power_max_w needs len(temp_c) x len(soc) = {t.size} x {s.size} "
-                              f"values, got {v.size}")
-        if not (np.all(np.diff(t) > 0) and np.all(np.diff(s) > 0)):
-            raise ConfigError("ChargeEnvelope: temp_c and soc must be strictly ascending")
-        if not (np.all(np.isfinite(v)) and np.all(v >= 0)) or not (s[0] >= 0 and s[-1] <= 1):
-            raise ConfigError("ChargeEnvelope: powers must be finite and >= 0 W, SOC within 0..1 (fraction)")
+        check_charge_envelope(self.temp_c, self.soc, self.charge_power_max_w)
+
+    @classmethod
+    def of(cls, params: BmsParams) -> ChargeEnvelope:
+        """The `[bms]` table of a config (`params.BmsParams`) as an envelope."""
+        return cls(temp_c=params.charge_envelope_temp_c, soc=params.charge_envelope_soc,
+                   charge_power_max_w=tuple(v for row in params.charge_envelope_w for v in row),
+                   source=params.charge_envelope_source)
 
     def table(self) -> np.ndarray:
         """[n_temp, n_soc] array (W)."""

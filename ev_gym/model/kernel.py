@@ -140,14 +140,18 @@ def run_inputs(p, tab, s, u_steps, trace) -> None:
         step(p, tab, s, u_steps[k], trace[k])
 
 
+@njit(cache=True)
 def cycle_inputs(target_mps, grade_rad, ambient_temp_c: float, extra_load_w, battery_heater_request_w, regen_frac,
-                 dt_s: float) -> np.ndarray:
+                 dt_s: float):
     """The (n-1, N_INPUT) inputs of a speed trace of n samples driven off the grid with the stock climate
-    controller; per-step arrays (grade_rad, extra_load_w, battery_heater_request_w, regen_frac) have n-1 entries."""
-    n = np.asarray(target_mps).size - 1
+    controller. `grade_rad` is per sample (the step's grade is the mean of its two samples); extra_load_w,
+    battery_heater_request_w and regen_frac are per step (n-1 entries)."""
+    n = target_mps.size - 1
     u = np.zeros((n, N_INPUT))
-    u[:, U.target_now_mps], u[:, U.target_next_mps] = target_mps[:-1], target_mps[1:]
-    u[:, U.grade_rad], u[:, U.ambient_temp_c], u[:, U.extra_load_w] = grade_rad, ambient_temp_c, extra_load_w
-    u[:, U.battery_heater_request_w], u[:, U.regen_frac], u[:, U.dt_s] = battery_heater_request_w, regen_frac, dt_s
-    u[:, U.cabin_heater_request_w] = STOCK_CLIMATE_W
+    for k in range(n):
+        u[k, U.target_now_mps], u[k, U.target_next_mps] = target_mps[k], target_mps[k + 1]
+        u[k, U.grade_rad] = 0.5 * (grade_rad[k] + grade_rad[k + 1])
+        u[k, U.ambient_temp_c], u[k, U.extra_load_w] = ambient_temp_c, extra_load_w[k]
+        u[k, U.battery_heater_request_w], u[k, U.regen_frac] = battery_heater_request_w[k], regen_frac[k]
+        u[k, U.dt_s], u[k, U.cabin_heater_request_w] = dt_s, STOCK_CLIMATE_W
     return u

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ev_gym.model.bms import ChargeEnvelope
 from ev_gym.model.layout import BATTERY_SLICE, N_PARAM, N_STATE, PARAM, PARAM_EXTRA, S, param_sections
 from ev_gym.model.motor import build_loss_map
 from ev_gym.model.params import SECTION_CLASSES, ModelConfig
@@ -96,7 +97,7 @@ def pack(config: ModelConfig, cell_tables: CellTables | None = None, *,
     battery, battery_values = _battery_blocks(
         cells, loss_block.size, ocv_scale=float(bat.n_series), r_scale=bat.resistance_scale * bat.resistance_factor,
         c_scale=bat.n_parallel / bat.n_series / bat.resistance_factor)
-    envelope = config.bms.envelope()
+    envelope = ChargeEnvelope.of(config.bms)
     env_offset = loss_block.size + sum(b.size for b in battery)
     env_block = np.concatenate([envelope.temp_c, envelope.soc, envelope.charge_power_max_w])
     tab = np.concatenate([loss_block, *battery, env_block]).astype(np.float64)

@@ -22,6 +22,12 @@ def _require(condition: bool, cls: str, name: str, value: object, rule: str) -> 
         raise ConfigError(f"{cls}.{name} = {value!r}: must be {rule}")
 
 
+def _raise(message: str) -> None:
+    from ev_gym.errors import ConfigError
+
+    raise ConfigError(message)
+
+
 def _positive(obj, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
@@ -85,13 +91,6 @@ class VehicleParams:
                      "transmission_inertia_kgm2", "motor_rotor_inertia_kgm2"):
             value = getattr(self, name)
             _require(math.isfinite(value) and value >= 0, "VehicleParams", name, value, ">= 0")
-
-    def rolling_coeff_at(self, ambient_temp_c: float) -> float:
-        """Rolling coefficient f (-) at an ambient temperature (degC); the kernel's `rolling_coeff_at_ambient`."""
-        from ev_gym.model.vehicle import rolling_coeff_at_ambient
-
-        return rolling_coeff_at_ambient(self.rolling_coeff_f, self.rolling_cold_slope_per_k,
-                                        self.rolling_cold_ref_temp_c, self.rolling_cold_floor_temp_c, ambient_temp_c)
 
     @property
     def overall_ratio(self) -> float:
@@ -373,15 +372,21 @@ class BmsParams:
         _require(len(rows) == len(self.charge_envelope_temp_c) and all(
             isinstance(r, tuple) and len(r) == len(self.charge_envelope_soc) for r in rows), "BmsParams",
             "charge_envelope_w", rows, "one row per temperature, one value per SOC")
-        self.envelope()   # validates the table (ConfigError naming the rule)
+        check_charge_envelope(self.charge_envelope_temp_c, self.charge_envelope_soc,
+                              tuple(v for row in rows for v in row))
 
-    def envelope(self):
-        """The table as a `bms.ChargeEnvelope`."""
-        from ev_gym.model.bms import ChargeEnvelope
 
-        return ChargeEnvelope(temp_c=self.charge_envelope_temp_c, soc=self.charge_envelope_soc,
-                              charge_power_max_w=tuple(v for row in self.charge_envelope_w for v in row),
-                              source=self.charge_envelope_source)
+def check_charge_envelope(temp_c, soc, charge_power_max_w) -> None:
+    """ConfigError unless the axes ascend strictly, SOC is within 0..1 and the len(temp_c) x len(soc) powers
+    (temperature-major) are finite and >= 0 W (the rules of `BmsParams` and `bms.ChargeEnvelope`)."""
+    t, s, v = (tuple(float(x) for x in a) for a in (temp_c, soc, charge_power_max_w))
+    if len(t) < 1 or len(s) < 1 or len(v) != len(t) * len(s):
+        _raise(f"ChargeEnvelope: charge_power_max_w needs len(temp_c) x len(soc) = {len(t)} x {len(s)} values, "
+               f"got {len(v)}")
+    if not (all(b > a for a, b in zip(t, t[1:], strict=False)) and all(b > a for a, b in zip(s, s[1:], strict=False))):
+        _raise("ChargeEnvelope: temp_c and soc must be strictly ascending")
+    if not all(math.isfinite(x) and x >= 0 for x in v) or not (s[0] >= 0 and s[-1] <= 1):
+        _raise("ChargeEnvelope: powers must be finite and >= 0 W, SOC within 0..1 (fraction)")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -16,7 +16,7 @@ import math
 from numba import njit
 
 from ev_gym.model.layout import O, P, S
-from ev_gym.model.params import AIR_GAS_CONSTANT_J_PER_KGK, GRAVITY_MPS2
+from ev_gym.model.params import AIR_GAS_CONSTANT_J_PER_KGK, GRAVITY_MPS2, VehicleParams
 from ev_gym.model.units import ZERO_C_IN_K
 
 STANDARD_PRESSURE_PA = 101325.0
@@ -58,6 +58,12 @@ def rolling_coeff_at_ambient(f: float, cold_slope_per_k: float, ref_temp_c: floa
     `cold_slope_per_k` per K below it, held at its `floor_temp_c` value below `floor_temp_c`."""
     below_k = min(max(ref_temp_c - ambient_temp_c, 0.0), ref_temp_c - floor_temp_c)
     return f + cold_slope_per_k * below_k
+
+
+def rolling_coeff_of(vehicle: VehicleParams, ambient_temp_c: float) -> float:
+    """Rolling coefficient f (-) of a config's vehicle at an ambient temperature (degC), as the kernel uses it."""
+    return rolling_coeff_at_ambient(vehicle.rolling_coeff_f, vehicle.rolling_cold_slope_per_k,
+                                    vehicle.rolling_cold_ref_temp_c, vehicle.rolling_cold_floor_temp_c, ambient_temp_c)
 
 
 @njit(cache=True)
