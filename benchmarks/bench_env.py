@@ -1,7 +1,10 @@
 """Speed of EVColdCycle-v0: single env.step (beside CartPole-v1) and vector-env throughput vs n.
 
 Run: `python benchmarks/bench_env.py` (add `--quick` for a shorter run). Not a test: numbers depend on the
-machine and its load; the script prints the CPU count and the 1-minute load average with the results.
+machine and its load; the script prints the CPU count and the 1-minute load average with the results, and
+measures the vector env at n = 1024 once more with a busy-loop process of its own on another core
+(`--no-load-probe` skips it), to say how load on the other core changes the parallel figure.
+Runs against older versions too (PYTHONPATH=<checkout>), to compare before/after in one session.
 """
 
 from __future__ import annotations
@@ -57,7 +60,7 @@ def vector_throughput(n: int, parallel: bool, seconds: float) -> tuple[float, fl
 def kernel_step_ns(temp_c: float, repeats: int) -> float:
     """Best wall time per `kernel.step` (ns) over the train-split cycles at `temp_c`: the floor of an env step."""
     from ev_gym import cycles
-    from ev_gym.model.kernel import cycle_inputs, run_inputs
+    from ev_gym.model import kernel
     from ev_gym.model.layout import N_OUT
 
     try:
@@ -73,21 +76,44 @@ def kernel_step_ns(temp_c: float, repeats: int) -> float:
         cyc = cycles.load(name)
         n = cyc.speed_mps.size - 1
         zeros, ones, trace = np.zeros(n), np.ones(n), np.empty((n, N_OUT))
-        u_steps = cycle_inputs(cyc.speed_mps, np.zeros(n + 1), temp_c, zeros, zeros, ones, 1.0)
+        if hasattr(kernel, "run_inputs"):
+            u_steps = kernel.cycle_inputs(cyc.speed_mps, np.zeros(n + 1), temp_c, zeros, zeros, ones, 1.0)
+
+            def run(s, u_steps=u_steps, trace=trace):
+                kernel.run_inputs(model.p, model.tab, s, u_steps, trace)
+        else:   # before the input record
+
+            def run(s, speed=cyc.speed_mps, zeros=zeros, ones=ones, trace=trace):
+                kernel.run_cycle(model.p, model.tab, s, speed, zeros, temp_c, zeros, zeros, ones, 1.0, trace)
         times = []
         for _ in range(repeats):
             s = initial_state(speed_mps=float(cyc.speed_mps[0]), soc=0.9, battery_temp_c=temp_c)
             t0 = time.perf_counter()
-            run_inputs(model.p, model.tab, s, u_steps, trace)
+            run(s)
             times.append(time.perf_counter() - t0)
         best += min(times)
         steps += n
     return best / steps * 1e9
 
 
+def under_load(fn):
+    """`fn()` while a busy-loop process (started here, stopped by its PID) keeps another core busy."""
+    import subprocess
+    import sys
+
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.5)
+        return fn()
+    finally:
+        hog.kill()
+        hog.wait()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="fewer steps, shorter timing windows")
+    parser.add_argument("--no-load-probe", action="store_true", help="skip the run with a busy process on another core")
     args = parser.parse_args()
     n_steps, seconds = (5_000, 0.5) if args.quick else (50_000, 2.0)
     print(f"python {platform.python_version()}, gymnasium {gym.__version__}, {os.cpu_count()} CPUs, "
@@ -114,6 +140,14 @@ def main() -> None:
         par, _, _ = vector_throughput(n, True, seconds)
         print(f"  {n:>5} {serial:>15,.0f} {serial_cpu:>17,.0f} {par:>17,.0f} {nbytes:>14,} "
               f"{1e6 / serial_cpu / cart_us:>18.3f}")
+    if not args.no_load_probe:
+        n = 1024
+        quiet = (vector_throughput(n, False, seconds)[0], vector_throughput(n, True, seconds)[0])
+        busy = under_load(lambda: (vector_throughput(n, False, seconds)[0], vector_throughput(n, True, seconds)[0]))
+        print(f"  load probe, n = {n}: serial / parallel steps/s {quiet[0]:,.0f} / {quiet[1]:,.0f} as the machine is "
+              f"(parallel/serial {quiet[1] / quiet[0]:.2f}); with a busy process on another core {busy[0]:,.0f} / "
+              f"{busy[1]:,.0f} (parallel/serial {busy[1] / busy[0]:.2f}): parallel=True pays only while the other "
+              "cores are idle")
     cart_again_us = median_step_us(cart, lambda: 1, n_steps)
     print(f"  CartPole-v1 step measured again after the vector runs: {cart_again_us:.2f} us")
 

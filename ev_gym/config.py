@@ -172,21 +172,7 @@ def _load_file(path_str: str, mtime_ns: int) -> ModelConfig:
 
 
 def to_toml(config: ModelConfig) -> str:
-    """Serialise a config to TOML text that `load_config` reads back unchanged."""
-    def fmt(value) -> str:
-        if isinstance(value, bool):
-            return "true" if value else "false"
-        if isinstance(value, str):
-            return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(value, (list, tuple)):     # tables such as [bms] charge_envelope_w
-            return "[" + ", ".join(fmt(v) for v in value) + "]"
-        return repr(value)
+    """Serialise a config to TOML text (tomli-w) that `load_config` reads back unchanged."""
+    import tomli_w
 
-    lines = [f"name = {fmt(config.name)}", ""]
-    for section, values in config_to_dict(config).items():
-        if section == "name":
-            continue
-        lines.append(f"[{section}]")
-        lines += [f"{key} = {fmt(value)}" for key, value in values.items()]
-        lines.append("")
-    return "\n".join(lines)
+    return tomli_w.dumps(config_to_dict(config))

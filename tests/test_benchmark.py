@@ -256,3 +256,11 @@ def test_ctrl_c_keeps_the_finished_episodes_local_backend(tmp_path):
 
     check_interrupted_run(tmp_path, interrupt_benchmark(tmp_path, []))
 
+
+
+def test_paired_interval_is_the_t_interval_and_a_point_for_equal_differences():
+    mean, lo, hi = table.paired_interval([-1.0, -1.2, -1.1])
+    half = table.t_critical(3) * np.std([-1.0, -1.2, -1.1], ddof=1) / math.sqrt(3)
+    assert (mean, lo, hi) == pytest.approx((-1.1, -1.1 - half, -1.1 + half), rel=1e-12)
+    assert table.paired_interval([2.0, 2.0, 2.0]) == (2.0, 2.0, 2.0)
+    assert math.isnan(table.paired_interval([1.0])[1])

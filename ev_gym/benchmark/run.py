@@ -351,8 +351,4 @@ def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall
 
 
 def _frame_md(frame: pd.DataFrame) -> str:
-    cols = [str(c) for c in frame.columns]
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for _, r in frame.iterrows():
-        lines.append("| " + " | ".join(str(v) for v in r.to_numpy()) + " |")
-    return "\n".join(lines)
+    return frame.to_markdown(index=False)

@@ -53,6 +53,28 @@ def t_critical(n: int, confidence: float = CONFIDENCE) -> float:
     return float(t.ppf(0.5 + confidence / 2.0, n - 1))
 
 
+def paired_interval(d, confidence: float = CONFIDENCE) -> tuple[float, float, float]:
+    """(mean, low, high) of paired differences `d`: the Student-t interval of the mean (scipy.stats); the bounds
+    are nan for fewer than 2 pairs."""
+    from scipy import stats
+
+    d = np.asarray(d, dtype=float)
+    mean = float(d.mean())
+    if d.size < 2:
+        return mean, float("nan"), float("nan")
+    sem = float(stats.sem(d))
+    if sem == 0.0:   # identical differences: the interval is the point (scipy returns nan for scale 0)
+        return mean, mean, mean
+    lo, hi = stats.t.interval(confidence, d.size - 1, loc=mean, scale=sem)
+    return mean, float(lo), float(hi)
+
+
+def markdown(head: list[str], rows: list[list], caption: str = "") -> str:
+    """A Markdown table of preformatted cells (`pandas.DataFrame.to_markdown`, strings kept as given)."""
+    text = pd.DataFrame(rows, columns=head).to_markdown(index=False, disable_numparse=True)
+    return f"{caption}\n\n{text}" if caption else text
+
+
 def verdict(metric: str, lo: float, hi: float) -> str:
     """'better' / 'worse' when the CI excludes 0, 'n.s.' otherwise, 'differs' for direction-free metrics."""
     if not (math.isfinite(lo) and math.isfinite(hi)):
@@ -80,13 +102,9 @@ def diff_table(rows: pd.DataFrame, *, baseline: str = BASELINE, metrics=DIFF_MET
         n = len(idx)
         record["n_seeds"] = n
         for metric in metrics:
-            d = group[metric].to_numpy(float) - base.loc[idx, metric].to_numpy(float)
-            mean = float(d.mean())
-            half = t_critical(n) * float(d.std(ddof=1)) / math.sqrt(n) if n > 1 else float("nan")
-            record[f"{metric}_diff"] = mean
-            record[f"{metric}_ci_lo"] = mean - half
-            record[f"{metric}_ci_hi"] = mean + half
-            record[f"{metric}_verdict"] = verdict(metric, mean - half, mean + half)
+            mean, lo, hi = paired_interval(group[metric].to_numpy(float) - base.loc[idx, metric].to_numpy(float))
+            record[f"{metric}_diff"], record[f"{metric}_ci_lo"], record[f"{metric}_ci_hi"] = mean, lo, hi
+            record[f"{metric}_verdict"] = verdict(metric, lo, hi)
         records.append(record)
     return pd.DataFrame.from_records(records)
 
@@ -142,24 +160,23 @@ def equal_energy_table(rows: pd.DataFrame, *, bound: str = "open-loop-bound") ->
             curve = curve[np.argsort(curve[:, 0])]
             d.append(r["plating_metric_as"] - float(np.interp(r["battery_energy_wh"], curve[:, 0], curve[:, 1])))
         else:
-            d_arr = np.array(d)
-            n = d_arr.size
-            mean = float(d_arr.mean())
-            half = t_critical(n) * float(d_arr.std(ddof=1)) / math.sqrt(n) if n > 1 else float("nan")
-            records.append({"task": task, "cycle": cycle, "ambient_temp_c": temp, "policy": policy, "n_seeds": n,
-                            "plating_vs_blend_diff": mean, "ci_lo": mean - half, "ci_hi": mean + half,
-                            "verdict": verdict("plating_metric_as", mean - half, mean + half)})
+            mean, lo, hi = paired_interval(d)
+            records.append({"task": task, "cycle": cycle, "ambient_temp_c": temp, "policy": policy, "n_seeds": len(d),
+                            "plating_vs_blend_diff": mean, "ci_lo": lo, "ci_hi": hi,
+                            "verdict": verdict("plating_metric_as", lo, hi)})
     return pd.DataFrame.from_records(records)
 
 
 def equal_energy_markdown(equal: pd.DataFrame) -> str:
     head = ["cycle", "T (degC)", "policy", "n", "Δ plating A*s vs constant blend at equal energy [95 % CI]"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for _, r in equal.iterrows():
-        lines.append(f"| {r['cycle']} | {r['ambient_temp_c']:g} | {r['policy']} | {int(r['n_seeds'])} | "
-                     f"{_fmt(r['plating_vs_blend_diff'], 3)} [{_fmt(r['ci_lo'], 3)}, {_fmt(r['ci_hi'], 3)}] "
-                     f"{r['verdict']} |")
-    return "\n".join(lines)
+    return markdown(head, [[r["cycle"], f"{r['ambient_temp_c']:g}", r["policy"], str(int(r["n_seeds"])),
+                            f"{_fmt(r['plating_vs_blend_diff'], 3)} [{_fmt(r['ci_lo'], 3)}, {_fmt(r['ci_hi'], 3)}] "
+                            f"{r['verdict']}"] for _, r in equal.iterrows()])
+
+
+def _cell_keys(r) -> list[str]:
+    """The (task, cycle, temperature, policy) cells of a table row."""
+    return [r["task"], r["cycle"], f"{r['ambient_temp_c']:g}", r["policy"]]
 
 
 def _fmt(value: float, digits: int = 4) -> str:
@@ -171,39 +188,28 @@ def _fmt(value: float, digits: int = 4) -> str:
 def summary_markdown(summary: pd.DataFrame) -> str:
     """Markdown of `summary_table`: one row per (task, cycle, temp, policy), metrics as mean +/- std."""
     head = ["task", "cycle", "T (degC)", "policy", "n"] + [LABELS[m] for m in TABLE_METRICS]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for _, r in summary.iterrows():
-        cells = [r["task"], r["cycle"], f"{r['ambient_temp_c']:g}", r["policy"], str(int(r["n_seeds"]))]
-        cells += [f"{_fmt(r[f'{m}_mean'])} ± {_fmt(r[f'{m}_std'], 2)}" for m in TABLE_METRICS]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return markdown(head, [[*_cell_keys(r), str(int(r["n_seeds"])),
+                            *(f"{_fmt(r[f'{m}_mean'])} ± {_fmt(r[f'{m}_std'], 2)}" for m in TABLE_METRICS)]
+                           for _, r in summary.iterrows()])
 
 
 def diff_markdown(diff: pd.DataFrame, metrics=DIFF_METRICS) -> str:
     """Markdown of `diff_table`: mean difference [95 % CI] and verdict per metric."""
     head = ["task", "cycle", "T (degC)", "policy - baseline", "n"] + [f"Δ {LABELS[m]}" for m in metrics]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for _, r in diff.iterrows():
-        cells = [r["task"], r["cycle"], f"{r['ambient_temp_c']:g}", r["policy"], str(int(r["n_seeds"]))]
-        for m in metrics:
-            cells.append(f"{_fmt(r[f'{m}_diff'], 3)} [{_fmt(r[f'{m}_ci_lo'], 3)}, {_fmt(r[f'{m}_ci_hi'], 3)}] "
-                         f"{r[f'{m}_verdict']}")
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return markdown(head, [[*_cell_keys(r), str(int(r["n_seeds"])),
+                            *(f"{_fmt(r[f'{m}_diff'], 3)} [{_fmt(r[f'{m}_ci_lo'], 3)}, {_fmt(r[f'{m}_ci_hi'], 3)}] "
+                              f"{r[f'{m}_verdict']}" for m in metrics)] for _, r in diff.iterrows()])
 
 
 def position_markdown(position: pd.DataFrame, metric: str = "episode_reward") -> str:
     """Markdown of `position_table`."""
     head = ["task", "cycle", "T (degC)", "policy", "baseline", "tuned heuristic", "learned", "open-loop bound",
             "position (0 = heuristic, 1 = bound)"]
-    lines = [f"Seed-mean {LABELS.get(metric, metric)}.", "", "| " + " | ".join(head) + " |",
-             "|" + "---|" * len(head)]
-    for _, r in position.iterrows():
-        cells = [r["task"], r["cycle"], f"{r['ambient_temp_c']:g}", r["policy"], _fmt(r[f"baseline_{metric}"]),
-                 _fmt(r[f"heuristic_{metric}"]), _fmt(r[f"learned_{metric}"]), _fmt(r[f"bound_{metric}"]),
-                 "n/a: heuristic at or above the bound" if math.isnan(r["position"]) else _fmt(r["position"], 3)]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return markdown(head, [[*_cell_keys(r), _fmt(r[f"baseline_{metric}"]), _fmt(r[f"heuristic_{metric}"]),
+                            _fmt(r[f"learned_{metric}"]), _fmt(r[f"bound_{metric}"]),
+                            "n/a: heuristic at or above the bound" if math.isnan(r["position"])
+                            else _fmt(r["position"], 3)] for _, r in position.iterrows()],
+                    caption=f"Seed-mean {LABELS.get(metric, metric)}.")
 
 
 def significance_counts(diff: pd.DataFrame, metric: str = "episode_reward") -> pd.DataFrame:
@@ -228,13 +234,10 @@ def headroom_table(rows: pd.DataFrame, *, heuristic: str = "tuned-heuristic", bo
         cells.setdefault(key[:3], []).append(key)
     records = []
     for (task, cycle, temp), keys in cells.items():
-        d = b.loc[keys].to_numpy(float) - h.loc[keys].to_numpy(float)
-        n = d.size
-        mean = float(d.mean())
-        half = t_critical(n) * float(d.std(ddof=1)) / math.sqrt(n) if n > 1 else float("nan")
-        records.append({"task": task, "cycle": cycle, "ambient_temp_c": temp, "n_seeds": n,
+        mean, lo, hi = paired_interval(b.loc[keys].to_numpy(float) - h.loc[keys].to_numpy(float))
+        records.append({"task": task, "cycle": cycle, "ambient_temp_c": temp, "n_seeds": len(keys),
                         f"heuristic_{metric}": float(h.loc[keys].mean()), f"bound_{metric}": float(b.loc[keys].mean()),
-                        "headroom": mean, "headroom_ci_lo": mean - half, "headroom_ci_hi": mean + half})
+                        "headroom": mean, "headroom_ci_lo": lo, "headroom_ci_hi": hi})
     return pd.DataFrame.from_records(records)
 
 
@@ -242,9 +245,8 @@ def headroom_markdown(headroom: pd.DataFrame, metric: str = "episode_reward") ->
     """Markdown of `headroom_table`."""
     head = ["task", "cycle", "T (degC)", "n", "tuned heuristic", "open-loop bound", "headroom (bound - heuristic) "
             "[95 % CI]"]
-    lines = [f"Seed-mean {LABELS.get(metric, metric)}.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for _, r in headroom.iterrows():
-        lines.append(f"| {r['task']} | {r['cycle']} | {r['ambient_temp_c']:g} | {int(r['n_seeds'])} | "
-                     f"{_fmt(r[f'heuristic_{metric}'])} | {_fmt(r[f'bound_{metric}'])} | {_fmt(r['headroom'], 3)} "
-                     f"[{_fmt(r['headroom_ci_lo'], 3)}, {_fmt(r['headroom_ci_hi'], 3)}] |")
-    return "\n".join(lines)
+    return markdown(head, [[r["task"], r["cycle"], f"{r['ambient_temp_c']:g}", str(int(r["n_seeds"])),
+                            _fmt(r[f"heuristic_{metric}"]), _fmt(r[f"bound_{metric}"]),
+                            f"{_fmt(r['headroom'], 3)} [{_fmt(r['headroom_ci_lo'], 3)}, "
+                            f"{_fmt(r['headroom_ci_hi'], 3)}]"]
+                           for _, r in headroom.iterrows()], caption=f"Seed-mean {LABELS.get(metric, metric)}.")
