@@ -125,7 +125,7 @@ def get(name: str, directory: Path = TRAINED_DIR) -> list[TrainedAgent]:
 
 @dataclass(frozen=True, slots=True)
 class TrainedAgents:
-    """Benchmark policy provider (`ev_gym.benchmark.policies.PolicyProvider`): the agents saved in `directory`
+    """Benchmark policy provider (`ev_gym.benchmark.policy_catalog.PolicyProvider`): the agents saved in `directory`
     (None: the shipped agents/trained). Benchmark seed i uses the i-th training seed, cycling when fewer were
     shipped. Picklable (a path), so benchmark worker processes rebuild it."""
 

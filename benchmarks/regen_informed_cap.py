@@ -5,7 +5,7 @@
 share = min(1, c x plating_free_charge_current_a / full_regen_charge_current_a): the shipped tuned heuristic's
 rule, but with the exact full-regen current the agent observes instead of the heuristic's m a v / 355 V
 estimate. c is tuned on the TRAINING split (training cycles at -20..20 degC, env seeds 500, 501, as
-ev_gym.benchmark.tune), then the rule runs on the held-out grid with the benchmark's env seeds 1000..1004
+ev_gym.benchmark.heuristic_tuning), then the rule runs on the held-out grid with the benchmark's env seeds 1000..1004
 and is compared, paired by seed, with regen_blend-ppo from benchmark_results/rows.csv (docs/benchmark.md).
 """
 from concurrent.futures import ProcessPoolExecutor
@@ -26,7 +26,7 @@ class InformedCap:
 
 def score(args):
     c, cycle, temp, seed = args
-    from ev_gym.benchmark.loop import make_env, run_episode
+    from ev_gym.benchmark.episodes import make_env, run_episode
     from ev_gym.benchmark.run import task_env_kwargs
     env = make_env({**task_env_kwargs("regen_blend"), "cycle": cycle, "ambient_temp_c": temp})
     m, _ = run_episode(InformedCap(c), env, seed=seed)

@@ -117,7 +117,7 @@ SHIPPED = [a for agents in find().values() for a in agents]
 @pytest.mark.skipif(not SHIPPED, reason="no shipped agents in agents/trained")
 @pytest.mark.parametrize("agent", SHIPPED, ids=lambda a: f"{a.name}_s{a.seed}")
 def test_shipped_agent_loads_and_runs_one_cycle(agent):
-    from ev_gym.benchmark.loop import make_env, run_episode
+    from ev_gym.benchmark.episodes import make_env, run_episode
     from ev_gym.benchmark.protocol import task_env_kwargs
 
     meta = agent.meta
@@ -150,7 +150,7 @@ def test_every_shipped_agent_was_trained_on_the_model_the_env_runs_now():
 
 
 def test_action_repeat_sums_rewards_and_keeps_episode_metrics():
-    from ev_gym.benchmark.loop import make_env
+    from ev_gym.benchmark.episodes import make_env
     from ev_gym_agents.wrappers import ActionRepeat
 
     kwargs = {"task": "regen_blend", "cycle": "us06", "ambient_temp_c": -10.0}
@@ -178,7 +178,7 @@ def test_training_on_the_project_vector_env(tmp_path):
 def test_reward_normalisation_is_training_only(tmp_path):
     """normalize_reward wraps the training env in VecNormalize (rewards only): the saved policy acts on raw
     observations, and the held-out evaluation reports the raw reward, the one the benchmark scores."""
-    from ev_gym.benchmark.loop import make_env, run_episode
+    from ev_gym.benchmark.episodes import make_env, run_episode
 
     cfg = tiny("regen_blend", "ppo")
     cfg = replace(cfg, train=replace(cfg.train, normalize_reward=True, action_repeat=4, eval_freq=0,
@@ -192,7 +192,7 @@ def test_reward_normalisation_is_training_only(tmp_path):
 def test_best_checkpoint_selection_on_training_cycles_only(tmp_path):
     """val_freq: EvalCallback on fixed validation episodes from the TRAINING cycles; the shipped zip is the
     candidate (checkpoints + final model) with the best validation reward, and scores that reward again."""
-    from ev_gym.benchmark.loop import make_env, run_episode
+    from ev_gym.benchmark.episodes import make_env, run_episode
     from ev_gym_agents.train import validation_episodes
 
     cfg = tiny("preheat", "ppo")
@@ -290,7 +290,7 @@ def test_a_corrupt_agent_zip_is_an_error_naming_it_in_the_benchmark(tmp_path):
 
 @pytest.mark.skipif(not SHIPPED, reason="no shipped agents in agents/trained")
 def test_the_trained_provider_is_installed_and_serves_every_seed():
-    from ev_gym.benchmark.policies import installed_providers
+    from ev_gym.benchmark.policy_catalog import installed_providers
     from ev_gym.envs.observation import N_OBS
     from ev_gym_agents.trained import TrainedAgents
 

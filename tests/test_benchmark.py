@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from ev_gym.benchmark import table
-from ev_gym.benchmark.loop import METRICS, make_env, run_episode
+from ev_gym.benchmark.episodes import METRICS, make_env, run_episode
 from ev_gym.benchmark.references import OpenLoopSchedule, open_loop_candidates, tuned_heuristic
 from ev_gym.benchmark.run import Job, run_benchmark, run_job, task_env_kwargs
 from ev_gym.cli import main as cli_main
@@ -134,7 +134,7 @@ def test_core_and_benchmark_import_neither_agents_nor_sb3_nor_torch():
 import sys
 import gymnasium as gym
 import ev_gym, ev_gym.benchmark
-from ev_gym.benchmark import loop, plots, policies, protocol, references, run, table, tune
+from ev_gym.benchmark import episodes, figures, heuristic_tuning, policy_catalog, protocol, references, run, table
 from ev_gym.commands import benchmark
 gym.make("EVColdCycle-v0").reset(seed=0)
 ev_gym.make_vec(2).reset(seed=0)

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from ev_gym.benchmark import table
-from ev_gym.benchmark.loop import make_env, run_episode
+from ev_gym.benchmark.episodes import make_env, run_episode
 from ev_gym.benchmark.references import CabinSchedule, open_loop_candidates, tuned_heuristic
 from ev_gym.benchmark.run import run_benchmark, task_env_kwargs
 

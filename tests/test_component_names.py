@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 import ev_gym
-from ev_gym.benchmark import loop as bench_loop
+from ev_gym.benchmark import episodes as bench_episodes
 from ev_gym.benchmark import run as bench_run
 from ev_gym.envs import tasks
 from ev_gym.envs.core import REWARD_TERMS
@@ -46,7 +46,7 @@ def test_no_public_name_has_a_bare_heater():
         "simulate arguments": list(inspect.signature(ev_gym.simulate).parameters),
         "simulate summary": [*summary, *summary["energy_breakdown_kwh"]],
         "env step info": step_keys, "episode metrics": metric_keys,
-        "benchmark columns": [*bench_loop.METRICS, *bench_loop.EXTRA_METRICS, *bench_loop.STEP_COLUMNS,
+        "benchmark columns": [*bench_episodes.METRICS, *bench_episodes.EXTRA_METRICS, *bench_episodes.STEP_COLUMNS,
                               *bench_run.TRACE_COLUMNS],
         "task controls": list(tasks.CONTROLS),
     }

@@ -271,7 +271,7 @@ def test_full_regen_charge_current_is_zero_while_plugged():
 
 
 def test_episode_metrics_are_the_declared_table_and_the_benchmark_reads_only_declared_metrics():
-    from ev_gym.benchmark.loop import EXTRA_METRICS, METRICS
+    from ev_gym.benchmark.episodes import EXTRA_METRICS, METRICS
     from ev_gym.envs.core import METRIC_NAMES
 
     env = gym.make("EVColdCycle-v0", cycle="us06", step_info=False)

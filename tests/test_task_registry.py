@@ -74,7 +74,7 @@ def test_a_declared_toy_task_runs_in_a_one_cell_benchmark(toy_task):
     assert list(rows["task"]) == [TOY] and list(rows["policy"]) == ["baseline"]
     # the stock controls on the toy task are the stock controls on "both" with the same settings
     env = gym.make("EVColdCycle-v0", task="both", **{**TOY_ENV, "ambient_temp_c": -10.0})
-    from ev_gym.benchmark.loop import run_episode
+    from ev_gym.benchmark.episodes import run_episode
     from ev_gym.benchmark.run import SEED_BASE
     from ev_gym.envs.policies import StockPolicy
 
@@ -84,7 +84,7 @@ def test_a_declared_toy_task_runs_in_a_one_cell_benchmark(toy_task):
 
 
 def test_only_the_declared_baselines_run_on_a_task(toy_task):
-    from ev_gym.benchmark.policies import BUILTIN, builtin_applies
+    from ev_gym.benchmark.policy_catalog import BUILTIN, builtin_applies
 
     assert [b for b in BUILTIN if builtin_applies(b, TOY)] == ["baseline"]
     assert builtin_applies("thermostat", "preheat") and not builtin_applies("thermostat", "all")

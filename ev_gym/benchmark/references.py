@@ -2,7 +2,7 @@
 
 * **Tuned heuristic** (`tuned-heuristic`): for preheat, the project's `ThermostatPolicy` (on below
   `on_below_c`, off 5 K higher) with `on_below_c` and `plugged_only` chosen by a grid search on the
-  TRAINING cycles and temperatures (never the held-out ones, `ev_gym.benchmark.tune`); for regen_blend, a
+  TRAINING cycles and temperatures (never the held-out ones, `ev_gym.benchmark.heuristic_tuning`); for regen_blend, a
   current-capped regen rule (regen share chosen so the estimated charge current stays at `cap_frac` x the
   plating-free current at the battery temperature) with `cap_frac` tuned the same way.
 * **Bound** (`open-loop-bound`): the best episode reward over a coarse grid of open-loop action schedules,
@@ -133,8 +133,8 @@ def lookahead_episode(env, *, seed: int, levels=REGEN_LEVELS, trace: bool = Fals
     """One episode choosing, at every step, the regen action (action column 0) of `levels` with the best
     immediate reward (ties: the largest regen share). Tasks regen_blend and, with `base` (a policy giving the
     other columns, e.g. the bound's best cabin schedule), all. Returns (metrics with episode_reward, trace rows
-    or None) like `loop.run_episode`."""
-    from ev_gym.benchmark.loop import STEP_COLUMNS
+    or None) like `episodes.run_episode`."""
+    from ev_gym.benchmark.episodes import STEP_COLUMNS
     from ev_gym.envs.env import decode_observation
 
     obs, _ = env.reset(seed=seed)
@@ -256,7 +256,7 @@ def open_loop_candidates(task: str) -> list[OpenLoopSchedule]:
 
 
 def load_tuned(path: Path = TUNED_PATH) -> dict:
-    """Tuned heuristic parameters per task (written by `python -m ev_gym.benchmark.tune`)."""
+    """Tuned heuristic parameters per task (written by `python -m ev_gym.benchmark.heuristic_tuning`)."""
     if not Path(path).exists():
         return {}
     return json.loads(Path(path).read_text())
@@ -285,7 +285,7 @@ def thermostat(task: str, *, on_below_c: float = 5.0, plugged_only: bool = True)
                             plugged_only=bool(plugged_only))
 
 
-# Grids of the tuned heuristics' parameters (searched on the training split by ev_gym.benchmark.tune).
+# Grids of the tuned heuristics' parameters (searched on the training split by ev_gym.benchmark.heuristic_tuning).
 TUNING_GRID = {
     "preheat": [{"on_below_c": t, "plugged_only": p} for p in (True, False)
                 for t in (-25.0, -20.0, -15.0, -10.0, -5.0, 0.0, 5.0, 10.0, 15.0)],

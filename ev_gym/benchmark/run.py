@@ -1,10 +1,10 @@
-"""The benchmark grid: every (task, policy, cycle, temperature, seed) through `loop.run_episode`, in parallel
+"""The benchmark grid: every (task, policy, cycle, temperature, seed) through `episodes.run_episode`, in parallel
 local processes, then tables and plots.
 
 The evaluation protocol (held-out cycles, temperatures, seeds, env settings per task: reward weights,
 initial-SOC range) comes from configs/benchmark.toml (`protocol.py`), which `agents.train` reads too, so every
 policy of a task is scored on the objective the learned agents were trained for; only `cycle` and
-`ambient_temp_c` are set by the grid. Learned policies come from policy providers (`policies.py`). Env seed
+`ambient_temp_c` are set by the grid. Learned policies come from policy providers (`policy_catalog.py`). Env seed
 for benchmark seed i is `SEED_BASE + i` (it draws the initial SOC), the same for every policy: differences are
 paired.
 """
@@ -19,8 +19,8 @@ from typing import Any
 
 import pandas as pd
 
-from ev_gym.benchmark import policies as pol
-from ev_gym.benchmark.loop import make_env, run_episode
+from ev_gym.benchmark import policy_catalog as pol
+from ev_gym.benchmark.episodes import make_env, run_episode
 from ev_gym.benchmark.protocol import task_env_kwargs
 from ev_gym.errors import ConfigError
 from ev_gym.outputs import OutputSet, check_dir
@@ -284,7 +284,7 @@ def _write(out: Path, *, rows, tables: dict, markdown: str, status: dict, plot) 
 
 def _plots(paths, rows, traces, tasks, trace_title: str) -> dict[str, Path]:
     """Energy-vs-temperature and trace plots per task; `paths(name)` -> (temporary to write, final path)."""
-    from ev_gym.benchmark import plots as plot_mod
+    from ev_gym.benchmark import figures as plot_mod
 
     files = {}
     for task in tasks:

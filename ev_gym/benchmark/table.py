@@ -1,7 +1,7 @@
 """Benchmark tables: mean +/- std over seeds per (task, cycle, temperature, policy), and each policy minus
 the baseline with a paired 95 % confidence interval and a plain-words verdict.
 
-Rows in: one per episode, columns `task, policy, cycle, ambient_temp_c, seed` + metrics (loop.METRICS,
+Rows in: one per episode, columns `task, policy, cycle, ambient_temp_c, seed` + metrics (episodes.METRICS,
 `episode_reward`). Pairing: policy and baseline episodes with the same env seed (same reset seed, hence the
 same initial state); for learned policies seed i is also the i-th training seed.
 """
@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from ev_gym.benchmark.loop import METRICS
+from ev_gym.benchmark.episodes import METRICS
 
 KEYS = ["task", "cycle", "ambient_temp_c", "policy"]
 TABLE_METRICS = (*METRICS, "episode_reward")

@@ -37,7 +37,7 @@ CONTROLS: dict[str, Control] = {c.name: c for c in (
             at_high="cabin_heater_power_max_w (5.5 kW)", uncontrolled="the stock climate controller"),
 )}
 HEATERS = ("battery_heater", "cabin_heater")
-# Built-in baselines of the benchmark that apply to any task (ev_gym.benchmark.policies.BUILTIN).
+# Built-in baselines of the benchmark that apply to any task (ev_gym.benchmark.policy_catalog.BUILTIN).
 COMMON_BASELINES = ("baseline", "tuned-heuristic", "open-loop-bound")
 
 

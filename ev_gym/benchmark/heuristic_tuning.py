@@ -1,6 +1,6 @@
 """Tune the reference heuristics on the TRAINING split and write ev_gym/benchmark/tuned_references.json.
 
-    python -m ev_gym.benchmark.tune [--tasks preheat,regen_blend,cabin] [--seeds 2] [--workers 0]
+    python -m ev_gym.benchmark.heuristic_tuning [--tasks preheat,regen_blend,cabin] [--seeds 2] [--workers 0]
 
 Each parameter set of `references.TUNING_GRID[task]` runs on every training cycle at TUNING_TEMPS_C with
 `seeds` env seeds (the same env settings as the benchmark); the set with the best mean episode reward wins.
@@ -16,7 +16,7 @@ import sys
 
 import pandas as pd
 
-from ev_gym.benchmark.loop import make_env, run_episode
+from ev_gym.benchmark.episodes import make_env, run_episode
 from ev_gym.benchmark.references import TUNED_PATH, TUNING_GRID, tuned_heuristic
 
 TUNING_TEMPS_C = (-20.0, -10.0, 0.0, 10.0, 20.0)
@@ -50,7 +50,7 @@ def tune(tasks: list[str], *, seeds: int = 2, workers: int = 0, temps=TUNING_TEM
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m ev_gym.benchmark.tune", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m ev_gym.benchmark.heuristic_tuning", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", default="preheat,regen_blend,cabin")
     parser.add_argument("--seeds", type=int, default=2)
