@@ -25,6 +25,16 @@ OPTIONAL_SECTIONS = frozenset({"bms"})
 DEFAULT_CONFIG = "i3_tum"   # the i3 as calibrated on the TUM trips; i3_stock / study_96s2p: the study
 
 
+# Config keys renamed so that each heater has one name (battery_heater_* / cabin_heater_*): old -> new. A file
+# with an old key is an error naming the new one; tests/test_agents.py uses the map to check that the shipped
+# agents' config differs from today's file by these renames only.
+RENAMED_KEYS = {
+    "thermal.heater_power_max_w": "thermal.battery_heater_power_max_w",
+    "thermal.heater_efficiency_frac": "thermal.battery_heater_efficiency_frac",
+    "cabin.ptc_power_max_w": "cabin.cabin_heater_power_max_w",
+    "cabin.ptc_efficiency_frac": "cabin.cabin_heater_efficiency_frac",
+}
+
 def available() -> list[str]:
     """Names of the shipped model configurations (TOML files in configs/ with a [vehicle] section; the
     benchmark protocol, configs/benchmark.toml, lives beside them but is not a model)."""
@@ -99,7 +109,9 @@ def config_from_dict(data: dict, *, origin: str = "<dict>") -> ModelConfig:
         names = [f.name for f in dataclasses.fields(cls)]
         for key in values:
             if key not in names:
-                raise ConfigError(f"{origin}: unknown key {section}.{key}; allowed: {names}")
+                renamed = RENAMED_KEYS.get(f"{section}.{key}")
+                hint = f" (renamed: {section}.{key} is now {renamed})" if renamed else ""
+                raise ConfigError(f"{origin}: unknown key {section}.{key}{hint}; allowed: {names}")
         for key in names:
             if key not in values:
                 raise ConfigError(f"{origin}: missing key {section}.{key}")

@@ -135,15 +135,23 @@ def test_shipped_agent_loads_and_runs_one_cycle(agent):
 def test_every_shipped_agent_was_trained_on_the_model_the_env_runs_now():
     # the protocol's model config of the agent's task, byte for byte the file the env loads today
     import hashlib
+    import re
 
     from ev_gym.benchmark.protocol import task_env_kwargs
-    from ev_gym.config import CONFIG_DIR, resolve_toml
+    from ev_gym.config import CONFIG_DIR, RENAMED_KEYS, resolve_toml
+
+    def before_renames(text: str) -> str:   # today's file with the renamed keys spelled as before
+        for old, new in RENAMED_KEYS.items():
+            text = re.sub(rf"^{re.escape(new.split('.')[1])} =", f"{old.split('.')[1]} =", text, flags=re.M)
+        return text
 
     for agent in SHIPPED:
         record = agent.meta["model_config"]
         name = task_env_kwargs(agent.task).get("config", "i3_tum")
         assert record["name"] == name == "i3_tum", agent.name
-        assert record["sha256"] == hashlib.sha256(resolve_toml(name, CONFIG_DIR).read_bytes()).hexdigest(), agent.name
+        text = resolve_toml(name, CONFIG_DIR).read_text()
+        digests = {hashlib.sha256(t.encode()).hexdigest() for t in (text, before_renames(text))}
+        assert record["sha256"] in digests, agent.name   # the same bytes, or the same up to the key renames
     seeds = {name: sorted(a.seed for a in group) for name, group in find().items()}
     for name in ("cabin-ppo", "all-ppo", "preheat-ppo", "regen_blend-ppo"):
         assert seeds.get(name) == [0, 1, 2, 3, 4], name

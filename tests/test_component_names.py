@@ -57,3 +57,15 @@ def test_no_public_name_has_a_bare_heater():
 def test_the_scan_catches_a_bare_heater():
     assert _bare(["power_heater_w", "battery_heater_power_w", "cabin_heater_power_w", "heater_j"]) == \
         ["heater_j", "power_heater_w"]
+
+
+def test_a_config_with_an_old_heater_key_is_an_error_naming_the_new_one():
+    import pytest
+
+    from ev_gym.config import config_from_dict, config_to_dict, load_config
+    from ev_gym.errors import ConfigError
+
+    data = config_to_dict(load_config("i3_tum"))
+    data["thermal"]["heater_power_max_w"] = data["thermal"].pop("battery_heater_power_max_w")
+    with pytest.raises(ConfigError, match="thermal.heater_power_max_w is now thermal.battery_heater_power_max_w"):
+        config_from_dict(data, origin="old.toml")

@@ -40,8 +40,8 @@ N_TERMS = len(REWARD_TERMS)
 RT = namespace("RT", REWARD_TERMS)
 
 # The episode vector, declared once: name (unit in it), how it is accumulated per step, its episode metric
-# (None: bookkeeping only) and the divisor from the vector's unit to the metric's. Integrals of a step-record
-# power column come first (`INTEGRATED_COLUMNS`: one generated loop accumulates them).
+# (None: bookkeeping only) and the divisor from the vector's unit to the metric's. Rows "integral of <step-record
+# column>" need no code: one generated loop accumulates them (`INTEGRATED_EP`, `INTEGRATED_COLUMNS`).
 EPISODE_TABLE: tuple[tuple[str, str, str | None, float], ...] = (
     ("battery_energy_j", "integral of battery_chem_power_w", "battery_energy_wh", J_PER_WH),
     ("grid_energy_j", "integral of power_grid_w", "grid_energy_wh", J_PER_WH),
@@ -65,8 +65,10 @@ EP_NAMES = tuple(row[0] for row in EPISODE_TABLE)
 E = namespace("E", EP_NAMES)
 EP = dict(E._asdict())
 N_EP = len(EP_NAMES)
-INTEGRATED_COLUMNS = np.array([OUT[row[1].removeprefix("integral of ")] for row in EPISODE_TABLE
-                               if row[1].removeprefix("integral of ") in OUT], dtype=np.int64)
+_INTEGRALS = [(i, OUT[row[1].removeprefix("integral of ")]) for i, row in enumerate(EPISODE_TABLE)
+              if row[1].removeprefix("integral of ") in OUT]
+INTEGRATED_EP = np.array([i for i, _ in _INTEGRALS], dtype=np.int64)       # episode-vector slots
+INTEGRATED_COLUMNS = np.array([c for _, c in _INTEGRALS], dtype=np.int64)  # their step-record power columns
 EPISODE_METRICS = tuple((row[2], E[i], row[3]) for i, row in enumerate(EPISODE_TABLE) if row[2] is not None)
 COUNTS = ("missed_trace_steps", "cycle_index")   # integer-valued metrics
 # metrics computed from the episode vector and the final state (Run.episode_metrics)
@@ -76,8 +78,7 @@ METRIC_NAMES = (*(m[0] for m in EPISODE_METRICS), *DERIVED_METRICS)
 
 # Run-wide settings; the reward weights are contiguous from w_battery_per_wh, in REWARD_TERMS order.
 G_NAMES = ("dt_s", "soc_floor", "tolerance_mps", "capacity_ah", "comfort_on", "comfort_band_k", "comfort_grace_s",
-           "w_battery_per_wh", "w_grid_per_wh", "w_plating_per_as", "w_shortfall_per_m", "w_soc_floor",
-           "w_comfort_per_ks",
+           *(f"w_{row[3]}" for row in REWARD_TABLE),
            # action columns (-1: not controlled) and the heaters' ratings (W)
            "regen_col", "battery_heater_col", "cabin_heater_col", "battery_heater_max_w", "cabin_heater_max_w",
            # reset draws: plugged steps (low, high), ambient and SOC ranges, fixed battery temperature (NaN: ambient)
@@ -211,8 +212,8 @@ def accumulate(r, e, battery_temp_start_c: float):
     o, ep, g = e.o, e.ep, r.g
     k, n_pre, dt = int(ep[E.k]), int(ep[E.n_pre]), g[G.dt_s]
     plugged = k < n_pre
-    for i in range(INTEGRATED_COLUMNS.size):
-        ep[E.battery_energy_j + i] += o[INTEGRATED_COLUMNS[i]] * dt
+    for i in range(INTEGRATED_EP.size):
+        ep[INTEGRATED_EP[i]] += o[INTEGRATED_COLUMNS[i]] * dt
     allowed_a = allowed_charge_current_a(r.plating_temp_c, r.plating_c_rate, battery_temp_start_c, g[G.capacity_ah])
     excess_a = excess_charge_current_a(o[O.battery_current_a], allowed_a)
     err, tol = o[O.speed_error_mps], g[G.tolerance_mps]

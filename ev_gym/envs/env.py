@@ -53,9 +53,8 @@ class RewardWeights:
                 raise ConfigError(f"reward_weights.{f.name} = {value!r}: must be a finite number >= 0")
 
     def as_array(self) -> np.ndarray:
-        """Weights in the order of env_obs.REWARD_TERMS."""
-        return np.array([self.battery_per_wh, self.grid_per_wh, self.plating_per_as, self.shortfall_per_m,
-                         self.soc_floor, self.comfort_per_ks])
+        """Weights in the order of core.REWARD_TERMS (each term's weight field in core.REWARD_TABLE)."""
+        return np.array([getattr(self, row[3]) for row in core.REWARD_TABLE])
 
 
 def _range(name: str, value, lo: float, hi: float) -> tuple[float, float]:
