@@ -149,7 +149,8 @@ def test_step_info_false_drops_the_step_breakdown_but_not_the_trajectory_or_epis
             assert {"battery_power_w", "battery_current_a", "regen_frac", "battery_heater_command_w",
                     "plugged"} <= set(info_a["step"])
     np.testing.assert_array_equal(a, b)
-    assert set(info_b) == {"episode_metrics"} and info_b["episode_metrics"] == info_a["episode_metrics"]
+    assert set(info_b) == {"episode_metrics", "episode_cycle"}
+    assert info_b["episode_metrics"] == info_a["episode_metrics"]
     sync_info = _sync(2, step_info=False)
     sync_info.reset(seed=0)
     assert sync_info.step(np.zeros((2, 1), dtype=np.float32))[4] == {}

@@ -382,11 +382,13 @@ class EVColdCycleEnv(gym.Env):
     * Truncated: end of the cycle (after the plugged window), or a TimeLimit wrapper's limit
       (`gym.make(..., max_episode_steps=N)`).
 
-    At the end `info["episode_metrics"]` holds `battery_wh_per_km`, `battery_energy_wh`, `grid_energy_wh`,
-    `total_energy_wh`, `plating_metric_as`, `final_soc`, `estimated_range_km` (= (initial_soc - soc_floor)
-    x capacity x nominal voltage / battery_wh_per_km), `missed_trace_steps` (|speed error| > 0.894 m/s),
-    `distance_km`, `cycle`, `ambient_temp_c`, `comfort_ks` (K s outside the comfort band, the comfort term's
-    total), `cabin_heater_energy_wh` and more (heater, regen, temperatures).
+    At the end `info["episode_metrics"]` (numbers only; `ev_gym.envs.core.METRIC_NAMES`) holds
+    `battery_wh_per_km`, `battery_energy_wh`, `grid_energy_wh`, `total_energy_wh`, `plating_metric_as`,
+    `final_soc`, `estimated_range_km` (= (initial_soc - soc_floor) x capacity x nominal voltage /
+    battery_wh_per_km), `missed_trace_steps` (|speed error| > 0.894 m/s), `distance_km`, `cycle_index`,
+    `ambient_temp_c`, `comfort_ks` (K s outside the comfort band, the comfort term's total),
+    `battery_heater_energy_wh`, `cabin_heater_energy_wh` and more (regen, temperatures); the cycle's name is
+    `info["episode_cycle"]`.
 
     ## Arguments
 
