@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from ev_gym.benchmark import table
-from ev_gym.benchmark.loop import METRICS, make_env, run_episode
+from ev_gym.benchmark.episodes import METRICS, make_env, run_episode
 from ev_gym.benchmark.references import OpenLoopSchedule, open_loop_candidates, tuned_heuristic
 from ev_gym.benchmark.run import Job, run_benchmark, run_job, task_env_kwargs
 from ev_gym.cli import main as cli_main
@@ -134,7 +134,7 @@ def test_core_and_benchmark_import_neither_agents_nor_sb3_nor_torch():
 import sys
 import gymnasium as gym
 import ev_gym, ev_gym.benchmark
-from ev_gym.benchmark import loop, plots, policies, protocol, references, run, table, tune
+from ev_gym.benchmark import episodes, figures, heuristic_tuning, policy_catalog, protocol, references, run, table
 from ev_gym.commands import benchmark
 gym.make("EVColdCycle-v0").reset(seed=0)
 ev_gym.make_vec(2).reset(seed=0)
@@ -256,3 +256,11 @@ def test_ctrl_c_keeps_the_finished_episodes_local_backend(tmp_path):
 
     check_interrupted_run(tmp_path, interrupt_benchmark(tmp_path, []))
 
+
+
+def test_paired_interval_is_the_t_interval_and_a_point_for_equal_differences():
+    mean, lo, hi = table.paired_interval([-1.0, -1.2, -1.1])
+    half = table.t_critical(3) * np.std([-1.0, -1.2, -1.1], ddof=1) / math.sqrt(3)
+    assert (mean, lo, hi) == pytest.approx((-1.1, -1.1 - half, -1.1 + half), rel=1e-12)
+    assert table.paired_interval([2.0, 2.0, 2.0]) == (2.0, 2.0, 2.0)
+    assert math.isnan(table.paired_interval([1.0])[1])

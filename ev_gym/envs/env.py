@@ -1,7 +1,7 @@
 """EVColdCycle-v0: a Gymnasium environment around the ev_gym powertrain kernel (BMW i3 60 Ah, cold weather).
 
-The env drives the same `ev_gym.model.kernel.step` as `ev_gym.simulate` (through `ev_gym.envs.observation`, shared with
-the vector env): there is no second copy of the physics. See `EVColdCycleEnv` for the spec.
+The env drives the same `ev_gym.model.kernel.step` as `ev_gym.simulate` (through the compiled core `ev_gym.envs.core`,
+shared with the vector env): there is no second copy of the physics. See `EVColdCycleEnv` for the spec.
 """
 
 from __future__ import annotations
@@ -17,35 +17,21 @@ from gymnasium import spaces
 from ev_gym import cycles as cycles_mod
 from ev_gym.config import load_config
 from ev_gym.cycles import Cycle
+from ev_gym.envs import core, entry
 from ev_gym.envs import observation as env_obs
-from ev_gym.envs.observation import (
-    EP,
-    N_EP,
-    N_G,
-    N_OBS,
-    OBS_HIGH,
-    OBS_LOW,
-    REWARD_TERMS,
-    RunArrays,
-    decode_observation,
-)
+from ev_gym.envs import tasks as task_registry
+from ev_gym.envs.core import EP, N_G, N_W, REWARD_TERMS, G, RunArrays, buffer_views
+from ev_gym.envs.observation import N_OBS, OBS_HIGH, OBS_LOW, decode_observation
 from ev_gym.errors import ConfigError, UnsupportedRenderModeError
-from ev_gym.model.layout import N_OUT, N_STATE, OUT, S
+from ev_gym.model.layout import OUT, S
 from ev_gym.model.params import ModelConfig
 from ev_gym.model.plating import load_derating
 from ev_gym.simulate import packed_model
 
-__all__ = ["EVColdCycleEnv", "EnvOptions", "RewardWeights", "CYCLE_SPLITS", "TASKS", "decode_observation"]
+__all__ = ["EVColdCycleEnv", "EnvOptions", "RewardWeights", "CYCLE_SPLITS", "decode_observation"]
 
-TASKS = ("regen_blend", "preheat", "both", "cabin", "all")
-# action columns per task: (regen, battery heater, cabin heater); -1 = not controlled (regen 1, battery heater 0,
-# cabin heater: the stock climate controller)
-_ACTION_COLUMNS = {"regen_blend": (0, -1, -1), "preheat": (-1, 0, -1), "both": (0, 1, -1), "cabin": (-1, -1, 0),
-                   "all": (0, 1, 2)}
-BATTERY_HEATER_TASKS = ("preheat", "both", "all")   # lumped thermal mode by default
-CABIN_TASKS = ("cabin", "all")                      # need a config with the cabin climate enabled
+# The tasks (action columns, thermal mode, default plugged window, ...) are declared in ev_gym.envs.tasks.
 CYCLE_SPLITS = {"train": ("udds", "hwfet", "wltc3b", "nedc"), "test": ("us06", "cadc_urban", "munich_urban")}
-DEFAULT_PRECONDITIONING_S = 1800.0  # tasks with a heater: 30 min plugged window by default
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -67,9 +53,8 @@ class RewardWeights:
                 raise ConfigError(f"reward_weights.{f.name} = {value!r}: must be a finite number >= 0")
 
     def as_array(self) -> np.ndarray:
-        """Weights in the order of env_obs.REWARD_TERMS."""
-        return np.array([self.battery_per_wh, self.grid_per_wh, self.plating_per_as, self.shortfall_per_m,
-                         self.soc_floor, self.comfort_per_ks])
+        """Weights in the order of core.REWARD_TERMS (each term's weight field in core.REWARD_TABLE)."""
+        return np.array([getattr(self, row[3]) for row in core.REWARD_TABLE])
 
 
 def _range(name: str, value, lo: float, hi: float) -> tuple[float, float]:
@@ -106,8 +91,7 @@ class EnvOptions:
     step_info: bool = True
 
     def __post_init__(self) -> None:
-        if self.task not in TASKS:
-            raise ConfigError(f"task = {self.task!r}: allowed values {TASKS}")
+        task_registry.get(self.task)   # ConfigError listing the registered tasks
         if not (isinstance(self.dt_s, int | float) and math.isfinite(self.dt_s) and 0.05 <= self.dt_s <= 10.0):
             raise ConfigError(f"dt_s = {self.dt_s!r}: must be a number within [0.05, 10] s")
         if not (isinstance(self.soc_floor, int | float) and 0.0 <= self.soc_floor < 1.0):
@@ -160,24 +144,26 @@ class ResolvedOptions:
     def build(cls, options: EnvOptions) -> ResolvedOptions:
         """Check `options` against each other and the model; ConfigError naming the argument otherwise."""
         o = options
+        task = task_registry.get(o.task)
         soc = _range("initial_soc", o.initial_soc, 0.0, 1.0)
         if soc[0] <= o.soc_floor:
             raise ConfigError(f"initial_soc = {o.initial_soc!r}: must be above soc_floor = {o.soc_floor}")
         pre = o.preconditioning_s
         if pre is None:
-            pre = 0.0 if o.task == "regen_blend" else DEFAULT_PRECONDITIONING_S
+            pre = task.preconditioning_s
         pre = _range("preconditioning_s", pre, 0.0, 86400.0)
-        if pre[1] > 0 and o.task == "regen_blend":
-            raise ConfigError("preconditioning_s > 0 needs a heater action: task must be one of "
-                              f"{TASKS[1:]}, got task = {o.task!r}")
+        if pre[1] > 0 and not task.has_heater:
+            heated = [t for t in task_registry.names() if task_registry.get(t).has_heater]
+            raise ConfigError(f"preconditioning_s > 0 needs a heater action: task must be one of {heated}, got "
+                              f"task = {o.task!r}")
         try:
             cfg = load_config(o.config)
         except ConfigError as err:
             raise ConfigError(f"config = {o.config!r}: {err}") from None
-        if o.task in CABIN_TASKS and not cfg.cabin.enabled:
+        if task.needs_cabin and not cfg.cabin.enabled:
             raise ConfigError(f"task = {o.task!r} controls the cabin heater: config {cfg.name!r} has [cabin] "
                               "enabled = false (no climate); use a config with the cabin climate, e.g. 'i3_tum'")
-        mode = o.thermal_mode or ("lumped" if o.task in BATTERY_HEATER_TASKS else cfg.thermal.mode)
+        mode = o.thermal_mode or task.thermal_mode or cfg.thermal.mode
         if mode != cfg.thermal.mode:
             cfg = dataclasses.replace(cfg, thermal=dataclasses.replace(cfg.thermal, mode=mode))
         weights = _reward_weights(o.reward_weights)
@@ -228,13 +214,18 @@ class Run:
     weights: RewardWeights
 
     @property
+    def task(self) -> task_registry.Task:
+        return task_registry.get(self.options.task)
+
+    @property
     def n_actions(self) -> int:
-        return sum(col >= 0 for col in _ACTION_COLUMNS[self.options.task])
+        return self.task.n_actions
 
     @property
     def n_draws(self) -> int:
         """Uniform draws per reset: cycle, ambient, SOC, and the plugged window when it is a range."""
-        return 4 if self.arrays.n_pre_hi > self.arrays.n_pre else 3
+        g = self.arrays.g
+        return 4 if g[G.n_pre_hi] > g[G.n_pre] else 3
 
     @classmethod
     def build(cls, options: EnvOptions) -> Run:
@@ -251,28 +242,28 @@ class Run:
             at += cyc.speed_mps.size
         dt_s = float(options.dt_s)
         g = np.zeros(N_G)
-        G = env_obs.G
         g[G.dt_s], g[G.soc_floor] = dt_s, float(options.soc_floor)
         g[G.tolerance_mps], g[G.capacity_ah] = cfg.driver.missed_trace_tolerance_mps, cfg.battery.pack_capacity_ah
         g[G.comfort_band_k], g[G.comfort_grace_s] = float(options.comfort_band_k), float(options.comfort_grace_s)
         g[G.comfort_on] = 1.0 if cfg.cabin.enabled else 0.0   # no climate in the model: no comfort to score
         g[G.w_battery_per_wh:G.w_battery_per_wh + len(REWARD_TERMS)] = r.weights.as_array()
-        derating = load_derating()
-        regen_col, heater_col, cabin_col = _ACTION_COLUMNS[options.task]
-        (amb_lo, amb_hi), (soc_lo, soc_hi) = r.ambient_range_c, r.soc_range
+        task = task_registry.get(options.task)
+        g[G.regen_col], g[G.battery_heater_col] = task.column("regen_frac"), task.column("battery_heater")
+        g[G.cabin_heater_col] = task.column("cabin_heater")
+        g[G.battery_heater_max_w] = cfg.thermal.battery_heater_power_max_w
+        g[G.cabin_heater_max_w] = cfg.cabin.cabin_heater_power_max_w
+        g[G.n_pre] = int(round(r.preconditioning_range_s[0] / dt_s))
+        g[G.n_pre_hi] = int(round(r.preconditioning_range_s[1] / dt_s))
+        (g[G.ambient_lo_c], g[G.ambient_hi_c]), (g[G.soc_lo], g[G.soc_hi]) = r.ambient_range_c, r.soc_range
         tb = options.initial_battery_temp_c
+        g[G.battery_temp_fixed_c] = float("nan") if tb is None else float(tb)
+        derating = load_derating()
         arrays = RunArrays(
             p=model.p, tab=model.tab, g=g, target_mps=np.ascontiguousarray(np.concatenate(targets)),
             grade_rad=np.ascontiguousarray(np.concatenate(grades)), offsets=np.array(offsets, dtype=np.int64),
             n_drive=np.array(n_drive, dtype=np.int64), plating_temp_c=derating.temp_c,
             plating_c_rate=derating.c_rate_per_h,
-            preview_steps=np.array([max(1, round(t / dt_s)) for t in env_obs.PREVIEW_S], dtype=np.int64),
-            regen_col=regen_col, heater_col=heater_col, heater_max_w=float(cfg.thermal.heater_power_max_w),
-            cabin_col=cabin_col, cabin_heater_max_w=float(cfg.cabin.ptc_power_max_w),
-            n_pre=int(round(r.preconditioning_range_s[0] / dt_s)),
-            n_pre_hi=int(round(r.preconditioning_range_s[1] / dt_s)),
-            ambient_lo_c=float(amb_lo), ambient_hi_c=float(amb_hi),
-            soc_lo=float(soc_lo), soc_hi=float(soc_hi), battery_temp_fixed_c=float("nan") if tb is None else float(tb))
+            preview_steps=np.array([max(1, round(t / dt_s)) for t in env_obs.PREVIEW_S], dtype=np.int64))
         return cls(options=options, resolved=r, config=cfg, arrays=arrays, cycle_names=tuple(c.name for c in cycs),
                    weights=r.weights)
 
@@ -282,39 +273,32 @@ class Run:
     def action_space(self) -> spaces.Box:
         return spaces.Box(-1.0, 1.0, shape=(self.n_actions,), dtype=np.float32)
 
-    def episode_metrics(self, ep: np.ndarray, s: np.ndarray, terminated: bool) -> dict:
-        """The `info["episode_metrics"]` dict of a finished episode (see EVColdCycleEnv)."""
+    def episode_metrics(self, ep: np.ndarray, s: np.ndarray, terminated: bool) -> dict[str, float | int | bool]:
+        """The `info["episode_metrics"]` dict of a finished episode, numbers only: the episode vector's declared
+        metrics (`core.EPISODE_TABLE`, energies in Wh) and the derived ones (`core.DERIVED_METRICS`)."""
         cfg = self.config
+        out: dict[str, float | int | bool] = {
+            name: int(ep[i]) if name in core.COUNTS else float(ep[i]) / divisor
+            for name, i, divisor in core.EPISODE_METRICS}
         distance_km = float(s[S.distance_m]) / 1000.0
-        battery_wh, grid_wh = float(ep[EP["battery_j"]]) / 3600.0, float(ep[EP["grid_j"]]) / 3600.0
+        battery_wh = out["battery_energy_wh"]
         wh_per_km = battery_wh / distance_km if distance_km > 0 else float("nan")
-        usable_wh = (float(ep[EP["initial_soc"]]) - self.options.soc_floor) * cfg.battery.pack_capacity_ah * \
+        usable_wh = (out["initial_soc"] - self.options.soc_floor) * cfg.battery.pack_capacity_ah * \
             cfg.battery.pack_nominal_voltage_v
-        range_km = usable_wh / wh_per_km if wh_per_km > 0 else float("inf")
-        return {
-            "battery_wh_per_km": wh_per_km, "battery_energy_wh": battery_wh, "grid_energy_wh": grid_wh,
-            "total_energy_wh": battery_wh + grid_wh, "plating_metric_as": float(ep[EP["plating_as"]]),
-            "final_soc": float(s[S.soc]), "estimated_range_km": range_km,
-            "missed_trace_steps": int(ep[EP["missed"]]), "distance_km": distance_km,
-            "cycle": self.cycle_names[int(ep[EP["cycle_index"]])], "ambient_temp_c": float(ep[EP["ambient_c"]]),
-            "initial_soc": float(ep[EP["initial_soc"]]),
-            "initial_battery_temp_c": float(ep[EP["initial_battery_temp_c"]]),
-            "final_battery_temp_c": float(s[S.battery_temp_c]),
-            "heater_energy_wh": float(ep[EP["heater_j"]]) / 3600.0,
-            "cabin_heater_energy_wh": float(ep[EP["cabin_heater_j"]]) / 3600.0,
-            "comfort_ks": float(ep[EP["comfort_ks"]]), "final_cabin_temp_c": float(s[S.cabin_temp_c]),
-            "regen_recovered_wh": float(ep[EP["regen_j"]]) / 3600.0,
-            "trace_shortfall_m": float(ep[EP["shortfall_m"]]),
-            "preconditioning_s": float(ep[EP["n_pre"]]) * self.options.dt_s,
-            "task": self.options.task, "terminated": bool(terminated),
-        }
+        out.update(battery_wh_per_km=wh_per_km, total_energy_wh=battery_wh + out["grid_energy_wh"],
+                   estimated_range_km=usable_wh / wh_per_km if wh_per_km > 0 else float("inf"),
+                   final_soc=float(s[S.soc]), distance_km=distance_km, final_battery_temp_c=float(s[S.battery_temp_c]),
+                   final_cabin_temp_c=float(s[S.cabin_temp_c]),
+                   preconditioning_s=float(ep[EP["n_pre"]]) * self.options.dt_s, terminated=bool(terminated))
+        return out
+
+    def episode_cycle(self, ep: np.ndarray) -> str:
+        """The name of the episode's cycle (`info["episode_cycle"]` at the episode end)."""
+        return self.cycle_names[int(ep[EP["cycle_index"]])]
 
 
-_STEP_INFO = ("speed_mps", "target_speed_mps", "battery_power_w", "battery_chem_power_w", "battery_current_a",
-              "battery_voltage_v", "battery_loss_w", "power_motor_elec_w", "power_motor_loss_w",
-              "power_friction_brake_w", "power_heater_w", "power_grid_w", "regen_available_nm", "limiter_state",
-              "soc", "battery_temp_c", "power_aux_w", "power_cabin_heater_w", "power_aircon_w", "cabin_temp_c")
-_STEP_INFO_IDX = np.array([OUT[k] for k in _STEP_INFO])
+_STEP_INFO_IDX = np.array([OUT[column] for _, column in core.STEP_INFO])
+_STEP_INFO_NAMES = tuple(name for name, _ in core.STEP_INFO)
 
 
 class EVColdCycleEnv(gym.Env):
@@ -336,7 +320,7 @@ class EVColdCycleEnv(gym.Env):
       driving, the heater draws from the battery. Trade-off: heating energy vs. lower resistance, lower
       losses and more available power (fewer missed trace points at -20 degC).
     * `"both"`: both actions.
-    * `"cabin"`: the cabin PTC heater power (share of `[cabin] ptc_power_max_w`, 5.5 kW), from the grid in the
+    * `"cabin"`: the cabin PTC heater power (share of `[cabin] cabin_heater_power_max_w`, 5.5 kW), from the grid in the
       plugged window and from the battery while driving. The action replaces the stock climate controller's
       heater command (the A/C stays with the controller: it runs only when the cabin is well above the
       set-point); in the other tasks the stock controller heats the cabin, in the plugged window too.
@@ -351,17 +335,11 @@ class EVColdCycleEnv(gym.Env):
 
     ## Action Space
 
-    `Box(-1, 1, shape=(n,), float32)`; n = 1 for `regen_blend`, `preheat` and `cabin`, 2 for `both`, 3 for `all`.
-    Each component x maps linearly onto [0, 1] as (x + 1) / 2. Out-of-box values are clipped to
-    [-1, 1]; a wrong shape or NaN/inf raises ValueError.
+    `Box(-1, 1, shape=(n,), float32)`, n = the task's number of controls (`ev_gym.envs.tasks`, the registry).
+    Each component x maps linearly onto [0, 1] as (x + 1) / 2 of the control's range. Out-of-box values are
+    clipped to [-1, 1]; a wrong shape or NaN/inf raises ValueError.
 
-    | task        | index | control            | x = -1         | x = +1                     |
-    |-------------|-------|--------------------|----------------|----------------------------|
-    | regen_blend | 0     | regen fraction     | 0 (all friction) | 1 (stock: all available regen) |
-    | preheat     | 0     | heater power       | 0 W            | heater_power_max_w (3 kW)  |
-    | both        | 0, 1  | regen, heater      | as above       | as above                   |
-    | cabin       | 0     | cabin heater power | 0 W            | ptc_power_max_w (5.5 kW)   |
-    | all         | 0,1,2 | regen, heater, cabin heater | as above | as above              |
+    {action_table}
 
     Without a regen action regen is 1 (stock); without a heater action the heater is off; without a cabin
     action the stock climate controller sets the cabin heater.
@@ -384,8 +362,8 @@ class EVColdCycleEnv(gym.Env):
     {reward_table}
 
     `info["step"]` carries the physical step breakdown (powers in W, current in A, ...) plus the applied
-    `regen_frac`, `heater_w` and `cabin_heater_command_w` (< 0: the stock controller decided;
-    `power_cabin_heater_w` is what the PTC drew). With `step_info=False` neither `info["step"]` nor
+    `regen_frac`, `battery_heater_command_w` and `cabin_heater_command_w` (< 0: the stock controller decided;
+    `cabin_heater_power_w` is what the PTC drew). With `step_info=False` neither `info["step"]` nor
     `info["reward_terms"]` is built (the per-step info is then empty; `info["episode_metrics"]` still comes at
     the end).
 
@@ -404,17 +382,20 @@ class EVColdCycleEnv(gym.Env):
     * Truncated: end of the cycle (after the plugged window), or a TimeLimit wrapper's limit
       (`gym.make(..., max_episode_steps=N)`).
 
-    At the end `info["episode_metrics"]` holds `battery_wh_per_km`, `battery_energy_wh`, `grid_energy_wh`,
-    `total_energy_wh`, `plating_metric_as`, `final_soc`, `estimated_range_km` (= (initial_soc - soc_floor)
-    x capacity x nominal voltage / battery_wh_per_km), `missed_trace_steps` (|speed error| > 0.894 m/s),
-    `distance_km`, `cycle`, `ambient_temp_c`, `comfort_ks` (K s outside the comfort band, the comfort term's
-    total), `cabin_heater_energy_wh` and more (heater, regen, temperatures).
+    At the end `info["episode_metrics"]` (numbers only; `ev_gym.envs.core.METRIC_NAMES`) holds
+    `battery_wh_per_km`, `battery_energy_wh`, `grid_energy_wh`, `total_energy_wh`, `plating_metric_as`,
+    `final_soc`, `estimated_range_km` (= (initial_soc - soc_floor) x capacity x nominal voltage /
+    battery_wh_per_km), `missed_trace_steps` (|speed error| > 0.894 m/s), `distance_km`, `cycle_index`,
+    `ambient_temp_c`, `comfort_ks` (K s outside the comfort band, the comfort term's total),
+    `battery_heater_energy_wh`, `cabin_heater_energy_wh` and more (regen, temperatures); the cycle's name is
+    `info["episode_cycle"]`.
 
     ## Arguments
 
     | argument               | default       | meaning                                                   |
     |------------------------|---------------|-----------------------------------------------------------|
-    | task                   | "regen_blend" | "regen_blend", "preheat", "both", "cabin" or "all"        |
+    | task                   | "regen_blend" | a registered task (`ev_gym.envs.tasks.names()`): "regen_blend", |
+    |                        |               | "preheat", "both", "cabin", "all"                         |
     | cycle                  | "udds"        | a name (`ev_gym.cycles.available()`), a Cycle, a list     |
     |                        |               | (sampled per episode), or a split: "train" = udds, hwfet, |
     |                        |               | wltc3b, nedc; "test" = us06, cadc_urban, munich_urban     |
@@ -464,28 +445,23 @@ class EVColdCycleEnv(gym.Env):
         self.observation_space = self.run.observation_space()
         self.action_space = self.run.action_space()
         self._n_actions = self.run.n_actions
-        self._s = np.zeros(N_STATE)
-        self._o = np.zeros(N_OUT)
-        self._probe_o = np.zeros(N_OUT)
-        self._ep = np.zeros(N_EP)
+        self._args = tuple(self.run.arrays)   # the compiled entry points take the RunArrays fields flat
+        self._w = np.zeros(N_W)               # the sub-env buffer; _s, _o, _ep, _terms, ... are views of it
+        self._s, self._o, self._probe_o, self._ep, self._u, self._probe_u, self._terms = buffer_views(self._w)
         self._obs = np.zeros(N_OBS, dtype=np.float32)
-        self._terms = np.zeros(len(REWARD_TERMS))
         self._done = True
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if options:
             raise ConfigError(f"reset(options={options!r}): EVColdCycle-v0 takes no reset options")
-        run, r = self.run, self.run.arrays
+        run, g = self.run, self.run.arrays.g
         u = self.np_random.random(run.n_draws)
-        index, ambient_c, soc0 = env_obs.sample_episode(u[0], u[1], u[2], len(run.cycle_names), r.ambient_lo_c,
-                                                        r.ambient_hi_c, r.soc_lo, r.soc_hi)
-        n_pre = env_obs.sample_n_pre(u[3], r.n_pre, r.n_pre_hi) if run.n_draws > 3 else r.n_pre
+        index, ambient_c, soc0 = core.sample_episode(u[0], u[1], u[2], len(run.cycle_names), g[G.ambient_lo_c],
+                                                     g[G.ambient_hi_c], g[G.soc_lo], g[G.soc_hi])
+        n_pre = core.sample_n_pre(u[3], int(g[G.n_pre]), int(g[G.n_pre_hi])) if run.n_draws > 3 else int(g[G.n_pre])
         tb0 = ambient_c if self.options.initial_battery_temp_c is None else float(self.options.initial_battery_temp_c)
-        env_obs.reset_episode(r.p, r.tab, self._s, self._o, self._ep, r.g, r.target_mps, index,
-                              int(r.offsets[index]), int(r.n_drive[index]), n_pre, ambient_c, soc0, tb0)
-        env_obs.encode(r.p, r.tab, self._s, self._o, self._probe_o, self._ep, r.g, r.target_mps, r.grade_rad,
-                       r.plating_temp_c, r.plating_c_rate, r.preview_steps, self._obs)
+        entry.env_reset(*self._args, self._w, index, n_pre, ambient_c, soc0, tb0, self._obs)
         self._done = False
         return self._obs.copy(), {"cycle": run.cycle_names[index], "ambient_temp_c": ambient_c, "initial_soc": soc0,
                                   "initial_battery_temp_c": tb0, "preconditioning_s": n_pre * self.options.dt_s}
@@ -497,24 +473,19 @@ class EVColdCycleEnv(gym.Env):
         if a.shape != (self._n_actions,):
             raise ValueError(f"EVColdCycle-v0 (task {self.options.task!r}): action must have shape "
                              f"({self._n_actions},), got {a.shape}")
-        run, r = self.run, self.run.arrays
-        # simulate -> observe -> reward terms -> terminated/truncated, in one compiled call (env_obs.env_step)
-        ok, reward, terminated, truncated, regen, heater, cabin = env_obs.env_step(
-            r.p, r.tab, self._s, self._o, self._probe_o, self._ep, r.g, r.target_mps, r.grade_rad, r.plating_temp_c,
-            r.plating_c_rate, r.preview_steps, a, r.regen_col, r.heater_col, r.heater_max_w, self._obs, self._terms,
-            r.cabin_col, r.cabin_heater_max_w)
+        # controls -> drive -> accumulate -> done -> reward terms -> observe, in one compiled call (entry.env_step)
+        ok, reward, terminated, truncated = entry.env_step(*self._args, self._w, a, self._obs)
         if not ok:
             raise ValueError(f"EVColdCycle-v0: action contains NaN or inf: {action!r}")
         info = {}
         if self.options.step_info:
-            step_info = dict(zip(_STEP_INFO, self._o[_STEP_INFO_IDX].tolist(), strict=True))
-            step_info["regen_frac"], step_info["heater_w"] = regen, heater
-            step_info["cabin_heater_command_w"] = cabin   # < 0: the stock climate controller decided
-            step_info["plugged"] = bool(self._ep[EP["k"]] <= self._ep[EP["n_pre"]])
+            step_info = dict(zip(_STEP_INFO_NAMES, self._o[_STEP_INFO_IDX].tolist(), strict=True))
+            step_info["plugged"] = bool(self._o[OUT["grid_supply"]] > 0.5)
             info = {"reward_terms": dict(zip(REWARD_TERMS, self._terms.tolist(), strict=True)), "step": step_info}
         if terminated or truncated:
             self._done = True
-            info["episode_metrics"] = run.episode_metrics(self._ep, self._s, terminated)
+            info["episode_metrics"] = self.run.episode_metrics(self._ep, self._s, terminated)
+            info["episode_cycle"] = self.run.episode_cycle(self._ep)
         return self._obs.copy(), reward, terminated, truncated, info
 
     def render(self) -> None:
@@ -533,7 +504,8 @@ def _fill_doc(doc: str) -> str:
     if doc is None:  # python -OO
         return doc
     defaults = {f.name: f.default for f in dataclasses.fields(RewardWeights)}
-    for key, table in (("{observation_table}", env_obs.observation_table_md()),
+    for key, table in (("{action_table}", task_registry.action_table_md()),
+                       ("{observation_table}", env_obs.observation_table_md()),
                        ("{reward_table}", env_obs.reward_table_md(defaults))):
         doc = doc.replace("    " + key, indent(table, "    "))
     return doc
