@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from ev_gym.measured.calibrated_model import load_model
 from ev_gym.measured.load import load_trip, shipped_trips
-from ev_gym.measured.model import load_model
 from ev_gym.measured.studies import ambient_study as study
 
 SHARED_VEHICLES = Path(__file__).resolve().parents[2] / "shared" / "data" / "fastsim_vehicles"

@@ -5,8 +5,8 @@ import io
 import numpy as np
 import pytest
 
+from ev_gym.measured.calibrated_model import load_model
 from ev_gym.measured.load import load_trip
-from ev_gym.measured.model import load_model
 from ev_gym.measured.studies import charge_study as cs
 
 

@@ -8,17 +8,17 @@ import numpy as np
 import pytest
 
 from ev_gym.measured import effects as fx
+from ev_gym.measured.calibrated_model import load_model
 from ev_gym.measured.checks import regen_torque_check
 from ev_gym.measured.load import load_trip
-from ev_gym.measured.model import load_model
 
 
 def test_regen_torque_limit_only_lowers_the_envelope():
     base = load_model("i3_stock").config   # the study's 250 Nm envelope (i3_tum has the fitted 83 Nm)
     assert base.motor.regen_torque_max_nm == 250.0
-    cfg, load = fx.get("regen_torque_limit").apply(base, None, {"regen_torque_max_nm": 80.0})
-    assert cfg.motor.regen_torque_max_nm == 80.0 and load is None
-    again, _ = fx.get("regen_torque_limit").apply(cfg, None, {"regen_torque_max_nm": 120.0})
+    cfg = fx.get("regen_torque_limit").configure(base, {"regen_torque_max_nm": 80.0})
+    assert cfg.motor.regen_torque_max_nm == 80.0
+    again = fx.get("regen_torque_limit").configure(cfg, {"regen_torque_max_nm": 120.0})
     assert again.motor.regen_torque_max_nm == 80.0
 
 

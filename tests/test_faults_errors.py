@@ -177,8 +177,8 @@ def test_parameter_counts_must_be_integers(cls, key, value):
 
 
 def test_mass_check_runs_on_trips_without_passenger_notes():
+    from ev_gym.measured.calibrated_model import load_model
     from ev_gym.measured.mass import format_table, mass_check
-    from ev_gym.measured.model import load_model
 
     res = mass_check([load_trip("TripA17"), load_trip("TripA24")], load_model(None))
     assert res["noted"]["n"] == 0 and res["difference"] is None

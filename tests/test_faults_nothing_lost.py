@@ -130,7 +130,7 @@ def test_battery_temperature_gap_is_interpolated_not_dropped(tmp_path):
 
 
 def test_temperature_gaps_beyond_the_limit_drop_the_optional_channel_and_refuse_ambient(tmp_path):
-    from ev_gym.measured.validate import Limits
+    from ev_gym.measured.repairs import Limits
 
     df = _frame()
     df["battery_temp_c"] = 10.0

@@ -8,9 +8,10 @@ import pytest
 
 from ev_gym.cli import main
 from ev_gym.config import load_config
+from ev_gym.measured.calibrated_model import CalibratedModel, load_model
 from ev_gym.measured.fidelity import HOLDOUT, fidelity_table, trip_fidelity
 from ev_gym.measured.load import load_trip
-from ev_gym.measured.model import CalibratedModel, load_model
+from ev_gym.measured.replay import cabin_heater_w
 from ev_gym.measured.studies.floor_study import WINTER_HOLDOUT
 
 B38_NOTE = ("TripB38 (-0.9 degC, sunny rush hour): the model's own climate controller draws 2.1x the measured heater "
@@ -78,7 +79,7 @@ def test_model_heater_follows_the_measured_heater_on_winter_holdout(rows):
     # the heater channel is never fed in; pooled over the held-out winter trips
     trips = [load_trip(n, withhold=["heater", "aircon"]) for n in WINTER_HOLDOUT]
     model = load_model()
-    pred = np.concatenate([model.cabin_heater_w(t) for t in trips])
+    pred = np.concatenate([cabin_heater_w(t, model) for t in trips])
     meas = np.concatenate([t.withheld_value("heater") for t in trips])
     assert np.corrcoef(pred, meas)[0, 1] > 0.7
     assert 0.8 <= pred.sum() / meas.sum() <= 1.25

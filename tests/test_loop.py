@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from ev_gym.measured import effects as fx
+from ev_gym.measured.calibrated_model import load_model
 from ev_gym.measured.inject import inject, injection_base, periodic_load_w
 from ev_gym.measured.load import load_trip, shipped_trips
-from ev_gym.measured.loop import run_loop
-from ev_gym.measured.model import load_model
+from ev_gym.measured.pipeline import run_loop
+from ev_gym.measured.replay import cabin_heater_w
 from ev_gym.measured.studies import injection_study as study
 
 SUMMER = [n for n in shipped_trips() if n.startswith("TripA")]
@@ -26,20 +27,20 @@ def summer():
 
 
 def test_summer_calibration_improves_holdout(summer):
-    b, a = summer.report["before"]["holdout"], summer.report["after"]["holdout"]
-    assert a["energy_error_abs_mean_frac"] < b["energy_error_abs_mean_frac"]
-    assert a["power_rmse_w"] < b["power_rmse_w"]
-    for e in summer.report["effects"]:
-        assert e["name"] in fx.BY_NAME and set(e["parameters"]) == set(e["uncertainty"])
+    b, a = summer.report.before.holdout, summer.report.after.holdout
+    assert a.energy_error_abs_mean_frac < b.energy_error_abs_mean_frac
+    assert a.power_rmse_w < b.power_rmse_w
+    for e in summer.report.effects:
+        assert e.name in fx.BY_NAME and set(e.parameters) == set(e.uncertainty)
 
 
 def test_summer_calibration_improves_holdout_soc(summer):
-    assert summer.report["after"]["holdout"]["soc_mae_pct"] < summer.report["before"]["holdout"]["soc_mae_pct"]
+    assert summer.report.after.holdout.soc_mae_pct < summer.report.before.holdout.soc_mae_pct
 
 
 def _heater_series(result, trips):
     """Inferred (the model's own cabin climate controller) and measured heater power over `trips`, W."""
-    inferred = np.concatenate([result.model.cabin_heater_w(t) for t in trips])
+    inferred = np.concatenate([cabin_heater_w(t, result.model) for t in trips])
     measured = np.concatenate([t.extras["heater_power_measured_w"] for t in trips])
     return inferred, measured
 
@@ -47,11 +48,11 @@ def _heater_series(result, trips):
 def test_winter_heater_withheld_is_named_cabin_heating(winter):
     result, trips = winter
     rep = result.report
-    assert rep["effects"] and rep["effects"][0]["name"] == "cabin_heating"
+    assert rep.effects and rep.effects[0].name == "cabin_heating"
     inferred, measured = _heater_series(result, trips)
     assert np.corrcoef(inferred, measured)[0, 1] > 0.7
-    assert rep["heater_check"]["fit"]["correlation"] > 0.7 and rep["heater_check"]["holdout"]["correlation"] > 0.7
-    th = rep["battery_temperature"]        # lumped thermal model fitted on the winter fit trips
+    assert rep.heater_check["fit"]["correlation"] > 0.7 and rep.heater_check["holdout"]["correlation"] > 0.7
+    th = rep.battery_temperature        # lumped thermal model fitted on the winter fit trips
     assert th["rmse_after_k"] < th["rmse_before_k"]
 
 
@@ -67,27 +68,27 @@ def winter(summer):
 def test_winter_energy_error_drops_70pct(winter):
     rep = winter[0].report
     for block in ("fit", "holdout"):
-        before = rep["before"][block]["energy_error_abs_mean_frac"]
-        assert rep["after"][block]["energy_error_abs_mean_frac"] <= 0.3 * before
+        before = getattr(rep.before, block).energy_error_abs_mean_frac
+        assert getattr(rep.after, block).energy_error_abs_mean_frac <= 0.3 * before
 
 
 def test_winter_power_rmse_at_oracle(winter):
     """The attributed heater is as good, in 1 Hz power RMSE, as declaring the measured heater channel."""
     rep = winter[0].report
     for block in ("fit", "holdout"):
-        oracle = rep["heater_check"][block]["power_rmse_with_measured_hvac_w"]
-        assert rep["after"][block]["power_rmse_w"] <= 1.05 * oracle
-        assert rep["after"][block]["power_rmse_w"] <= 0.6 * rep["before"][block]["power_rmse_w"]
+        oracle = rep.heater_check[block]["power_rmse_with_measured_hvac_w"]
+        assert getattr(rep.after, block).power_rmse_w <= 1.05 * oracle
+        assert getattr(rep.after, block).power_rmse_w <= 0.6 * getattr(rep.before, block).power_rmse_w
 
 
 def test_winter_regen_torque_cap_matches_measured_torque(winter):
     """The loop names a regenerative torque cap from battery current/voltage/SOC alone; the motor torque
     channel it never fits to has its floor at the same torque (the i3 generates at most ~85 Nm)."""
     rep = winter[0].report
-    names = [e["name"] for e in rep["effects"]]
+    names = [e.name for e in rep.effects]
     assert "regen_torque_limit" in names
-    cap = rep["effects"][names.index("regen_torque_limit")]["parameters"]["regen_torque_max_nm"]
-    check = rep["regen_torque_check"]
+    cap = rep.effects[names.index("regen_torque_limit")].parameters["regen_torque_max_nm"]
+    check = rep.regen_torque_check
     assert check["model_cap_nm"] == pytest.approx(cap)
     assert abs(cap - check["measured_floor_nm"]) <= 0.1 * check["measured_floor_nm"]
 
@@ -103,8 +104,8 @@ def test_winter_rmse_target_below_regression_floor(winter):
     trips = [load_trip(n) for n in WINTER]
     per = floor_study.loto_rmse_w(trips, result.model)
     fit_floor = floor_study.pooled(per, floor_study.WINTER_FIT, trips)
-    assert fit_floor > 0.3 * rep["before"]["fit"]["power_rmse_w"]
-    assert rep["after"]["fit"]["power_rmse_w"] < 1.25 * fit_floor
+    assert fit_floor > 0.3 * rep.before.fit.power_rmse_w
+    assert rep.after.fit.power_rmse_w < 1.25 * fit_floor
 
 
 def test_winter_rmse_target_below_charge_cap_oracle(winter):
@@ -120,9 +121,9 @@ def test_winter_rmse_target_below_charge_cap_oracle(winter):
         studies = [charge_study.trip_study(t, result.model) for t in trips if t.name in names]
         plain = charge_study.pooled(studies, "rmse_w")
         clipped = charge_study.pooled(studies, "oracle_rmse_w")
-        assert plain == pytest.approx(rep["after"][block]["power_rmse_w"], rel=1e-6)
+        assert plain == pytest.approx(getattr(rep.after, block).power_rmse_w, rel=1e-6)
         assert clipped < plain
-        assert clipped > 0.3 * rep["before"][block]["power_rmse_w"]
+        assert clipped > 0.3 * getattr(rep.before, block).power_rmse_w
 
 
 @pytest.mark.xfail(strict=True, reason="known: 1 Hz power RMSE drops 54 % (fit) / 48 % (holdout). The calibrated "
@@ -134,7 +135,7 @@ def test_winter_rmse_target_below_charge_cap_oracle(winter):
 def test_winter_power_rmse_drops_70pct(winter):
     rep = winter[0].report
     for block in ("fit", "holdout"):
-        assert rep["after"][block]["power_rmse_w"] <= 0.3 * rep["before"][block]["power_rmse_w"]
+        assert getattr(rep.after, block).power_rmse_w <= 0.3 * getattr(rep.before, block).power_rmse_w
 
 
 def test_winter_inferred_heater_energy_ratio(winter):
@@ -185,15 +186,15 @@ def test_magnitude_error_hand_computed():
 
 def test_unmodified_quiet_trip_names_nothing(quiet_bases):
     rep = run_loop([load_trip(QUIET)], base=quiet_bases[QUIET], progress=lambda s: None, thermal=False).report
-    assert rep["effects"] == [] and rep["ambiguous"] == []
+    assert rep.effects == () and rep.ambiguous == ()
 
 
 def test_effect_outside_library_is_unexplained(injection_bases):
     trip = load_trip(QUIET)
     mod = inject(trip, injection_bases[QUIET], extra_load_w=periodic_load_w(trip, 2000.0))
     rep = run_loop([mod], base=injection_bases[QUIET], progress=lambda s: None, thermal=False).report
-    assert rep["effects"] == [] and rep["unexplained"]["structured"]
-    line = rep["unexplained"]["periodic"][0]
+    assert rep.effects == () and rep.unexplained.structured
+    line = rep.unexplained.periodic[0]
     assert line["trip"] == QUIET and abs(line["period_s"] - 120.0) < 10.0
 
 
@@ -201,7 +202,7 @@ def test_outside_library_load_leaves_structure_flagged(quiet_bases):
     trip = load_trip(QUIET)
     mod = inject(trip, quiet_bases[QUIET], extra_load_w=periodic_load_w(trip, 2000.0))
     rep = run_loop([mod], base=quiet_bases[QUIET], progress=lambda s: None, thermal=False).report
-    assert rep["unexplained"]["structured"]
+    assert rep.unexplained.structured
 
 
 def test_extra_mass_on_trips_with_declared_passengers(winter):
@@ -231,7 +232,7 @@ def test_outlier_trip_rule_hand_computed():
     """Median 0.05, scaled MAD 1.4826 * 0.05: only the +1.2 trip is beyond max(5 MAD, 0.25) of the median."""
     from types import SimpleNamespace
 
-    from ev_gym.measured.loop import outlier_trips
+    from ev_gym.measured.pipeline import outlier_trips
     from ev_gym.measured.selection import Criteria
 
     def rep(name, err):
@@ -245,25 +246,25 @@ def test_outlier_trip_rule_hand_computed():
 
 
 def test_loop_command_writes_the_result_report_unchanged(tmp_path, capsys):
-    """`ev-gym loop --report` writes the LoopResult's report dict as it is (plain JSON, no private keys),
+    """`ev-gym loop --report` writes the LoopResult's report (`to_dict()`) as it is (plain JSON, no private keys),
     and the report's model block is the calibrated model's; the same run through the API gives the same
     report content (wall time aside)."""
     import json
 
     from ev_gym.cli import main
-    from ev_gym.measured.loop import LoopResult
+    from ev_gym.measured.pipeline import LoopResult
 
     out = tmp_path / "a22.json"
     assert main(["loop", QUIET, "--report", str(out), "--quiet"]) == 0
     written = json.loads(out.read_text())
     result = run_loop([load_trip(QUIET)], base=load_model(), progress=lambda s: None)
     assert isinstance(result, LoopResult) and not any(k.startswith("_") for k in written)
-    assert result.report["model"] == result.model.to_dict()["model"]
+    assert result.report.model == result.model.to_dict()["model"]
     assert [t.name for t in result.trips] == written["trips"]["fit"] == [QUIET]
     assert len(result.replays.before) == len(result.replays.after) == 1 and result.replays.after_holdout == []
     from ev_gym.outputs import strict_json
 
-    same = json.loads(strict_json(result.report))        # the command's serialiser (non-finite -> null)
+    same = json.loads(strict_json(result.report.to_dict()))        # the command's serialiser (non-finite -> null)
     written.pop("elapsed_s"), same.pop("elapsed_s")
     assert written == same
     assert set(result.selection.chosen) == {e["name"] for e in written["effects"]}
@@ -325,6 +326,6 @@ def test_charge_envelope_lowers_held_out_power_rmse_but_not_soc_or_energy_error(
     assert counts["rows"].sum() == len(rows) >= 3
     eff = es.effect([trips[n] for n in es.WINTER_HOLDOUT], model, env)
     b, a = eff["before"], eff["after"]
-    assert b["power_rmse_w"] == pytest.approx(winter[0].report["after"]["holdout"]["power_rmse_w"], rel=1e-9)
+    assert b["power_rmse_w"] == pytest.approx(winter[0].report.after.holdout.power_rmse_w, rel=1e-9)
     assert a["power_rmse_w"] <= 0.85 * b["power_rmse_w"]
     assert a["soc_mae_pct"] > b["soc_mae_pct"] and a["energy_error_abs_mean_frac"] > b["energy_error_abs_mean_frac"]

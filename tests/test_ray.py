@@ -68,8 +68,8 @@ def test_ray_tasks_run_in_other_processes_with_one_thread(local_ray):
 
 
 def test_calibration_replays_on_ray_equal_the_serial_replays(local_ray):
+    from ev_gym.measured.calibrated_model import load_model
     from ev_gym.measured.load import load_trip, shipped_trips
-    from ev_gym.measured.model import load_model
     from ev_gym.measured.selection import Prepared
 
     prep = Prepared([load_trip(name) for name in shipped_trips()[:6]])

@@ -8,9 +8,9 @@ import pytest
 from ev_gym.cli import main
 from ev_gym.config import load_config
 from ev_gym.errors import ConfigError
+from ev_gym.measured.calibrated_model import CalibratedModel, load_model
 from ev_gym.measured.load import load_trip
-from ev_gym.measured.loop import run_loop
-from ev_gym.measured.model import CalibratedModel, load_model
+from ev_gym.measured.pipeline import run_loop
 from ev_gym.measured.residuals import metrics
 from ev_gym.measured.selection import Prepared
 from ev_gym.measured.write_config import config_toml, stage_record, write_config
@@ -32,7 +32,7 @@ def small_loop():
 def test_written_config_replays_to_the_loops_own_after_figures(small_loop, tmp_path):
     res, trips, hold = small_loop
     rep = res.report
-    assert rep["effects"] and rep["effects"][0]["name"] == "cabin_heating"
+    assert rep.effects and rep.effects[0].name == "cabin_heating"
     path = write_config(tmp_path / "winter_small.toml", res.model,
                         [stage_record(rep, command="ev-gym loop TripB18 TripB21 TripB22 TripB23 ...", trip_args=FIT,
                                       holdout_args=HOLD)])
@@ -40,8 +40,9 @@ def test_written_config_replays_to_the_loops_own_after_figures(small_loop, tmp_p
     assert cfg.cabin.enabled and cfg.name == "winter_small"
     for block, tr in (("fit", trips), ("holdout", hold)):
         again = metrics(Prepared(tr).replays(CalibratedModel(config=cfg)))
+        after = getattr(rep.after, block)
         for key in KEYS:
-            assert again[key] == pytest.approx(rep["after"][block][key], rel=1e-9, abs=1e-12), (block, key)
+            assert again[key] == pytest.approx(getattr(after, key), rel=1e-9, abs=1e-12), (block, key)
 
 
 def test_written_config_records_command_trips_data_and_fit_statistics(small_loop, tmp_path):
@@ -55,8 +56,8 @@ def test_written_config_records_command_trips_data_and_fit_statistics(small_loop
     assert prov["fit_trips"] == FIT and prov["holdout_trips"] == HOLD and len(prov["trips_sha256"]) == 16
     assert prov["withheld"] == ["aircon", "heater"] and "doi:10.21227/6jr9-5235" in prov["data"]
     ua = prov["effects"]["cabin_heating"]
-    assert ua["ua_w_per_k"] == rep["effects"][0]["parameters"]["ua_w_per_k"] and ua["ua_w_per_k_stderr"] > 0
-    assert prov["statistics"]["after_holdout"]["power_rmse_w"] == rep["after"]["holdout"]["power_rmse_w"]
+    assert ua["ua_w_per_k"] == rep.effects[0].parameters["ua_w_per_k"] and ua["ua_w_per_k_stderr"] > 0
+    assert prov["statistics"]["after_holdout"]["power_rmse_w"] == rep.after.holdout.power_rmse_w
 
 
 def test_a_load_profile_effect_cannot_be_written_as_a_config():

@@ -50,10 +50,10 @@ def _replay_executor(args, fit_trips, base):
 def run(args) -> int:
     from ev_gym.commands.common import withhold_channels
     from ev_gym.measured import effects as fx
+    from ev_gym.measured.calibrated_model import load_model
     from ev_gym.measured.load import load_trip
-    from ev_gym.measured.model import load_model
+    from ev_gym.measured.loop_markdown import write_markdown
     from ev_gym.measured.plausibility import check_distinct, check_holdout_disjoint
-    from ev_gym.measured.report import write_markdown
     from ev_gym.outputs import OutputSet, check_dir, check_file
 
     report = check_file("--report", args.report)        # every output checked before any work
@@ -82,11 +82,11 @@ def run(args) -> int:
     warnings = [w for t in (*fit_trips, *hold) for w in t.warnings]
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
-    from ev_gym.measured.loop import run_loop
+    from ev_gym.measured.pipeline import run_loop
 
     with _replay_executor(args, fit_trips, base) as ex, parallel.use(ex):
         result = run_loop(fit_trips, hold, base=base, candidates=candidates, progress=progress)
-    rep = result.report                # plain JSON-ready dict, input warnings included (loop.run_loop)
+    rep = result.report                # typed (loop_report.LoopReport), input warnings included
     config_text = None
     if config_path is not None:   # built before anything is written: an unfoldable effect is an error
         from ev_gym.measured.write_config import base_stages, config_toml, stage_record
@@ -95,19 +95,19 @@ def run(args) -> int:
         stage = stage_record(rep, command=command, trip_args=args.trips, holdout_args=args.holdout)
         config_text = config_toml(result.model, [*base_stages(args.config), stage], name=config_path.stem)
     with OutputSet() as outputs:       # the JSON, the Markdown and the plots together, or none of them
-        outputs.write_json(report, rep)
+        outputs.write_json(report, rep.to_dict())
         write_markdown(result, md_path, plots_dir=plots, output=outputs)
         if config_text is not None:
             outputs.write_text(config_path, config_text)
     print(f"report: {report}, {md_path}")
     for phase in ("before", "after"):
         for block in ("fit", "holdout"):
-            m = rep[phase][block]
+            m = getattr(getattr(rep, phase), block)
             if m:
-                print(f"{phase:6s} {block:7s} energy_error {m['energy_error_frac']:+.3f} "
-                      f"power_rmse {m['power_rmse_w']:.0f} W soc_mae {m['soc_mae_pct']:.2f} %")
-    print("effects:", [e["name"] for e in rep["effects"]] or "none",
-          "| unexplained structure:", rep["unexplained"]["structured"])
+                print(f"{phase:6s} {block:7s} energy_error {m.energy_error_frac:+.3f} "
+                      f"power_rmse {m.power_rmse_w:.0f} W soc_mae {m.soc_mae_pct:.2f} %")
+    print("effects:", [e.name for e in rep.effects] or "none",
+          "| unexplained structure:", rep.unexplained.structured)
     if config_path is not None:
         print(f"config: {config_path}")
     return 0

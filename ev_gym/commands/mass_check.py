@@ -15,9 +15,9 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from ev_gym.commands.common import withhold_channels
+    from ev_gym.measured.calibrated_model import load_model
     from ev_gym.measured.load import load_trip
     from ev_gym.measured.mass import format_table, mass_check
-    from ev_gym.measured.model import load_model
     from ev_gym.measured.plausibility import check_distinct
     from ev_gym.outputs import OutputSet, check_file
 

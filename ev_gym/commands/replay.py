@@ -14,8 +14,8 @@ def run(args) -> int:
     import pandas as pd
 
     from ev_gym.commands.common import withhold_channels
+    from ev_gym.measured.calibrated_model import load_model
     from ev_gym.measured.load import load_trip
-    from ev_gym.measured.model import load_model
     from ev_gym.measured.replay import replay
     from ev_gym.measured.residuals import metrics
     from ev_gym.outputs import OutputSet, check_file

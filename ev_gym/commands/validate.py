@@ -15,8 +15,8 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from ev_gym.measured.calibrated_model import load_model
     from ev_gym.measured.fidelity import HOLDOUT, fidelity_table, format_table
-    from ev_gym.measured.model import load_model
 
     model = load_model(args.config)
     rows = fidelity_table(model, args.trips or HOLDOUT)

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ev_gym.fitting.pack_tables import N_SERIES, pack_ocv_v, pack_r0_ohm
+from ev_gym.fitting.rc_anchor import RcAnchor, anchored_rc, fit_rc_anchor
 from ev_gym.fitting.rc_fit import hat_basis
 from ev_gym.model.tables import BATTERY_DATA_DIR, CellTables, load_cell_tables
 
@@ -33,7 +35,6 @@ CURRENT_MAX_A = 5.0        # |I| at rest: the i3's auxiliary draw standing is 1-
 MIN_REST_S = 20.0          # shortest stop counted as a rest (s)
 KNOTS_SOC = np.round(np.arange(0.0, 1.0 + 1e-9, 0.1), 4)
 SMOOTH_POINTS = 10.0       # weight of each second difference of the correction, in rest points
-N_SERIES = 96
 BASE_SET = "i3_60ah"
 # The fit/holdout split of the loop (README "Closing the loop"): holdout trips never enter the anchor; the
 # quiet TripA22, kept out of the summer calibration for the injection tests, neither.
@@ -72,26 +73,6 @@ def rest_points(trip, *, current_max_a: float = CURRENT_MAX_A, min_rest_s: float
         if (stop - start) * trip.dt_s >= min_rest_s:
             out.append(point(stop - 1, float((stop - start) * trip.dt_s)))
     return out
-
-
-def pack_ocv_v(tables: CellTables, soc, temp_c, n_series: int = N_SERIES) -> np.ndarray:
-    """Pack OCV (V) of a table set, bilinear in (SOC, temperature), clamped to the grid."""
-    return n_series * _bilinear(tables.ocv, "OCV [V]", soc, temp_c)
-
-
-def pack_r0_ohm(tables: CellTables, soc, temp_c, n_series: int = N_SERIES) -> np.ndarray:
-    return n_series * _bilinear(tables.rc, "R0 [Ohm]", soc, temp_c)
-
-
-def _bilinear(grid, key, soc, temp_c) -> np.ndarray:
-    soc, temp_c = np.broadcast_arrays(np.asarray(soc, float), np.asarray(temp_c, float))
-    rows = grid.values[key]
-    at_soc = np.array([np.interp(soc.ravel(), grid.soc_grid, row) for row in rows])   # [nT, n]
-    t = np.clip(temp_c.ravel(), grid.temp_grid_c[0], grid.temp_grid_c[-1])
-    i = np.clip(np.searchsorted(grid.temp_grid_c, t) - 1, 0, grid.temp_grid_c.size - 2)
-    w = (t - grid.temp_grid_c[i]) / (grid.temp_grid_c[i + 1] - grid.temp_grid_c[i])
-    cols = np.arange(t.size)
-    return ((1 - w) * at_soc[i, cols] + w * at_soc[i + 1, cols]).reshape(soc.shape)
 
 
 def rest_ocv_v(points, tables: CellTables, n_series: int = N_SERIES) -> np.ndarray:
@@ -200,7 +181,6 @@ def build(fit_pts, held_pts, out_dir: Path, *, rc_trips=None, rc=None, base: str
           name: str = "i3_60ah_tum") -> Path:
     """Write the anchored table set: ocv.csv (OCV anchor), rc.csv (the RC anchor `rc`, or fitted on `rc_trips`
     with the anchored OCV; copied from `base` if neither), meta.json, the rest points."""
-    from ev_gym.fitting.rc_anchor import anchored_rc, fit_rc_anchor
 
     tables = load_cell_tables(base)
     anchor = fit_anchor(fit_pts, tables)
@@ -259,7 +239,6 @@ def meta_trips(set_dir: Path) -> list[str]:
 def rebuild_from_shipped(out_dir: Path, *, set_dir: Path = BATTERY_DATA_DIR / "i3_60ah_tum") -> Path:
     """Rebuild the anchored set from its shipped files (no shared/ needed): the OCV anchor refitted on the
     rest points, the RC factors recorded in meta.json (fitted on trip time series that are not shipped)."""
-    from ev_gym.fitting.rc_anchor import RcAnchor
 
     held = set_dir / REST_HOLDOUT_CSV
     rec = json.loads((set_dir / "meta.json").read_text())["rc_anchor"]

@@ -16,12 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from ev_gym.fitting.pack_tables import N_SERIES, bilinear, pack_ocv_v
 from ev_gym.fitting.rc_fit import rc_filter
 from ev_gym.model.tables import CellTables
 
 KNOTS_TEMP_C = np.array([0.0, 10.0, 20.0, 30.0])
 BOUNDS = {"f0": (0.3, 5.0), "f1": (0.1, 30.0), "ft": (0.1, 100.0)}
-N_SERIES = 96
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -42,14 +42,12 @@ class RcAnchor:
 
 
 def _trip_arrays(trip, tables: CellTables) -> dict:
-    from ev_gym.fitting.ocv_anchor import _bilinear, pack_ocv_v
-
     soc, temp = trip.soc, trip.battery_temp_c
     return {"i": np.asarray(trip.battery_current_a, float), "v": np.asarray(trip.battery_voltage_v, float),
             "temp": temp, "dt": trip.dt_s, "ocv": pack_ocv_v(tables, soc, temp, N_SERIES),
-            "r0": N_SERIES * _bilinear(tables.rc, "R0 [Ohm]", soc, temp),
-            "r1": N_SERIES * _bilinear(tables.rc, "R1 [Ohm]", soc, temp),
-            "tau": _bilinear(tables.rc, "R1 [Ohm]", soc, temp) * _bilinear(tables.rc, "C1 [F]", soc, temp)}
+            "r0": N_SERIES * bilinear(tables.rc, "R0 [Ohm]", soc, temp),
+            "r1": N_SERIES * bilinear(tables.rc, "R1 [Ohm]", soc, temp),
+            "tau": bilinear(tables.rc, "R1 [Ohm]", soc, temp) * bilinear(tables.rc, "C1 [F]", soc, temp)}
 
 
 def pack_voltage_v(a: dict, f0, f1, ft) -> np.ndarray:

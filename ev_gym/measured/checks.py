@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ev_gym.measured import effects as fx
-from ev_gym.measured.model import CalibratedModel
+from ev_gym.measured.calibrated_model import CalibratedModel
+from ev_gym.measured.replay import cabin_heater_w
 from ev_gym.measured.residuals import metrics
 from ev_gym.measured.selection import Prepared
 
@@ -23,7 +24,7 @@ def heater_check(model: CalibratedModel, trips) -> dict | None:
     trips = [t for t in trips if t.withheld_value("heater") is not None]
     if not trips:
         return None
-    inferred = np.concatenate([model.cabin_heater_w(t) for t in trips])
+    inferred = np.concatenate([cabin_heater_w(t, model) for t in trips])
     measured = np.concatenate([t.withheld_value("heater") for t in trips])
     corr = float(np.corrcoef(inferred, measured)[0, 1]) if inferred.std() > 0 and measured.std() > 0 else 0.0
     oracle = CalibratedModel(config=model.config,

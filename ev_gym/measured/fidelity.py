@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ev_gym.measured.calibrated_model import CalibratedModel
 from ev_gym.measured.load import load_trip
-from ev_gym.measured.model import CalibratedModel
 from ev_gym.measured.replay import CABIN_CHANNELS, CHANNELS, replay
 from ev_gym.measured.studies.floor_study import WINTER_FIT, WINTER_HOLDOUT
 from ev_gym.measured.studies.injection_study import SUMMER_FIT, SUMMER_HOLDOUT

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 
 from ev_gym.measured import effects as fx
-from ev_gym.measured.model import CalibratedModel
+from ev_gym.measured.calibrated_model import CalibratedModel
 from ev_gym.measured.selection import Prepared, fit
 
 
@@ -19,7 +19,7 @@ def injection_base(trip, model: CalibratedModel) -> CalibratedModel:
     TripA22 a constant +260 W that only enters together with aero_drag -0.05 m^2), and the loop run on the
     injected trip then sizes injected + hidden. On this base the injected effect is the only library-shaped
     structure left; the rest is the real trip's residual (driving dynamics, noise)."""
-    from ev_gym.measured.loop import active_candidates
+    from ev_gym.measured.pipeline import active_candidates
     from ev_gym.measured.residuals import estimate_scales
 
     prep = Prepared([trip])

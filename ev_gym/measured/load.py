@@ -7,10 +7,10 @@ from importlib import resources
 from pathlib import Path
 
 from ev_gym.errors import DataError
+from ev_gym.measured.repairs import Limits, Repair
 from ev_gym.measured.schema import read_schema, write_schema
 from ev_gym.measured.trip import GRADE_WINDOW_M, Trip, TripMeta, trip_from_frame
 from ev_gym.measured.tum import read_overview, read_tum_raw
-from ev_gym.measured.validate import Limits, Repair
 
 TUM_CITATION = ("Steinstraeter, Buberger, Trifonov, 'Battery and Heating Data in Real Driving Cycles', "
                 "IEEE DataPort 2020, doi:10.21227/6jr9-5235")

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-from ev_gym.measured.loop import fit_single
-from ev_gym.measured.model import CalibratedModel
+from ev_gym.measured.calibrated_model import CalibratedModel
+from ev_gym.measured.pipeline import fit_single
 
 
 def welch(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> dict:

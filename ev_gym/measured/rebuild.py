@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from ev_gym.errors import DataError
-from ev_gym.measured.validate import Repair, runs
+from ev_gym.measured.repairs import Repair, runs
 
 SECONDS_PER_HOUR = 3600.0
 

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ev_gym.measured.calibrated_model import CalibratedModel
 from ev_gym.measured.effects import cabin_start_temp_c, trip_climate
-from ev_gym.measured.model import CalibratedModel
 from ev_gym.model.layout import OUT
 from ev_gym.simulate import simulate
 
@@ -38,6 +38,14 @@ class Replay:
         """Measured minus predicted."""
         m = self.meas.get(channel)
         return None if m is None else m - self.pred[channel]
+
+
+def cabin_heater_w(trip, model: CalibratedModel) -> np.ndarray:
+    """Cabin heater electrical power the model's own climate controller draws on this trip (W, per
+    sample; the last sample repeats the last step). Zeros where the cabin climate is off (disabled, or
+    the trip declares its measured heater/A/C)."""
+    heater = replay(trip, model, channels=("power_cabin_heater_w",)).pred["power_cabin_heater_w"]
+    return np.concatenate((heater, heater[-1:]))
 
 
 def declared_hvac_w(trip) -> np.ndarray:

@@ -101,6 +101,22 @@ def segments(reps, scales: Scales) -> list[np.ndarray]:
     return out
 
 
+def block_ids(reps, block_s: float) -> np.ndarray:
+    """Per row of `vector(reps, ...)`: the index of the time block (`block_s` long, counted over all trips in
+    order) the row falls in; power, voltage and SOC rows of the same stretch of road share a block."""
+    out, offset = [], 0
+    for r in reps:
+        p = parts(r)
+        dt = float(r.time_s[1] - r.time_s[0]) if r.time_s.size > 1 else 1.0
+        t_p = np.arange(p["p"].size) * BLOCK_S * dt
+        t_s = (np.arange(p["s"].size) + 1) * SOC_EVERY_S * dt - dt
+        ids = [t_p, t_s, t_p[: p["v"].size]] if USE_VOLTAGE else [t_p, t_s]
+        ids = [offset + (t // block_s).astype(int) for t in ids]
+        out += ids
+        offset = max(int(i.max()) for i in ids if i.size) + 1 if any(i.size for i in ids) else offset
+    return np.concatenate(out) if out else np.zeros(0, int)
+
+
 def vector(reps, scales: Scales) -> np.ndarray:
     """Stacked normalised residual of several replays."""
     return np.concatenate(segments(reps, scales))

@@ -39,9 +39,9 @@ from scipy.optimize import least_squares
 
 from ev_gym import parallel
 from ev_gym.measured import effects as fx
-from ev_gym.measured.model import CalibratedModel
+from ev_gym.measured.calibrated_model import CalibratedModel
 from ev_gym.measured.replay import replay
-from ev_gym.measured.residuals import Scales, noise_n, periodic_line, vector
+from ev_gym.measured.residuals import Scales, block_ids, noise_n, periodic_line, vector
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -82,6 +82,8 @@ class Fit:
     n: int
     n_eff: float               # effective sample size of the residual after the fit
     model: CalibratedModel     # base model with the effects added
+    stderr_block: dict         # effect -> {param: block (cluster) sandwich standard error}, see block_stderr
+    n_blocks: int              # time blocks behind stderr_block
 
 
 class Prepared:
@@ -99,9 +101,7 @@ class Prepared:
         """Replay every trip with `model` plus `effects` = [(name, values)] applied on top."""
         cfg = model.config
         for name, values in effects:
-            eff = fx.get(name)
-            if eff.kind == "config":
-                cfg, _ = eff.apply(cfg, None, values)
+            cfg = fx.get(name).configure(cfg, values)
         return parallel.active_map(_replay_trip, [(h, model, cfg, tuple(effects)) for h in self._handles()])
 
     def _handles(self) -> list:
@@ -122,7 +122,7 @@ def _replay_trip(job):
     for name, values in effects:
         eff = fx.get(name)
         if eff.kind == "aux":
-            extra += eff.apply(cfg, t, values)[1]
+            extra += eff.load_w(t, values)
     return replay(t, model, config=cfg, extra_aux_w=extra, cycle=c, meas=m)
 
 
@@ -194,13 +194,38 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
         se = np.sqrt(np.clip(np.diag(cov), 0, None))
     except np.linalg.LinAlgError:
         se = np.full(k, np.inf)
-    stderr = {nm: {} for nm in names}
-    for (nm, p), s in zip(free, se, strict=True):
+    se_block, n_blocks = block_stderr(res.jac, res.fun, block_ids(prep.replays(model), SE_BLOCK_S))
+    stderr, stderr_block = {nm: {} for nm in names}, {nm: {} for nm in names}
+    for (nm, p), s, sb in zip(free, se, se_block, strict=True):
         stderr[nm][p.name] = float(s * p.scale)
+        stderr_block[nm][p.name] = float(sb * p.scale)
     new = model
     for nm in names:
         new = new.with_effect(nm, vals[nm])
-    return Fit(names=names, values=vals, stderr=stderr, sse=sse, n=n, n_eff=n_eff, model=new)
+    return Fit(names=names, values=vals, stderr=stderr, sse=sse, n=n, n_eff=n_eff, model=new,
+               stderr_block=stderr_block, n_blocks=n_blocks)
+
+
+# Time blocks of the cluster-robust standard errors (s): long enough that a block holds whole stretches of
+# the residual's systematic parts (a hill's grade error, a driver's braking habit, gusts), short enough that a
+# 15-minute trip has several.
+SE_BLOCK_S = 120.0
+
+
+def block_stderr(jac: np.ndarray, res: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, int]:
+    """Cluster-robust (block sandwich) standard errors of a least-squares fit, in the fit's parameter units,
+    and the number of blocks G: cov = B M B G/(G-1), B = (J^T J)^-1, M = sum over blocks b of
+    (J_b^T r_b)(J_b^T r_b)^T. The residual's correlation within a block (autocorrelation and the systematic
+    parts of one stretch of road) enters as it is; only blocks are taken as independent (the linearised
+    block bootstrap). Inf with fewer than 2 blocks."""
+    groups = np.unique(ids)
+    if groups.size < 2 or jac.size == 0:
+        return np.full(jac.shape[1], np.inf), int(groups.size)
+    score = np.zeros((groups.size, jac.shape[1]))
+    np.add.at(score, np.searchsorted(groups, ids), jac * res[:, None])
+    bread = np.linalg.pinv(jac.T @ jac)
+    cov = bread @ (score.T @ score) @ bread * groups.size / (groups.size - 1)
+    return np.sqrt(np.clip(np.diag(cov), 0.0, None)), int(groups.size)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

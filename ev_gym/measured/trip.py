@@ -11,8 +11,9 @@ import pandas as pd
 from ev_gym.grade import grade_from_accelerometer, grade_from_elevation
 from ev_gym.measured.columns import EXTRA, OPTIONAL, REQUIRED
 from ev_gym.measured.plausibility import trip_findings
+from ev_gym.measured.repairs import Limits, Repair
 from ev_gym.measured.resample import resample_mean
-from ev_gym.measured.validate import Limits, Repair, validate
+from ev_gym.measured.trip_repair import repair_trip
 
 # TUM elevation: coarse fixes interpolated in time -> smooth over 200 m of travelled distance.
 GRADE_WINDOW_M = 200.0
@@ -144,7 +145,7 @@ def trip_from_frame(df: pd.DataFrame, *, name: str, source: str, meta: TripMeta,
     """Canonical native-rate frame -> validated, repaired, resampled `Trip`. `file`: the path named in
     errors and warnings (default: `source`)."""
     file = source if file is None else file
-    clean, found = validate(df, file=file, limits=limits)
+    clean, found = repair_trip(df, file=file, limits=limits)
     res, n_empty = resample_mean(clean, dt_s)
     all_repairs = [*repairs, *found]
     if n_empty:

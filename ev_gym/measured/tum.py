@@ -24,7 +24,7 @@ def read_tum_raw(path: str | Path) -> pd.DataFrame:
 
     Columns: time_s, speed_mps, battery_current_a (A, + discharge), battery_voltage_v, soc (0..1),
     ambient_temp_c, elevation_m, battery_temp_c, heater_power_w, aircon_power_w (W) and extras.
-    No rows are changed or dropped here; validation/repair is `ev_gym.measured.validate`.
+    No rows are changed or dropped here; validation/repair is `ev_gym.measured.trip_repair`.
     """
     path = Path(path)
     try:

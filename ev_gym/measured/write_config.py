@@ -12,13 +12,15 @@ standard errors and the before/after fit statistics.
 from __future__ import annotations
 
 import hashlib
-import math
 import tomllib
 from pathlib import Path
+
+import tomli_w
 
 from ev_gym.config import to_toml
 from ev_gym.errors import ConfigError
 from ev_gym.measured.load import TUM_CITATION, resolve
+from ev_gym.measured.loop_report import LoopReport
 
 METRIC_KEYS = ("energy_error_frac", "energy_error_abs_mean_frac", "power_rmse_w", "soc_mae_pct")
 
@@ -31,30 +33,31 @@ def trips_digest(names) -> str:
     return h.hexdigest()[:16]
 
 
-def stage_record(report: dict, *, command: str, trip_args=(), holdout_args=()) -> dict:
-    """One calibration stage for the provenance table, from a loop report (the dict of `run_loop`)."""
+def stage_record(report: LoopReport, *, command: str, trip_args=(), holdout_args=()) -> dict:
+    """One calibration stage for the provenance table (a TOML-ready dict), from a loop report."""
     from ev_gym import __version__
 
-    stats = {f"{phase}_{block}": {k: float(report[phase][block][k]) for k in METRIC_KEYS}
-             for phase in ("before", "after") for block in ("fit", "holdout") if report[phase][block]}
+    stats = {f"{phase}_{block}": {k: float(getattr(m, k)) for k in METRIC_KEYS}
+             for phase in ("before", "after") for block in ("fit", "holdout")
+             if (m := getattr(getattr(report, phase), block))}
     effects = {}
-    for e in report["effects"]:
-        effects[e["name"]] = {**{k: float(v) for k, v in e["parameters"].items()},
-                              **{f"{k}_stderr": float(v) for k, v in e["uncertainty"].items()},
-                              "error_reduction_frac": float(e["error_reduction_frac"])}
+    for e in report.effects:
+        effects[e.name] = {**{k: float(v) for k, v in e.parameters.items()},
+                           **{f"{k}_stderr": float(v) for k, v in e.uncertainty.items()},
+                           "error_reduction_frac": float(e.error_reduction_frac)}
     rec = {"command": command, "ev_gym_version": __version__, "data": TUM_CITATION,
-           "fit_trips": list(report["trips"]["fit"]), "holdout_trips": list(report["trips"]["holdout"]),
-           "withheld": list(report["trips"]["withheld"]),
-           "excluded_trips": [e["trip"] for e in report["excluded"]["trips"]],
+           "fit_trips": list(report.trips.fit), "holdout_trips": list(report.trips.holdout),
+           "withheld": list(report.trips.withheld),
+           "excluded_trips": [e.trip for e in report.excluded.trips],
            "trips_sha256": trips_digest([*trip_args, *holdout_args]) if trip_args else "",
            "effects": effects, "statistics": stats,
-           "ambiguous": [", ".join(a["names"]) for a in report["ambiguous"]]}
-    th = report.get("battery_temperature")
+           "ambiguous": [", ".join(a.names) for a in report.ambiguous]}
+    th = report.battery_temperature
     if th:
         rec["battery_thermal"] = {k: float(th[k]) for k in ("heat_capacity_j_per_k", "heat_capacity_stderr",
                                                              "ua_ambient_w_per_k", "ua_ambient_stderr",
                                                              "rmse_after_k") if th.get(k) is not None}
-    hc = report.get("heater_check") or {}
+    hc = report.heater_check
     checks = {block: {k: float(v) for k, v in hc[block].items() if k in ("correlation", "energy_ratio")}
               for block in ("fit", "holdout") if hc.get(block)}
     if checks:
@@ -68,28 +71,6 @@ def base_stages(base_path) -> list[dict]:
         return []
     data = tomllib.loads(Path(base_path).read_text())
     return list(data.get("provenance", {}).get("stages", []))
-
-
-def _value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, float) and not math.isfinite(v):
-        return '"nan"' if math.isnan(v) else ('"inf"' if v > 0 else '"-inf"')
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    return repr(v)
-
-
-def _table(prefix: str, data: dict, lines: list[str]) -> None:
-    """TOML lines for a nested dict: scalars/lists under [prefix], dicts as [prefix.key] sub-tables."""
-    lines.append(f"[{prefix}]")
-    lines += [f"{k} = {_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    lines.append("")
-    for k, v in data.items():
-        if isinstance(v, dict):
-            _table(f'{prefix}."{k}"' if not k.isidentifier() else f"{prefix}.{k}", v, lines)
 
 
 def config_toml(model, stages: list[dict], *, name: str) -> str:
@@ -107,14 +88,7 @@ def config_toml(model, stages: list[dict], *, name: str) -> str:
         head.append(f"#  {i + 1}. {st['command']}")
         head.append(f"#     effects: {', '.join(st['effects']) or 'none'}; held-out after: "
                     + ", ".join(f"{k} {v:.4g}" for k, v in after.items()))
-    lines = [*head, "", to_toml(cfg).rstrip(), ""]
-    for st in stages:
-        lines.append("[[provenance.stages]]")
-        lines += [f"{k} = {_value(v)}" for k, v in st.items() if not isinstance(v, dict)]
-        lines.append("")
-        for k, v in st.items():
-            if isinstance(v, dict):
-                _table(f"provenance.stages.{k}", v, lines)
+    lines = [*head, "", to_toml(cfg).rstrip(), "", tomli_w.dumps({"provenance": {"stages": stages}})]
     return "\n".join(lines).rstrip() + "\n"
 
 

@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ev_gym.measured.calibrated_model import load_model
 from ev_gym.measured.load import load_trip, shipped_trips
-from ev_gym.measured.model import load_model
 from ev_gym.measured.replay import replay
 from ev_gym.model.units import ZERO_C_IN_K
 

@@ -24,7 +24,7 @@ import sys
 import numpy as np
 
 from ev_gym.errors import DataError
-from ev_gym.measured.model import CalibratedModel, load_model
+from ev_gym.measured.calibrated_model import CalibratedModel, load_model
 from ev_gym.measured.replay import replay
 from ev_gym.measured.residuals import pooled_rmse_w
 from ev_gym.measured.ship import WINTER

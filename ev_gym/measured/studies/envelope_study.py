@@ -92,7 +92,7 @@ def with_envelope(model, env: ChargeEnvelope):
     """`model` (CalibratedModel) with the envelope in its config: the kernel stage `bms_charge_envelope`."""
     import dataclasses
 
-    from ev_gym.measured.model import CalibratedModel
+    from ev_gym.measured.calibrated_model import CalibratedModel
 
     return CalibratedModel(config=dataclasses.replace(model.config, bms=bms_params(env)), aux_effects=model.aux_effects)
 
@@ -119,8 +119,8 @@ def rows_of(trips, model) -> list[dict]:
 
 
 def main(argv=None, out=sys.stdout) -> dict:
+    from ev_gym.measured.calibrated_model import load_model
     from ev_gym.measured.load import load_trip
-    from ev_gym.measured.model import load_model
 
     root = Path(__file__).resolve().parents[3]
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -17,7 +17,7 @@ import sys
 
 import numpy as np
 
-from ev_gym.measured.model import CalibratedModel, load_model
+from ev_gym.measured.calibrated_model import CalibratedModel, load_model
 from ev_gym.measured.replay import declared_hvac_w, replay
 from ev_gym.measured.residuals import pooled_rmse_w
 from ev_gym.measured.ship import WINTER

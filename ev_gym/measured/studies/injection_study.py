@@ -11,10 +11,10 @@ import tempfile
 from pathlib import Path
 
 from ev_gym.measured import effects as fx
+from ev_gym.measured.calibrated_model import load_model
 from ev_gym.measured.inject import inject, injection_base, periodic_load_w
 from ev_gym.measured.load import load_trip, write_trip
-from ev_gym.measured.loop import run_loop
-from ev_gym.measured.model import load_model
+from ev_gym.measured.pipeline import run_loop
 
 QUIET = "TripA22"   # summer, HVAC channels ~0, 1839 s, 19 km, up to 116 km/h
 SUMMER_FIT = ("TripA02", "TripA04", "TripA09", "TripA15", "TripA16")
@@ -81,11 +81,11 @@ def run_case(key, name, values, base, tmp_dir) -> dict:
     path = write_trip(inject(trip, base, [(name, full)]), Path(tmp_dir) / f"{trip.name}_{name}.csv.gz")
     rep = run_loop([load_trip(path)], base=base, progress=lambda s: None, thermal=False).report
     mag = fx.get(name).magnitude.name
-    first = rep["effects"][0] if rep["effects"] else None
-    got = first["parameters"].get(mag) if first and first["name"] == name else None
+    first = rep.effects[0] if rep.effects else None
+    got = first.parameters.get(mag) if first and first.name == name else None
     err = magnitude_error(name, got, values[mag]) if got is not None else None
     return {"trip": key_label(key), "effect": name, "injected": values[mag],
-            "named": [e["name"] for e in rep["effects"]], "ambiguous": [a["names"] for a in rep["ambiguous"]],
+            "named": [e.name for e in rep.effects], "ambiguous": [list(a.names) for a in rep.ambiguous],
             "recovered": got, "error_frac": err,
             "passed": bool(err is not None and err <= MAX_ERROR_FRAC), "report": rep}
 
@@ -105,21 +105,21 @@ def main(out=sys.stdout) -> list[dict]:
                   progress=lambda s: None, thermal=False).report
     print("| trip | effect | injected | named | recovered | error |", file=out)
     print("|---|---|---|---|---|---|", file=out)
-    print(f"| {QUIET} | (none, loop base) | - | {[e['name'] for e in unmod['effects']] or 'nothing'} | - | "
-          f"{'pass' if not unmod['effects'] and not unmod['ambiguous'] else 'FAIL'} |", file=out)
+    print(f"| {QUIET} | (none, loop base) | - | {[e.name for e in unmod.effects] or 'nothing'} | - | "
+          f"{'pass' if not unmod.effects and not unmod.ambiguous else 'FAIL'} |", file=out)
     for r in rows:
         named = ", ".join(r["named"]) or ("tie " + " / ".join(r["ambiguous"][0]) if r["ambiguous"] else "nothing")
         rec = f"{r['recovered']:.4g}" if r["recovered"] is not None else "-"
         err = f"{100 * r['error_frac']:.1f} %" if r["error_frac"] is not None else "-"
         print(f"| {r['trip']} | {r['effect']} | {r['injected']:g} | {named} | {rec} | {err} "
               f"{'pass' if r['passed'] else 'FAIL'} |", file=out)
-    u = sq["unexplained"]
-    per = u["periodic"][0] if u["periodic"] else None
+    u = sq.unexplained
+    per = u.periodic[0] if u.periodic else None
     line = f"line at {per['period_s']:.0f} s, p {per['p_value']:.1g}" if per else "no line"
     print(f"| {QUIET} | 2 kW 120 s square wave (not in the library) | - | "
-          f"{[e['name'] for e in sq['effects']] or 'nothing'} (partial {u['partial_candidates']}) | "
+          f"{[e.name for e in sq.effects] or 'nothing'} (partial {list(u.partial_candidates)}) | "
           f"{line} | "
-          f"{'pass' if not sq['effects'] and u['structured'] else 'FAIL'} |", file=out)
+          f"{'pass' if not sq.effects and u.structured else 'FAIL'} |", file=out)
     return rows
 
 

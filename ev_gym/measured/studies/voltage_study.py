@@ -17,7 +17,7 @@ import sys
 
 import numpy as np
 
-from ev_gym.measured.model import CalibratedModel, load_model
+from ev_gym.measured.calibrated_model import CalibratedModel, load_model
 from ev_gym.measured.replay import replay
 from ev_gym.measured.ship import SUMMER_QUIET, WINTER
 

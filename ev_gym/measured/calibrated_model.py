@@ -25,8 +25,7 @@ class CalibratedModel:
         """Fold a config effect into the config, or append an aux effect."""
         eff = fx.get(name)
         if eff.kind == "config":
-            cfg, _ = eff.apply(self.config, None, values)
-            return CalibratedModel(config=cfg, aux_effects=self.aux_effects)
+            return CalibratedModel(config=eff.configure(self.config, values), aux_effects=self.aux_effects)
         return CalibratedModel(config=self.config,
                                aux_effects=(*self.aux_effects, (name, tuple(values.items()))))
 
@@ -35,18 +34,8 @@ class CalibratedModel:
         total = np.zeros(trip.n_steps)
         for name, values in self.aux_effects:
             if names is None or name in names:
-                _, load = fx.get(name).apply(self.config, trip, dict(values))
-                total += load
+                total += fx.get(name).load_w(trip, dict(values))
         return total
-
-    def cabin_heater_w(self, trip) -> np.ndarray:
-        """Cabin heater electrical power the model's own climate controller draws on this trip (W, per
-        sample; the last sample repeats the last step). Zeros where the cabin climate is off (disabled, or
-        the trip declares its measured heater/A/C)."""
-        from ev_gym.measured.replay import replay
-
-        heater = replay(trip, self, channels=("power_cabin_heater_w",)).pred["power_cabin_heater_w"]
-        return np.concatenate((heater, heater[-1:]))
 
     def to_dict(self) -> dict:
         return {"model": config_to_dict(self.config),

@@ -13,6 +13,7 @@ def _plots(result, plots_dir: Path, output=None) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from ev_gym.measured.replay import cabin_heater_w
     from ev_gym.measured.residuals import block_mean
 
     plots_dir.mkdir(parents=True, exist_ok=True)
@@ -36,7 +37,7 @@ def _plots(result, plots_dir: Path, output=None) -> list[str]:
             fig, ax = plt.subplots(figsize=(9, 3.5))
             off = 0.0
             for t in trips[:6]:
-                inferred = model.cabin_heater_w(t)
+                inferred = cabin_heater_w(t, model)
                 meas = t.withheld_value("heater")
                 tt = (t.time_s + off) / 60
                 ax.plot(tt, inferred / 1000, "C0", lw=1)
@@ -58,48 +59,48 @@ def write_markdown(result, path: Path, *, plots_dir=None, output=None) -> Path:
     `ev_gym.outputs.OutputSet` that replaces the files together when the run's outputs are committed (else
     they are written directly)."""
     rep = result.report
-    lines = ["# Calibration loop report", "", f"Fit trips: {', '.join(rep['trips']['fit'])}",
-             f"Holdout trips: {', '.join(rep['trips']['holdout']) or '-'}",
-             f"Withheld channels: {', '.join(rep['trips']['withheld']) or '-'}", "",
+    lines = ["# Calibration loop report", "", f"Fit trips: {', '.join(rep.trips.fit)}",
+             f"Holdout trips: {', '.join(rep.trips.holdout) or '-'}",
+             f"Withheld channels: {', '.join(rep.trips.withheld) or '-'}", "",
              "| | set | energy error (pooled) | mean abs trip energy error | power RMSE (W) | SOC MAE (%) |",
              "|---|---|---|---|---|---|"]
     for phase in ("before", "after"):
         for block in ("fit", "holdout"):
-            m = rep[phase][block]
+            m = getattr(getattr(rep, phase), block)
             if m:
-                lines.append(f"| {phase} | {block} | {m['energy_error_frac']:+.3f} | "
-                             f"{m['energy_error_abs_mean_frac']:.3f} | {m['power_rmse_w']:.0f} | "
-                             f"{m['soc_mae_pct']:.2f} |")
-    for e in rep.get("excluded", {}).get("trips", []):
-        lines.append(f"\nExcluded from the fit: {e['trip']} (starting energy error {e['energy_error_frac']:+.2f} vs "
-                     f"the fit set's median {e['median_frac']:+.2f}, limit +-{e['limit_frac']:.2f})")
-    hc = rep.get("heater_check") or {}
+                lines.append(f"| {phase} | {block} | {m.energy_error_frac:+.3f} | "
+                             f"{m.energy_error_abs_mean_frac:.3f} | {m.power_rmse_w:.0f} | "
+                             f"{m.soc_mae_pct:.2f} |")
+    for e in rep.excluded.trips:
+        lines.append(f"\nExcluded from the fit: {e.trip} (starting energy error {e.energy_error_frac:+.2f} vs "
+                     f"the fit set's median {e.median_frac:+.2f}, limit +-{e.limit_frac:.2f})")
+    hc = rep.heater_check
     for block in ("fit", "holdout"):
         h = hc.get(block)
         if h:
             lines.append(f"\nInferred vs measured heater ({block}): correlation {h['correlation']:.2f}, energy ratio "
                          f"{h['energy_ratio']:.2f}; power RMSE with the measured HVAC declared instead "
                          f"{h['power_rmse_with_measured_hvac_w']:.0f} W")
-    rt = rep.get("regen_torque_check")
+    rt = rep.regen_torque_check
     if rt:
         lines.append(f"\nRegenerative torque: model cap {rt['model_cap_nm']:.1f} Nm; measured motor torque floor "
                      f"{rt['measured_floor_nm']:.1f} Nm ({rt['n_trips']} trips; "
                      f"{rt['braking_share_beyond_cap']:.2%} of braking samples beyond the cap)")
     lines += ["", "## Effects named", ""]
-    for e in rep["effects"]:
-        pars = ", ".join(f"{k} = {v:.4g} ± {e['uncertainty'][k]:.2g}" for k, v in e["parameters"].items())
-        lines.append(f"- **{e['name']}**: {pars}; error reduction {e['error_reduction_frac']:.1%}")
-    if not rep["effects"]:
+    for e in rep.effects:
+        pars = ", ".join(f"{k} = {v:.4g} ± {e.uncertainty[k]:.2g}" for k, v in e.parameters.items())
+        lines.append(f"- **{e.name}**: {pars}; error reduction {e.error_reduction_frac:.1%}")
+    if not rep.effects:
         lines.append("- none")
-    for a in rep.get("ambiguous", []):
-        lines.append(f"- TIE (not named): {' / '.join(a['names'])} (dBIC {', '.join(f'{d:.1f}' for d in a['dbic'])})")
-    for p in (rep.get("tradeoffs") or {}).get("pairs", []):
-        a, b = p["names"]
-        lines.append(f"- AMBIGUOUS (trade-off, correlation {p['correlation']:+.2f}): {a} = {p['values'][a]:.4g} ± "
-                     f"{p['joint_stderr'][a]:.2g} and {b} = {p['values'][b]:.4g} ± {p['joint_stderr'][b]:.2g} "
-                     f"(joint{'' if p['in_model'] else ', refitted with the rival; not in the model'}): "
-                     f"{p['note']}")
-    th = rep.get("battery_temperature")
+    for a in rep.ambiguous:
+        lines.append(f"- TIE (not named): {' / '.join(a.names)} (dBIC {', '.join(f'{d:.1f}' for d in a.dbic)})")
+    for p in rep.tradeoffs.pairs:
+        a, b = p.names
+        lines.append(f"- AMBIGUOUS (trade-off, correlation {p.correlation:+.2f}): {a} = {p.values[a]:.4g} ± "
+                     f"{p.joint_stderr[a]:.2g} and {b} = {p.values[b]:.4g} ± {p.joint_stderr[b]:.2g} "
+                     f"(joint{'' if p.in_model else ', refitted with the rival; not in the model'}): "
+                     f"{p.note}")
+    th = rep.battery_temperature
     if th:
         hold = (f"; holdout {th['holdout_rmse_before_k']:.2f} -> {th['holdout_rmse_after_k']:.2f} K"
                 if th.get("holdout_rmse_before_k") is not None else "")
@@ -107,8 +108,8 @@ def write_markdown(result, path: Path, *, plots_dir=None, output=None) -> Path:
                   f"on fit trips{hold}; heat capacity {th['heat_capacity_j_per_k']:.3g} ± "
                   f"{th['heat_capacity_stderr']:.2g} J/K, UA {th['ua_ambient_w_per_k']:.3g} ± "
                   f"{th['ua_ambient_stderr']:.2g} W/K."]
-    u = rep["unexplained"]
-    lines += ["", f"Unexplained: {u['note']} (structured excess {u['structured_excess_frac']:.2f} x noise)."]
+    u = rep.unexplained
+    lines += ["", f"Unexplained: {u.note} (structured excess {u.structured_excess_frac:.2f} x noise)."]
     if plots_dir:
         for p in _plots(result, Path(plots_dir), output):
             lines += ["", f"![plot]({Path(p).resolve()})"]

@@ -1,4 +1,4 @@
-"""Validation and repair of a measured trip at its native rate. Nothing is dropped silently:
+"""Repair of a measured trip at its native rate (checks, trims, interpolation, rebuilds). Nothing is dropped silently:
 every change is a `Repair` (which rows, what was done); what cannot be repaired is a `DataError`.
 
 Policy (defaults in `Limits`):
@@ -17,59 +17,12 @@ Policy (defaults in `Limits`):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pandas as pd
 
 from ev_gym.errors import DataError
 from ev_gym.measured.columns import REQUIRED
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class Repair:
-    """One change made to the measured data. Rows are 0-based data rows of the input, [start, stop)."""
-
-    column: str
-    rows: tuple[tuple[int, int], ...]
-    action: str
-
-    @property
-    def n_rows(self) -> int:
-        return int(sum(b - a for a, b in self.rows))
-
-    def to_dict(self) -> dict:
-        return {"column": self.column, "rows": [list(r) for r in self.rows], "n_rows": self.n_rows,
-                "action": self.action}
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class Limits:
-    """Thresholds of the validation policy."""
-
-    max_gap_s: float = 5.0             # larger time gaps are an error, s
-    max_nan_run_s: float = 5.0         # longer interior NaN runs are not interpolated, s
-    max_trim_frac: float = 0.25        # at most this share of rows trimmed at the ends
-    max_negative_speed_mps: float = 0.5
-    max_negative_power_w: float = 200.0  # heater/A/C readings down to -this are clipped to 0
-    temp_range_c: tuple[float, float] = (-50.0, 80.0)
-    voltage_range_v: tuple[float, float] = (1.0, 1000.0)
-    current_abs_max_a: float = 2000.0
-    max_interpolated_s: float = 10.0   # straight-line runs at least this long are synthetic, s
-    nominal_capacity_ah: float = 60.0  # SOC rebuild when the trip's own SOC span cannot fit it (BMW i3 60 Ah)
-    min_soc_span_for_capacity: float = 0.02  # SOC span needed to fit the capacity for a SOC rebuild
-    max_slow_gap_s: float = 900.0      # longest gap interpolated in a temperature channel, s
-
-
-TEMP_COLUMNS = ("ambient_temp_c", "battery_temp_c", "battery_temp_max_c", "cabin_temp_c")
-POWER_COLUMNS = ("heater_power_w", "aircon_power_w")
-
-
-def runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, stop) index ranges where mask is True."""
-    m = np.concatenate(([False], np.asarray(mask, bool), [False]))
-    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
-    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+from ev_gym.measured.repairs import POWER_COLUMNS, TEMP_COLUMNS, Limits, Repair, runs
 
 
 def _err(msg, file, column, rows, value=None):
@@ -96,7 +49,7 @@ def _check_time(df, file, repairs):
     return df.reset_index(drop=True)
 
 
-def validate(df: pd.DataFrame, *, file: str, limits: Limits | None = None):
+def repair_trip(df: pd.DataFrame, *, file: str, limits: Limits | None = None):
     """Canonical native-rate frame -> (repaired frame, list[Repair]). Raises DataError.
 
     The returned frame keeps a column `source_row` (row of the input) so repairs can be traced."""
