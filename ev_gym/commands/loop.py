@@ -26,6 +26,9 @@ def add_arguments(parser) -> None:
                              "every other effect keeps the base's value); not with --exclude")
     parser.add_argument("--write-config", default=None, metavar="FILE.toml",
                         help="write the calibrated model as a complete config (effects folded in, provenance)")
+    parser.add_argument("--declared-loads", action="store_true",
+                        help="replay each trip with its declared extra load (notes such as '+70 kg') in the vehicle "
+                             "mass (off by default: the shipped i3_tum was calibrated without)")
     parser.add_argument("--quiet", action="store_true")
     parser.add_argument("--backend", choices=BACKENDS, default="local",
                         help="where the per-trip replays run: local processes (default) or ray")
@@ -85,7 +88,8 @@ def run(args) -> int:
     from ev_gym.measured.pipeline import run_loop
 
     with _replay_executor(args, fit_trips, base) as ex, parallel.use(ex):
-        result = run_loop(fit_trips, hold, base=base, candidates=candidates, progress=progress)
+        result = run_loop(fit_trips, hold, base=base, candidates=candidates, declared_loads=args.declared_loads,
+                          progress=progress)
     rep = result.report                # typed (loop_report.LoopReport), input warnings included
     config_text = None
     if config_path is not None:   # built before anything is written: an unfoldable effect is an error

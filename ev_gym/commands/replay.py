@@ -7,6 +7,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("trip", help="trip file or shipped trip name")
     parser.add_argument("--model", default=None, help="calibrated JSON (from `loop`) or config name/TOML")
     parser.add_argument("--withhold", default="", help="comma list of channels to drop: heater,aircon")
+    parser.add_argument("--no-declared-loads", action="store_true",
+                        help="replay without the trip's declared extra load (notes such as '+70 kg')")
     parser.add_argument("--out", default=None, help="CSV of the step-aligned trace (replaced if it exists)")
 
 
@@ -22,12 +24,15 @@ def run(args) -> int:
 
     out = check_file("--out", args.out)    # before any work
     trip = load_trip(args.trip, withhold=withhold_channels(args.withhold))
-    rep = replay(trip, load_model(args.model))
+    rep = replay(trip, load_model(args.model), declared_loads=not args.no_declared_loads)
     m = metrics([rep])
     for r in trip.repairs:
         print(f"repair: {r.column} rows {list(r.rows)[:3]}: {r.action}")
     for w in trip.warnings:
         print(f"warning: {w}")
+    if trip.meta.extra_mass_kg:
+        print(f"declared extra load {trip.meta.extra_mass_kg:+.0f} kg ({trip.meta.note!r}): "
+              + ("not applied (--no-declared-loads)" if args.no_declared_loads else "in the vehicle mass"))
     print(f"{trip.name}: energy_error {m['energy_error_frac']:+.3f}, power_rmse {m['power_rmse_w']:.0f} W, "
           f"soc_mae {m['soc_mae_pct']:.2f} %, voltage_rmse {m['voltage_rmse_v']:.1f} V")
     if out:

@@ -1,8 +1,9 @@
 """`ev-gym validate [--config NAME|FILE] [--trips TRIP ...]`: fidelity of a model on the held-out measured trips.
 
 Each trip is replayed with its heater and A/C channels withheld (the model's own cabin climate controller
-draws the HVAC load); one row per trip: trip-energy error, SOC MAE, battery temperature RMSE, pack voltage
-RMSE, cabin temperature RMSE, heater correlation and energy ratio (ev_gym/measured/fidelity.py).
+draws the HVAC load) and its declared extra load (unless --no-declared-loads); one row per trip: trip-energy
+error, SOC MAE, battery temperature RMSE, pack voltage RMSE, cabin temperature RMSE, heater correlation and
+energy ratio (ev_gym/measured/fidelity.py).
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--config", default=None, help="config name/TOML or calibrated JSON (default config if absent)")
     parser.add_argument("--trips", nargs="*", default=None,
                         help="trip files or shipped names (default: the held-out summer and winter trips)")
+    parser.add_argument("--no-declared-loads", action="store_true",
+                        help="replay without the trips' declared extra loads (notes such as '+70 kg')")
 
 
 def run(args) -> int:
@@ -19,7 +22,7 @@ def run(args) -> int:
     from ev_gym.measured.fidelity import HOLDOUT, fidelity_table, format_table
 
     model = load_model(args.config)
-    rows = fidelity_table(model, args.trips or HOLDOUT)
+    rows = fidelity_table(model, args.trips or HOLDOUT, declared_loads=not args.no_declared_loads)
     print(f"model: {model.config.name}")
     print(format_table(rows))
     return 0

@@ -15,7 +15,7 @@ TORQUE_FLOOR_PERCENTILE = 0.1
 BRAKING_TORQUE_NM = -5.0   # a measured motor torque below this counts as a braking (generating) sample
 
 
-def heater_check(model: CalibratedModel, trips) -> dict | None:
+def heater_check(model: CalibratedModel, trips, *, declared_loads: bool = False) -> dict | None:
     """The heater power the model's own cabin climate controller draws (W) against the measured heater channel
     of the trips where that channel was withheld: Pearson correlation of the 1 Hz series and energy ratio
     inferred / measured, pooled over those trips; and the 1 Hz power RMSE of the same model with its HVAC
@@ -29,7 +29,8 @@ def heater_check(model: CalibratedModel, trips) -> dict | None:
     corr = float(np.corrcoef(inferred, measured)[0, 1]) if inferred.std() > 0 and measured.std() > 0 else 0.0
     oracle = CalibratedModel(config=model.config,
                              aux_effects=tuple(e for e in model.aux_effects if e[0] not in fx.DECLARED_BY))
-    rmse = metrics(Prepared([t.restore(["heater", "aircon"]) for t in trips]).replays(oracle))["power_rmse_w"]
+    restored = Prepared([t.restore(["heater", "aircon"]) for t in trips], declared_loads=declared_loads)
+    rmse = metrics(restored.replays(oracle))["power_rmse_w"]
     return {"correlation": corr, "energy_ratio": float(inferred.sum() / measured.sum()),
             "inferred_mean_w": float(inferred.mean()), "measured_mean_w": float(measured.mean()),
             "power_rmse_with_measured_hvac_w": rmse, "trips": [t.name for t in trips]}

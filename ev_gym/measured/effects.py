@@ -135,6 +135,13 @@ def trip_climate(cfg: ModelConfig, trip) -> ModelConfig:
     return _rep(cfg, "cabin", setpoint_c=setpoint_c(trip, cfg.cabin.setpoint_c), **changes)
 
 
+def declared_load(cfg: ModelConfig, trip) -> ModelConfig:
+    """The config with the trip's declared extra load (`trip.meta.extra_mass_kg`, kg, from notes such as
+    '+70 kg') added to the vehicle mass, as the extra_mass effect adds it; unchanged without one."""
+    kg = float(trip.meta.extra_mass_kg)
+    return get("extra_mass").configure(cfg, {"mass_kg": kg}) if kg else cfg
+
+
 def aircon_w(trip, power_w, pulldown_w_per_k, tau_s) -> np.ndarray:
     """UNDECLARED A/C electrical power (W): steady `power_w` in warm weather plus a pull-down term
     pulldown*(T_cabin0 - T_set)+ * exp(-t/tau) from a hot start. Zero when the mean ambient is below

@@ -5,7 +5,8 @@ own cabin climate controller produces the HVAC load (never the measured channel)
 error (pred - meas) / meas of the net battery energy, SOC MAE (percentage points), battery temperature
 RMSE (K), pack voltage RMSE (V), cabin temperature RMSE (K) against the TUM cabin sensor, and the model's
 heater power against the measured heater channel (Pearson correlation of the 1 Hz series, energy ratio
-model / measured). None of these channels is fed to the model; the cabin starts at the sensor's first
+model / measured). A trip's declared extra load (notes such as '+70 kg') is in the vehicle mass. None of these
+channels is fed to the model; the cabin starts at the sensor's first
 reading (an initial condition, like the battery temperature).
 
 The TUM cabin sensor reads 10.0 degC at and below its floor (the raw files' head-level thermocouples show
@@ -50,11 +51,12 @@ def _rmse(a, b) -> float:
     return float(np.sqrt(np.mean((a - b) ** 2)))
 
 
-def trip_fidelity(trip, model: CalibratedModel) -> TripFidelity:
-    """Replay `trip` (its HVAC channels must be withheld) and compare with the measured channels."""
+def trip_fidelity(trip, model: CalibratedModel, *, declared_loads: bool = True) -> TripFidelity:
+    """Replay `trip` (its HVAC channels must be withheld; with its declared extra load unless
+    `declared_loads` is false) and compare with the measured channels."""
     if trip.heater_power_w is not None or trip.aircon_power_w is not None:
         raise ValueError(f"{trip.name}: withhold the heater and A/C channels (the model's controller drives them)")
-    rep = replay(trip, model, channels=(*CHANNELS, *CABIN_CHANNELS))
+    rep = replay(trip, model, channels=(*CHANNELS, *CABIN_CHANNELS), declared_loads=declared_loads)
     pred, meas = rep.pred, rep.meas
     e_meas = float(np.sum(meas["battery_power_w"]))
     cabin = None
@@ -79,9 +81,10 @@ def trip_fidelity(trip, model: CalibratedModel) -> TripFidelity:
                                     / 3.6e6))
 
 
-def fidelity_table(model: CalibratedModel, trips=HOLDOUT) -> list[TripFidelity]:
+def fidelity_table(model: CalibratedModel, trips=HOLDOUT, *, declared_loads: bool = True) -> list[TripFidelity]:
     """`trip_fidelity` for every trip name/path in `trips`, HVAC channels withheld."""
-    return [trip_fidelity(load_trip(t, withhold=["heater", "aircon"]), model) for t in trips]
+    return [trip_fidelity(load_trip(t, withhold=["heater", "aircon"]), model, declared_loads=declared_loads)
+            for t in trips]
 
 
 def _fmt(v, spec: str) -> str:

@@ -143,6 +143,8 @@ class TripSets:
     holdout: tuple[str, ...]
     withheld: tuple[str, ...]
     grade_source: dict
+    declared_loads_kg: dict = dataclasses.field(default_factory=dict)   # trip -> declared extra load (kg)
+    declared_loads_applied: bool = False       # whether the replays carried them (run_loop declared_loads)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -98,9 +98,12 @@ def outlier_trips(reps, crit: Criteria) -> list[ExcludedTrip]:
             for r, e in zip(reps, err, strict=True) if abs(e - med) > limit]
 
 
-def prepare(fit_trips, holdout_trips, base: CalibratedModel, crit: Criteria, progress) -> PreparedSets:
-    """Replay every trip on the base model and keep the outlier fit trips out."""
-    prep, hold = Prepared(fit_trips), Prepared(holdout_trips)
+def prepare(fit_trips, holdout_trips, base: CalibratedModel, crit: Criteria, progress, *,
+            declared_loads: bool = False) -> PreparedSets:
+    """Replay every trip on the base model (with each trip's declared extra load if `declared_loads`) and keep
+    the outlier fit trips out."""
+    dl = declared_loads
+    prep, hold = Prepared(fit_trips, declared_loads=dl), Prepared(holdout_trips, declared_loads=dl)
     progress(f"replaying {len(prep.trips)} fit + {len(hold.trips)} holdout trips")
     before_fit, before_hold = prep.replays(base), hold.replays(base) if hold.trips else []
     excluded = outlier_trips(before_fit, crit)
@@ -109,8 +112,8 @@ def prepare(fit_trips, holdout_trips, base: CalibratedModel, crit: Criteria, pro
         progress(f"excluded from the fit (energy error far from the other fit trips'): "
                  f"{[(e.trip, round(e.energy_error_frac, 2)) for e in excluded]}")
         out = {e.trip for e in excluded}
-        prep_out = Prepared([t for t in prep.trips if t.name in out])
-        prep = Prepared([t for t in prep.trips if t.name not in out])
+        prep_out = Prepared([t for t in prep.trips if t.name in out], declared_loads=dl)
+        prep = Prepared([t for t in prep.trips if t.name not in out], declared_loads=dl)
         before_fit = [r for r in before_fit if r.trip_name not in out]
     return PreparedSets(fit=prep, holdout=hold, before_fit=tuple(before_fit), before_holdout=tuple(before_hold),
                         excluded=tuple(excluded), excluded_trips=prep_out)
@@ -265,7 +268,7 @@ def attribute(sets: PreparedSets, cands: Candidates, sel: Selection, base: Calib
     thermal_block = None
     if thermal and any(t.battery_temp_c is not None for t in prep.trips):
         progress("fitting the lumped battery thermal model")
-        th = fit_thermal(prep.trips, model, holdout=sets.holdout.trips)
+        th = fit_thermal(prep.trips, model, holdout=sets.holdout.trips, declared_loads=prep.declared_loads)
         model = th.pop("model")
         thermal_block = th
     return Attribution(named=tuple(named), ambiguous=ambiguous, tradeoffs=trade, model=model, thermal=thermal_block)
@@ -307,7 +310,8 @@ def report(sets: PreparedSets, cands: Candidates, sel: Selection, att: Attributi
         after=SetMetrics(fit=Metrics.of(after_fit), holdout=Metrics.of(after_hold)),
         effects=att.named, ambiguous=att.ambiguous, tradeoffs=att.tradeoffs, excluded=excluded,
         unexplained=_unexplained(sel, sets, after_fit), battery_temperature=att.thermal,
-        heater_check={"fit": heater_check(model, prep.trips), "holdout": heater_check(model, hold.trips)},
+        heater_check={"fit": heater_check(model, prep.trips, declared_loads=prep.declared_loads),
+                      "holdout": heater_check(model, hold.trips, declared_loads=prep.declared_loads)},
         regen_torque_check=regen_torque_check(model, all_trips),
         selection=SelectionRecord(criteria=dataclasses.asdict(crit), scales=cands.scales.to_dict(),
                                   candidates=cands.names, skipped_declared=cands.skipped,
@@ -315,7 +319,10 @@ def report(sets: PreparedSets, cands: Candidates, sel: Selection, att: Attributi
                                   n_eff_start=sel.n_eff_start, steps=tuple(sel.steps)),
         trips=TripSets(fit=tuple(t.name for t in prep.trips), holdout=tuple(t.name for t in hold.trips),
                        withheld=tuple(sorted({w for t in all_trips for w in t.withheld})),
-                       grade_source={t.name: t.grade_source for t in all_trips}),
+                       grade_source={t.name: t.grade_source for t in all_trips},
+                       declared_loads_kg={t.name: float(t.meta.extra_mass_kg) for t in all_trips
+                                          if t.meta.extra_mass_kg},
+                       declared_loads_applied=prep.declared_loads),
         model=model.to_dict()["model"], aux_effects=tuple(model.to_dict()["aux_effects"]),
         elapsed_s=time.perf_counter() - t0,
         input_warnings=tuple(w for t in input_trips for w in getattr(t, "warnings", ())))
@@ -327,15 +334,18 @@ def report(sets: PreparedSets, cands: Candidates, sel: Selection, att: Attributi
 
 
 def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=None,
-             criteria: Criteria | None = None, thermal: bool = True, progress=print) -> LoopResult:
+             criteria: Criteria | None = None, thermal: bool = True, declared_loads: bool = False,
+             progress=print) -> LoopResult:
     """Run the loop: prepare -> candidates -> select -> attribute -> report, each stage handing the next a
     frozen record. Returns the typed report, the calibrated model and the replays.
 
     thermal: also fit the lumped battery thermal model (heat capacity, UA) on the fit trips that have a
-    battery temperature channel and fold it into the model (report block "battery_temperature")."""
+    battery temperature channel and fold it into the model (report block "battery_temperature").
+    declared_loads: replay every trip with its declared extra load (notes such as '+70 kg') in the vehicle
+    mass; off by default (the shipped i3_tum was calibrated without: its fit trips B22-B24 carry +60..+80 kg)."""
     t0 = time.perf_counter()
     crit = criteria or Criteria()
-    sets = prepare(fit_trips, holdout_trips, base, crit, progress)
+    sets = prepare(fit_trips, holdout_trips, base, crit, progress, declared_loads=declared_loads)
     cands = candidates_for(sets, candidates, progress)
     progress(f"selecting effects among {len(cands.names)} candidates")
     sel = select(sets.fit, base, cands.scales, list(cands.names), criteria=crit, progress=progress)
@@ -345,15 +355,18 @@ def run_loop(fit_trips, holdout_trips=(), *, base: CalibratedModel, candidates=N
 
 
 def fit_single(trips, base: CalibratedModel, name: str) -> dict:
-    """Forced fit of one named effect (e.g. extra_mass on one trip), value and standard error."""
+    """Forced fit of one named effect (e.g. extra_mass on one trip, or jointly on several): value, standard
+    error (Jacobian, inflated for autocorrelation) and block-sandwich standard error (selection.block_stderr)
+    of its magnitude, and the number of time blocks behind the latter."""
     prep = Prepared(trips)
     scales = estimate_scales(prep.replays(base))
     f = fit(prep, base, [name], scales)
     mag = fx.get(name).magnitude.name
-    return {"value": f.values[name][mag], "stderr": f.stderr[name][mag]}
+    return {"value": f.values[name][mag], "stderr": f.stderr[name][mag],
+            "stderr_block": f.stderr_block[name][mag], "n_blocks": f.n_blocks}
 
 
-def fit_thermal(trips, base: CalibratedModel, *, holdout=()) -> dict:
+def fit_thermal(trips, base: CalibratedModel, *, holdout=(), declared_loads: bool = False) -> dict:
     """Lumped battery thermal model: RMSE (K) of battery temperature before (the config's thermal
     parameters, mode 'lumped') and after fitting heat_capacity_j_per_k and ua_ambient_w_per_k on `trips`
     (those with a battery_temp channel), on the fit and the held-out trips; SEs inflated by n/n_eff."""
@@ -361,7 +374,7 @@ def fit_thermal(trips, base: CalibratedModel, *, holdout=()) -> dict:
 
     trips = [t for t in trips if t.battery_temp_c is not None]
     holdout = [t for t in holdout if t.battery_temp_c is not None]
-    prep, hold = Prepared(trips), Prepared(holdout)
+    prep, hold = Prepared(trips, declared_loads=declared_loads), Prepared(holdout, declared_loads=declared_loads)
     cfg0 = dataclasses.replace(base.config, thermal=dataclasses.replace(base.config.thermal, mode="lumped"))
 
     def model_for(x):

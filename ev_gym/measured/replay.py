@@ -1,12 +1,13 @@
 """Replay: drive the one simulator along a measured trip and line prediction up with measurement.
 
 The model follows the measured speed and grade at the measured (mean) ambient temperature, initial SOC
-and initial battery temperature. Declared measured HVAC channels (heater, A/C; W electrical) are fed
-as `aux_power_w`; withheld ones are not. With the config's cabin climate on ([cabin] enabled) and no
-HVAC channel declared, the model's own controller heats and cools the cabin (from the trip's first
-cabin-sensor reading, at the trip's set-point): the measured heater/A/C never enter.
-Predictions are per step k -> k+1; the matching measured
-value is the mean of samples k and k+1 (power, current, voltage) or sample k+1 (SOC, temperature).
+and initial battery temperature; with `declared_loads` it carries the trip's declared extra load (its notes,
+'+70 kg'): `ev-gym replay` and `ev-gym validate` do, the loop only with `--declared-loads`. Declared
+measured HVAC channels (heater, A/C; W electrical) are fed as `aux_power_w`; withheld ones are not. With the
+config's cabin climate on ([cabin] enabled) and no HVAC channel declared, the model's own controller heats
+and cools the cabin (from the trip's first cabin-sensor reading, at the trip's set-point): the measured
+heater/A/C never enter. Predictions are per step k -> k+1; the matching measured value is the mean of
+samples k and k+1 (power, current, voltage) or sample k+1 (SOC, temperature).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ev_gym.measured.calibrated_model import CalibratedModel
-from ev_gym.measured.effects import cabin_start_temp_c, trip_climate
+from ev_gym.measured.effects import cabin_start_temp_c, declared_load, trip_climate
 from ev_gym.model.layout import OUT
 from ev_gym.simulate import simulate
 
@@ -68,10 +69,13 @@ def measured_steps(trip) -> dict:
 
 
 def replay(trip, model: CalibratedModel, *, config=None, extra_aux_w=None, cycle=None,
-           meas: dict | None = None, channels: tuple[str, ...] = CHANNELS) -> Replay:
+           meas: dict | None = None, channels: tuple[str, ...] = CHANNELS, declared_loads: bool = False) -> Replay:
     """Simulate `trip` with `model` (or `config` overriding model.config), adding `extra_aux_w` (W).
-    `channels`: the simulator outputs (`ev_gym.model.layout.OUT` names) kept in `pred`."""
+    `channels`: the simulator outputs (`ev_gym.model.layout.OUT` names) kept in `pred`. `declared_loads`:
+    add the trip's declared extra load (its notes, `TripMeta.extra_mass_kg`) to the vehicle mass."""
     cfg = trip_climate(model.config if config is None else config, trip)
+    if declared_loads:
+        cfg = declared_load(cfg, trip)
     aux = declared_hvac_w(trip) + model.aux_profile_w(trip)
     if extra_aux_w is not None:
         aux = aux + extra_aux_w

@@ -89,10 +89,11 @@ class Fit:
 class Prepared:
     """Trips with their cycles and measured step arrays cached for repeated replays."""
 
-    def __init__(self, trips):
+    def __init__(self, trips, *, declared_loads: bool = False):
         from ev_gym.measured.replay import measured_steps
 
         self.trips = list(trips)
+        self.declared_loads = declared_loads   # replays carry each trip's declared extra load (replay.replay)
         self.cycles = [t.to_cycle() for t in self.trips]
         self.meas = [measured_steps(t) for t in self.trips]
         self._stored: tuple = (None, [])  # (executor, per-trip handles) of the last parallel replays
@@ -102,7 +103,8 @@ class Prepared:
         cfg = model.config
         for name, values in effects:
             cfg = fx.get(name).configure(cfg, values)
-        return parallel.active_map(_replay_trip, [(h, model, cfg, tuple(effects)) for h in self._handles()])
+        return parallel.active_map(_replay_trip, [(h, model, cfg, tuple(effects), self.declared_loads)
+                                                  for h in self._handles()])
 
     def _handles(self) -> list:
         """Per trip (trip, cycle, measured steps), put once into the active executor's store (parallel.put)."""
@@ -116,14 +118,14 @@ class Prepared:
 
 def _replay_trip(job):
     """One trip's replay with the config effects already in `cfg` and its aux effects added here."""
-    handle, model, cfg, effects = job
+    handle, model, cfg, effects, declared_loads = job
     t, c, m = parallel.get(handle)
     extra = np.zeros(t.n_steps)
     for name, values in effects:
         eff = fx.get(name)
         if eff.kind == "aux":
             extra += eff.load_w(t, values)
-    return replay(t, model, config=cfg, extra_aux_w=extra, cycle=c, meas=m)
+    return replay(t, model, config=cfg, extra_aux_w=extra, cycle=c, meas=m, declared_loads=declared_loads)
 
 
 def _free(names, fixed_values=None):
