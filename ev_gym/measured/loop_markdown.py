@@ -89,7 +89,11 @@ def write_markdown(result, path: Path, *, plots_dir=None, output=None) -> Path:
     lines += ["", "## Effects named", ""]
     for e in rep.effects:
         pars = ", ".join(f"{k} = {v:.4g} ± {e.uncertainty[k]:.2g}" for k, v in e.parameters.items())
-        lines.append(f"- **{e.name}**: {pars}; error reduction {e.error_reduction_frac:.1%}")
+        total = ""
+        if e.interval_95 is not None:
+            total = (f"; 95 % interval of the magnitude [{e.interval_95[0]:.4g}, {e.interval_95[1]:.4g}] (block "
+                     f"sandwich{' + trip floor' if e.floor_measured else ', no measured trip floor'})")
+        lines.append(f"- **{e.name}**: {pars}; error reduction {e.error_reduction_frac:.1%}{total}")
     if not rep.effects:
         lines.append("- none")
     for a in rep.ambiguous:

@@ -53,6 +53,10 @@ class EffectEntry:
     signature: str
     tied: bool
     tradeoff_with: tuple[str, ...] = ()
+    # the magnitude's total uncertainty (uncertainty.magnitude_interval: block sandwich + trip floor / n trips)
+    stderr_total: float | None = None
+    interval_95: tuple[float, float] | None = None
+    floor_measured: bool = False
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

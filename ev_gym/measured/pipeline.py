@@ -33,6 +33,7 @@ from ev_gym.measured.loop_report import (
 from ev_gym.measured.residuals import Scales, estimate_scales, structure
 from ev_gym.measured.selection import Criteria, Prepared, Selection, fit, joint_covariance, select, sse_of
 from ev_gym.measured.sources import regen_torque_note
+from ev_gym.measured.uncertainty import magnitude_interval
 
 # Trade-off (ambiguity) between two effects a, b fitted jointly: their estimates correlate (|corr| >=
 # TRADEOFF_CORR: the variance of each is at least doubled by the other's presence) AND each substitutes for the
@@ -168,6 +169,7 @@ def _effect_entries(sel, prep, base, scales) -> tuple[list[EffectEntry], list[Ef
     if not sel.folded:
         return [], []
     tied = {n for a in sel.ambiguous for n in a["names"]}
+    iv = magnitude_interval(f)
     entries = []
     for name in f.names:
         m = base
@@ -179,9 +181,18 @@ def _effect_entries(sel, prep, base, scales) -> tuple[list[EffectEntry], list[Ef
         entries.append(EffectEntry(name=name, parameters={k: f.values[name][k] for k in free},
                                    uncertainty={k: f.stderr[name][k] for k in free},
                                    error_reduction_frac=float(red), kind=fx.get(name).kind,
-                                   signature=fx.get(name).signature, tied=name in tied))
+                                   signature=fx.get(name).signature, tied=name in tied,
+                                   **_total(iv, name)))
     entries.sort(key=lambda e: -e.error_reduction_frac)
     return [e for e in entries if not e.tied], [e for e in entries if e.tied]
+
+
+def _total(iv, name: str) -> dict:
+    """EffectEntry's total-uncertainty fields of effect `name` from interval `iv`."""
+    i = iv.names.index(name)
+    lo, hi = iv.value[i] - iv.half_width[i], iv.value[i] + iv.half_width[i]
+    return {"stderr_total": float(iv.stderr[i]), "interval_95": (float(lo), float(hi)),
+            "floor_measured": iv.floor_measured}
 
 
 def _joint(prep, base, f, scales) -> dict:

@@ -84,6 +84,9 @@ class Fit:
     model: CalibratedModel     # base model with the effects added
     stderr_block: dict         # effect -> {param: block (cluster) sandwich standard error}, see block_stderr
     n_blocks: int              # time blocks behind stderr_block
+    free: tuple = ()           # (effect, param) of the free parameters, the order of cov_block
+    cov_block: np.ndarray | None = None   # their block-sandwich covariance, physical units
+    n_trips: int = 1
 
 
 class Prepared:
@@ -196,7 +199,10 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
         se = np.sqrt(np.clip(np.diag(cov), 0, None))
     except np.linalg.LinAlgError:
         se = np.full(k, np.inf)
-    se_block, n_blocks = block_stderr(res.jac, res.fun, block_ids(prep.replays(model), SE_BLOCK_S))
+    cov_b, n_blocks = block_covariance(res.jac, res.fun, block_ids(prep.replays(model), SE_BLOCK_S))
+    scale = np.array([p.scale for _, p in free])
+    cov_b = cov_b * np.outer(scale, scale)
+    se_block = np.sqrt(np.clip(np.diag(cov_b), 0.0, None)) / np.where(scale > 0, scale, 1.0)
     stderr, stderr_block = {nm: {} for nm in names}, {nm: {} for nm in names}
     for (nm, p), s, sb in zip(free, se, se_block, strict=True):
         stderr[nm][p.name] = float(s * p.scale)
@@ -205,7 +211,8 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
     for nm in names:
         new = new.with_effect(nm, vals[nm])
     return Fit(names=names, values=vals, stderr=stderr, sse=sse, n=n, n_eff=n_eff, model=new,
-               stderr_block=stderr_block, n_blocks=n_blocks)
+               stderr_block=stderr_block, n_blocks=n_blocks, free=tuple((nm, p.name) for nm, p in free),
+               cov_block=cov_b, n_trips=len(prep.trips))
 
 
 # Time blocks of the cluster-robust standard errors (s): long enough that a block holds whole stretches of
@@ -214,20 +221,19 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
 SE_BLOCK_S = 120.0
 
 
-def block_stderr(jac: np.ndarray, res: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, int]:
-    """Cluster-robust (block sandwich) standard errors of a least-squares fit, in the fit's parameter units,
-    and the number of blocks G: cov = B M B G/(G-1), B = (J^T J)^-1, M = sum over blocks b of
+def block_covariance(jac: np.ndarray, res: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, int]:
+    """Cluster-robust (block sandwich) covariance of a least-squares fit, in the fit's parameter units, and
+    the number of blocks G: cov = B M B G/(G-1), B = (J^T J)^-1, M = sum over blocks b of
     (J_b^T r_b)(J_b^T r_b)^T. The residual's correlation within a block (autocorrelation and the systematic
     parts of one stretch of road) enters as it is; only blocks are taken as independent (the linearised
-    block bootstrap). Inf with fewer than 2 blocks."""
+    block bootstrap). Inf on the diagonal with fewer than 2 blocks."""
     groups = np.unique(ids)
     if groups.size < 2 or jac.size == 0:
-        return np.full(jac.shape[1], np.inf), int(groups.size)
+        return np.diag(np.full(jac.shape[1], np.inf)), int(groups.size)
     score = np.zeros((groups.size, jac.shape[1]))
     np.add.at(score, np.searchsorted(groups, ids), jac * res[:, None])
     bread = np.linalg.pinv(jac.T @ jac)
-    cov = bread @ (score.T @ score) @ bread * groups.size / (groups.size - 1)
-    return np.sqrt(np.clip(np.diag(cov), 0.0, None)), int(groups.size)
+    return bread @ (score.T @ score) @ bread * groups.size / (groups.size - 1), int(groups.size)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

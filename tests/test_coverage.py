@@ -1,0 +1,68 @@
+"""Uncertainties that hold (issue 24 item 2): the block sandwich, the measured trip floor, and the coverage of
+the 95 % interval over injections into the default's held-out trips (the reduced CI set of
+ev_gym.measured.studies.coverage_study; the full run and its table: docs/calibration.md section 11)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ev_gym.measured.calibrated_model import load_model
+from ev_gym.measured.inject import inject
+from ev_gym.measured.load import load_trip
+from ev_gym.measured.selection import block_covariance
+from ev_gym.measured.studies import coverage_study as cs
+from ev_gym.measured.uncertainty import load_floors, magnitude_interval, verdict
+
+
+def test_block_covariance_hand_computed():
+    # one parameter, J = 1 per row: the sandwich is sum_b (sum r_b)^2 / n^2 * G / (G - 1)
+    jac = np.ones((4, 1))
+    res = np.array([1.0, 1.0, -1.0, -1.0])
+    cov, g = block_covariance(jac, res, np.array([0, 0, 1, 1]))
+    assert g == 2 and cov[0, 0] == pytest.approx((2.0**2 + 2.0**2) / 16.0 * 2.0, rel=1e-12)
+    # the same residual in one block per row: white-noise-like, smaller
+    cov1, g1 = block_covariance(jac, res, np.arange(4))
+    assert g1 == 4 and cov1[0, 0] == pytest.approx(4.0 / 16.0 * 4.0 / 3.0, rel=1e-12)
+    assert np.isinf(block_covariance(jac, res, np.zeros(4, int))[0][0, 0])
+
+
+def test_the_shipped_trip_floor_is_what_the_study_measures():
+    shipped = load_floors()
+    assert shipped["base"] == "i3_tum" and tuple(shipped["trips"]) == cs.FLOOR_TRIPS
+    again = cs.measure_floors(load_model(), sets=[("extra_mass",)])["extra_mass"]
+    np.testing.assert_allclose(again["cov"], shipped["floors"]["extra_mass"]["cov"], rtol=1e-6)
+    assert 20.0 < np.sqrt(again["cov"][0][0]) < 80.0       # kg: tens of kilograms from trip to trip
+
+
+def test_floor_and_coverage_trips_are_disjoint():
+    assert not set(cs.FLOOR_TRIPS) & set(cs.COVERAGE_TRIPS)
+    assert set(cs.REDUCED["trips"]) <= set(cs.COVERAGE_TRIPS)
+
+
+def test_reduced_coverage_of_the_95pct_interval_is_85_to_100pct():
+    rows = cs.run(load_model(), cs.REDUCED["trips"], magnitudes={cs.REDUCED["magnitude"]})
+    assert len(rows) == len(cs.CASES) * len(cs.REDUCED["trips"])
+    rate = cs.rates(rows)["all"]
+    assert 0.85 <= rate["covered_total"] <= 1.0, cs.table(rows)
+    # what the loop stated before: the AR(1)-inflated Jacobian SE does not hold
+    assert rate["covered_jacobian"] < 0.85, cs.table(rows)
+
+
+def test_mass_and_efficiency_injected_together_are_recovered_or_reported_ambiguous_holding_both():
+    """+200 kg and -0.04 drivetrain efficiency in one held-out trip, fitted jointly on the default: either
+    both are recovered (each interval excludes 0 and holds its truth) or the pair is reported ambiguous and
+    its joint 95 % region holds both truths."""
+    base, trip = load_model(), load_trip("TripA27")
+    truth = (200.0, -0.04)
+    mod = inject(trip, base, [("extra_mass", {"mass_kg": truth[0]}), ("drivetrain_efficiency",
+                                                                        {"delta_eff_frac": truth[1]})])
+    f = cs.forced_fit(mod, base, ("extra_mass", "drivetrain_efficiency"))
+    iv = magnitude_interval(f)
+    assert iv.floor_measured and iv.names == ("extra_mass", "drivetrain_efficiency")
+    v = verdict(iv)
+    assert v in ("recovered", "ambiguous")
+    if v == "recovered":
+        assert iv.contains(truth)
+    else:
+        assert iv.joint_contains(truth)
