@@ -66,3 +66,13 @@ def test_mass_and_efficiency_injected_together_are_recovered_or_reported_ambiguo
         assert iv.contains(truth)
     else:
         assert iv.joint_contains(truth)
+
+
+def test_prior_ranges_are_stated_for_every_effect_but_the_power_cap():
+    from ev_gym.measured import effects as fx
+    from ev_gym.measured.selection import inside_prior
+
+    assert {e.name for e in fx.LIBRARY if e.prior is None} == {"regen_limit"}
+    assert inside_prior("aero_drag", 0.19) and not inside_prior("aero_drag", 0.22)     # +32 % drag area: out
+    assert inside_prior("drivetrain_efficiency", -0.099) and not inside_prior("drivetrain_efficiency", -0.116)
+    assert inside_prior("regen_limit", 1e9)

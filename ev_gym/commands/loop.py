@@ -29,6 +29,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--declared-loads", action="store_true",
                         help="replay each trip with its declared extra load (notes such as '+70 kg') in the vehicle "
                              "mass (off by default: the shipped i3_tum was calibrated without)")
+    parser.add_argument("--parsimony", action="store_true",
+                        help="adopt an effect only inside its physical prior range and if it holds out of sample "
+                             "(trip or block cross-validation); compensating pairs are reported, not adopted")
     parser.add_argument("--quiet", action="store_true")
     parser.add_argument("--backend", choices=BACKENDS, default="local",
                         help="where the per-trip replays run: local processes (default) or ray")
@@ -88,8 +91,11 @@ def run(args) -> int:
     from ev_gym.measured.pipeline import run_loop
 
     with _replay_executor(args, fit_trips, base) as ex, parallel.use(ex):
+        from ev_gym.measured.selection import Criteria
+
+        crit = Criteria(priors=True, cross_validate=True, adopt_tradeoffs=False) if args.parsimony else None
         result = run_loop(fit_trips, hold, base=base, candidates=candidates, declared_loads=args.declared_loads,
-                          progress=progress)
+                          criteria=crit, progress=progress)
     rep = result.report                # typed (loop_report.LoopReport), input warnings included
     config_text = None
     if config_path is not None:   # built before anything is written: an unfoldable effect is an error

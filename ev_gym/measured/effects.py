@@ -53,6 +53,8 @@ class Effect:
     signature: str                 # where it shows in the residual
     profile: Callable | None = None
     switch: str | None = None
+    # physical prior range of the magnitude (its units): with Criteria.priors, a fit outside it is not named
+    prior: tuple[float, float] | None = None
 
     @property
     def magnitude(self) -> Param:
@@ -155,12 +157,18 @@ def aircon_w(trip, power_w, pulldown_w_per_k, tau_s) -> np.ndarray:
 
 
 INF = float("inf")
+# Prior ranges (Effect.prior), stated: auxiliary load up to 2 kW (the i3's standing draw is 1-5 A at ~360 V);
+# cabin UA up to 200 W/K; A/C up to 3 kW; extra mass -150..+600 kg (four adults and luggage, or a base that
+# already carries too much); drag area +-0.2 m^2 (+-30 % of the i3's 0.69 m^2); rolling coefficient -0.006..
+# +0.008 about the base; its cold rise up to 1e-3 per K; a regen torque cap 40-250 Nm; pack resistance x0.5-2;
+# capacity x0.85-1.1; drivetrain efficiency +-10 points. regen_limit (a power cap) has none.
 LIBRARY: tuple[Effect, ...] = (
-    Effect(name="auxiliary_load", kind="config",
+    Effect(name="auxiliary_load", prior=(0.0, 2000.0), kind="config",
            params=(Param(name="power_w", null=0.0, lower=0.0, upper=5000.0, scale=300.0, start=300.0,
                          field="aux.power_w", op="add"),),
            signature="constant offset in battery power, at standstill too"),
-    Effect(name="cabin_heating", kind="config", switch="cabin.enabled",   # the kernel's cabin climate; UA 0 = off
+    # the kernel's cabin climate; UA 0 = off
+    Effect(name="cabin_heating", prior=(0.0, 200.0), kind="config", switch="cabin.enabled",
            params=(Param(name="ua_w_per_k", null=0.0, lower=0.0, upper=400.0, scale=50.0, start=74.0,
                          field="cabin.cabin_ua_w_per_k"),
                    Param(name="heat_capacity_j_per_k", null=1.4e5, lower=1e4, upper=2e6, scale=1e5,
@@ -171,27 +179,27 @@ LIBRARY: tuple[Effect, ...] = (
                          fixed=True, field="cabin.ptc_power_max_w")),
            signature="offset growing with (set-point - ambient), plus a warm-up at the heater's rated power "
                      "from a cold cabin (the kernel's cabin climate and stock controller)"),
-    Effect(name="air_conditioning", kind="aux", profile=aircon_w,
+    Effect(name="air_conditioning", prior=(0.0, 3000.0), kind="aux", profile=aircon_w,
            params=(Param(name="power_w", null=0.0, lower=0.0, upper=4000.0, scale=300.0),
                    Param(name="pulldown_w_per_k", null=0.0, lower=0.0, upper=1000.0, scale=50.0),
                    Param(name="tau_s", null=300.0, lower=60.0, upper=3000.0, scale=300.0, fixed=True)),
            signature="offset in warm weather plus a decaying pull-down from a hot cabin"),
-    Effect(name="extra_mass", kind="config",
+    Effect(name="extra_mass", prior=(-150.0, 600.0), kind="config",
            params=(Param(name="mass_kg", null=0.0, lower=-300.0, upper=1000.0, scale=100.0,
                          field="vehicle.mass_kg", op="add"),),
            signature="power during acceleration and uphill, more regen when braking"),
-    Effect(name="aero_drag", kind="config",
+    Effect(name="aero_drag", prior=(-0.2, 0.2), kind="config",
            params=(Param(name="delta_cda_m2", null=0.0, lower=-0.4, upper=1.5, scale=0.1,
                          field="vehicle.drag_coeff", op="add", per="vehicle.frontal_area_m2"),),
            signature="power growing with speed cubed"),
     # clipped at 0: the search may step below it from a low base (a negative coefficient is not a config)
-    Effect(name="rolling_resistance", kind="config",
+    Effect(name="rolling_resistance", prior=(-0.006, 0.008), kind="config",
            params=(Param(name="delta_f", null=0.0, lower=-0.012, upper=0.04, scale=0.002,
                          field="vehicle.rolling_coeff_f", op="add", clip=(0.0, INF)),),
            signature="power proportional to speed"),
     # f rising below a reference ambient: cold tyres and, in this data, the winter tyre set and wet roads,
     # which are confounded with the season; held below the floor temperature
-    Effect(name="rolling_resistance_cold", kind="config",
+    Effect(name="rolling_resistance_cold", prior=(0.0, 0.001), kind="config",
            params=(Param(name="slope_per_k", null=0.0, lower=0.0, upper=0.002, scale=1e-4, start=2e-4,
                          field="vehicle.rolling_cold_slope_per_k"),
                    Param(name="ref_temp_c", null=15.0, lower=-40.0, upper=40.0, scale=5.0, fixed=True,
@@ -208,20 +216,20 @@ LIBRARY: tuple[Effect, ...] = (
                    Param(name="derate_slope_w_per_k", null=1e9, lower=100.0, upper=1e9, scale=1e3,
                          fixed=True, field="limiter.charge_derate_slope_w_per_k")),
            signature="less charging than predicted in strong regen events"),
-    Effect(name="regen_torque_limit", kind="config",     # a cap only lowers the envelope
+    Effect(name="regen_torque_limit", prior=(40.0, 250.0), kind="config",     # a cap only lowers the envelope
            params=(Param(name="regen_torque_max_nm", null=1e9, lower=20.0, upper=250.0, scale=20.0,
                          field="motor.regen_torque_max_nm", op="min"),),
            signature="less charging than predicted in hard braking, the shortfall growing with speed "
                      "(a motor torque cap, friction brakes take the rest)"),
-    Effect(name="battery_resistance", kind="config",
+    Effect(name="battery_resistance", prior=(0.5, 2.0), kind="config",
            params=(Param(name="scale", null=1.0, lower=0.3, upper=5.0, scale=0.2,
                          field="battery.resistance_factor", op="mul"),),
            signature="voltage sag proportional to current"),
-    Effect(name="battery_capacity", kind="config",
+    Effect(name="battery_capacity", prior=(0.85, 1.1), kind="config",
            params=(Param(name="scale", null=1.0, lower=0.5, upper=1.5, scale=0.05,
                          field="battery.capacity_factor", op="mul"),),
            signature="SOC drift proportional to charge throughput"),
-    Effect(name="drivetrain_efficiency", kind="config",
+    Effect(name="drivetrain_efficiency", prior=(-0.1, 0.1), kind="config",
            params=(Param(name="delta_eff_frac", null=0.0, lower=-0.3, upper=0.04, scale=0.01,
                          field="vehicle.diff_efficiency_frac", op="add", clip=(0.51, 0.999)),),
            signature="draw proportional to wheel power when motoring, less recovered when braking"),

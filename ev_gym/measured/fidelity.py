@@ -45,6 +45,8 @@ class TripFidelity:
     heater_correlation: float | None
     heater_energy_ratio: float | None
     model_hvac_energy_kwh: float
+    model_heater_energy_kwh: float = 0.0
+    measured_heater_energy_kwh: float | None = None   # the withheld heater channel, never fed
 
 
 def _rmse(a, b) -> float:
@@ -69,6 +71,9 @@ def trip_fidelity(trip, model: CalibratedModel, *, declared_loads: bool = True) 
         h_pred = pred["power_cabin_heater_w"]
         corr = float(np.corrcoef(h_pred, h_meas)[0, 1]) if h_pred.std() > 0 and h_meas.std() > 0 else None
         ratio = float(h_pred.sum() / h_meas.sum()) if h_meas.sum() > 0 else None
+        heater_kwh = float(h_meas.sum() * trip.dt_s / 3.6e6)
+    else:
+        heater_kwh = None
     return TripFidelity(
         trip=trip.name, ambient_temp_c=float(np.mean(trip.ambient_temp_c)),
         energy_error_frac=float((np.sum(pred["battery_power_w"]) - e_meas) / e_meas),
@@ -78,7 +83,9 @@ def trip_fidelity(trip, model: CalibratedModel, *, declared_loads: bool = True) 
         voltage_rmse_v=_rmse(pred["battery_voltage_v"], meas["battery_voltage_v"]),
         cabin_temp_rmse_k=cabin, heater_correlation=corr, heater_energy_ratio=ratio,
         model_hvac_energy_kwh=float(np.sum(pred["power_cabin_heater_w"] + pred["power_aircon_w"]) * trip.dt_s
-                                    / 3.6e6))
+                                    / 3.6e6),
+        model_heater_energy_kwh=float(np.sum(pred["power_cabin_heater_w"]) * trip.dt_s / 3.6e6),
+        measured_heater_energy_kwh=heater_kwh)
 
 
 def fidelity_table(model: CalibratedModel, trips=HOLDOUT, *, declared_loads: bool = True) -> list[TripFidelity]:
@@ -94,13 +101,15 @@ def _fmt(v, spec: str) -> str:
 def format_table(rows: list[TripFidelity]) -> str:
     """Markdown table, one row per trip, then the median |energy error| and the worst SOC MAE."""
     head = ("| trip | ambient (degC) | energy error | SOC MAE (pp) | battery T RMSE (K) | voltage RMSE (V) "
-            "| cabin T RMSE (K) | heater corr | heater energy ratio | model HVAC (kWh) |")
-    lines = [head, "|" + "---|" * 10]
+            "| cabin T RMSE (K) | heater corr | heater energy ratio | heater model / measured (kWh) "
+            "| model HVAC (kWh) |")
+    lines = [head, "|" + "---|" * 11]
     for r in rows:
         lines.append(f"| {r.trip} | {r.ambient_temp_c:.1f} | {r.energy_error_frac:+.3f} | {r.soc_mae_pp:.2f} | "
                      f"{_fmt(r.battery_temp_rmse_k, '.2f')} | {r.voltage_rmse_v:.1f} | "
                      f"{_fmt(r.cabin_temp_rmse_k, '.2f')} | {_fmt(r.heater_correlation, '.2f')} | "
-                     f"{_fmt(r.heater_energy_ratio, '.2f')} | {r.model_hvac_energy_kwh:.2f} |")
+                     f"{_fmt(r.heater_energy_ratio, '.2f')} | {r.model_heater_energy_kwh:.2f} / "
+                     f"{_fmt(r.measured_heater_energy_kwh, '.2f')} | {r.model_hvac_energy_kwh:.2f} |")
     med = float(np.median([abs(r.energy_error_frac) for r in rows]))
     lines.append("")
     lines.append(f"median |energy error| {med:.3f}; max SOC MAE {max(r.soc_mae_pp for r in rows):.2f} pp; "

@@ -97,6 +97,12 @@ def write_markdown(result, path: Path, *, plots_dir=None, output=None) -> Path:
     if not rep.effects:
         lines.append("- none")
     for a in rep.ambiguous:
+        if not a.adopted:
+            joint = "; ".join(f"{e.name} {e.interval_95[0]:.4g} .. {e.interval_95[1]:.4g}" for e in a.fit_in_model
+                              if e.interval_95 is not None)
+            lines.append(f"- COMPENSATING (not adopted): {' / '.join(a.names)} (correlation {a.correlation:+.2f}); "
+                         f"joint 95 % intervals: {joint}")
+            continue
         lines.append(f"- TIE (not named): {' / '.join(a.names)} (dBIC {', '.join(f'{d:.1f}' for d in a.dbic)})")
     for p in rep.tradeoffs.pairs:
         a, b = p.names

@@ -61,11 +61,15 @@ class EffectEntry:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Ambiguity:
-    """A tied step: candidates whose dBIC are within `Criteria.tie_bic`; none named, their joint fit folded."""
+    """A tied step (candidates whose dBIC are within `Criteria.tie_bic`; none named, their joint fit folded) or,
+    with `Criteria.adopt_tradeoffs` false, a pair of effects whose fitted values compensate each other
+    (reported with their joint fit, not adopted)."""
 
     names: tuple[str, ...]
     dbic: tuple[float, ...]
-    fit_in_model: tuple[EffectEntry, ...] = ()
+    fit_in_model: tuple[EffectEntry, ...] = ()   # their joint fit (values, interval_95 of each magnitude)
+    correlation: float | None = None             # of a compensating pair (Criteria.adopt_tradeoffs false)
+    adopted: bool = True                         # whether the joint fit is folded into the model
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

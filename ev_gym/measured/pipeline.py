@@ -162,11 +162,11 @@ class Attribution:
     thermal: dict | None
 
 
-def _effect_entries(sel, prep, base, scales) -> tuple[list[EffectEntry], list[EffectEntry]]:
+def _effect_entries(sel, prep, base, scales, f=None) -> tuple[list[EffectEntry], list[EffectEntry]]:
     """Named and tied effects ordered by importance: the error reduction (share of the starting SSE)
-    lost when each is dropped from the final joint fit."""
-    f = sel.fit
-    if not sel.folded:
+    lost when each is dropped from the final joint fit (`f`, default the selection's)."""
+    f = f or sel.fit
+    if not sel.folded or f is None:
         return [], []
     tied = {n for a in sel.ambiguous for n in a["names"]}
     iv = magnitude_interval(f)
@@ -276,6 +276,19 @@ def attribute(sets: PreparedSets, cands: Candidates, sel: Selection, base: Calib
     ambiguous = tuple(Ambiguity(names=tuple(a["names"]), dbic=tuple(a["dbic"]), fit_in_model=tuple(tied))
                       for a in sel.ambiguous)
     model = sel.fit.model if sel.folded else base
+    traded = sorted({n for p in trade.pairs if p.in_model for n in p.names})
+    if traded and not crit.adopt_tradeoffs:
+        # compensating effects are reported with their joint interval and not adopted; the rest is refitted
+        progress(f"not adopted (they compensate each other): {traded}")
+        joint = {e.name: e for e in named if e.name in traded}
+        ambiguous += tuple(Ambiguity(names=tuple(p.names), dbic=(), fit_in_model=tuple(joint[n] for n in p.names
+                                                                                       if n in joint),
+                                     correlation=p.correlation, adopted=False)
+                           for p in trade.pairs if p.in_model)
+        keep = [n for n in sel.fit.names if n not in traded]
+        refit = fit(prep, base, keep, scales, init=sel.fit.values) if keep else None
+        model = refit.model if refit is not None else base
+        named = [e for e in _effect_entries(sel, prep, base, scales, refit)[0]] if refit is not None else []
     thermal_block = None
     if thermal and any(t.battery_temp_c is not None for t in prep.trips):
         progress("fitting the lumped battery thermal model")

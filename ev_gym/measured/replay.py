@@ -34,11 +34,26 @@ class Replay:
     pred: dict
     meas: dict
     aux_input_w: np.ndarray   # what was fed as aux_power_w (per sample), W
+    phase: np.ndarray | None = None   # driving phase of each step (PHASES), from the measured speed
 
     def residual(self, channel: str) -> np.ndarray | None:
         """Measured minus predicted."""
         m = self.meas.get(channel)
         return None if m is None else m - self.pred[channel]
+
+
+# Driving phases of a step k -> k+1 (the residual's phase split, residuals.parts): 0 cruise or standstill,
+# 1 acceleration (dv/dt > PHASE_ACCEL_MPS2), 2 braking (dv/dt < -PHASE_ACCEL_MPS2 or measured power < 0: regen).
+PHASES = ("cruise", "acceleration", "braking")
+PHASE_ACCEL_MPS2 = 0.3
+
+
+def driving_phase(trip) -> np.ndarray:
+    """Phase code (index into PHASES) of every step of `trip`."""
+    accel = np.diff(trip.speed_mps) / trip.dt_s
+    p = trip.battery_power_w
+    regen = 0.5 * (p[:-1] + p[1:]) < 0.0
+    return np.where((accel < -PHASE_ACCEL_MPS2) | regen, 2, np.where(accel > PHASE_ACCEL_MPS2, 1, 0)).astype(np.int8)
 
 
 def cabin_heater_w(trip, model: CalibratedModel) -> np.ndarray:
@@ -88,5 +103,6 @@ def replay(trip, model: CalibratedModel, *, config=None, extra_aux_w=None, cycle
     mat = res.matrix
     pred = {ch: mat[:, OUT[ch]] for ch in channels}
     return Replay(trip_name=trip.name, time_s=res.time_s - trip.time_s[0], pred=pred,
-                  meas=meas if meas is not None else measured_steps(trip), aux_input_w=aux)
+                  meas=meas if meas is not None else measured_steps(trip), aux_input_w=aux,
+                  phase=driving_phase(trip))
 

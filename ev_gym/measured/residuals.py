@@ -41,10 +41,11 @@ class Scales:
     w_power: float = 1.0
     w_voltage: float = 1.0
     w_soc: float = 1.0
+    phases: bool = False   # power rows split by driving phase (parts)
 
     def to_dict(self) -> dict:
         return {"power_w": self.power_w, "voltage_v": self.voltage_v, "soc": self.soc,
-                "w_power": self.w_power, "w_voltage": self.w_voltage, "w_soc": self.w_soc}
+                "w_power": self.w_power, "w_voltage": self.w_voltage, "w_soc": self.w_soc, "phases": self.phases}
 
 
 def high_pass(x: np.ndarray, n: int = VOLTAGE_HP_BLOCKS) -> np.ndarray:
@@ -54,10 +55,20 @@ def high_pass(x: np.ndarray, n: int = VOLTAGE_HP_BLOCKS) -> np.ndarray:
     return x - _centred_mean(x, n // 2) if x.size else x
 
 
-def parts(rep) -> dict:
-    """Residual pieces of one replay: power block means, high-passed voltage block means, SOC samples."""
-    return {"p": block_mean(rep.residual("battery_power_w")),
-            "v": high_pass(block_mean(rep.residual("battery_voltage_v"))),
+def parts(rep, phases: bool = False) -> dict:
+    """Residual pieces of one replay: power block means, high-passed voltage block means, SOC samples.
+
+    phases: the power rows split by driving phase (`replay.PHASES`: cruise, acceleration, braking): per
+    10 s block, the sum of the residual over the block's steps in each phase / the block length, so the
+    three rows of a block add up to its mean. Inertia shows as + in acceleration and - in braking (more
+    regen), a drivetrain efficiency as + in both: the split is what tells a heavier car from a less
+    efficient one inside a block that starts and ends at the same speed."""
+    res_p = rep.residual("battery_power_w")
+    if phases:
+        p = np.concatenate([block_mean(np.where(rep.phase == c, res_p, 0.0)) for c in range(3)])
+    else:
+        p = block_mean(res_p)
+    return {"p": p, "v": high_pass(block_mean(rep.residual("battery_voltage_v"))),
             "s": rep.residual("soc")[SOC_EVERY_S - 1 :: SOC_EVERY_S]}
 
 
@@ -68,22 +79,22 @@ def _weight(xs) -> float:
     return float(np.sqrt((1.0 - rho) / (1.0 + rho)))
 
 
-def estimate_scales(reps) -> Scales:
+def estimate_scales(reps, *, phases: bool = False) -> Scales:
     """Pooled Rice noise estimate per channel, not below FLOOR, and AR(1) weights (see Scales)."""
-    ps = [parts(r) for r in reps]
+    ps = [parts(r, phases) for r in reps]
     sp = np.sqrt(np.mean([rice_sigma(p["p"]) ** 2 for p in ps]))
     sv = np.sqrt(np.mean([rice_sigma(p["v"]) ** 2 for p in ps]))
     ss = np.sqrt(np.mean([rice_sigma(p["s"]) ** 2 for p in ps]))
     return Scales(power_w=max(sp, FLOOR["battery_power_w"]), voltage_v=max(sv, FLOOR["battery_voltage_v"]),
                   soc=max(ss, FLOOR["soc"]), w_power=_weight([p["p"] for p in ps]),
-                  w_voltage=_weight([p["v"] for p in ps]), w_soc=_weight([p["s"] for p in ps]))
+                  w_voltage=_weight([p["v"] for p in ps]), w_soc=_weight([p["s"] for p in ps]), phases=phases)
 
 
 def noise_n(reps, scales: Scales) -> float:
     """Expected weighted SSE of noise alone, = the effective number of residuals: sum n_i w_i^2."""
     total = 0.0
     for r in reps:
-        p = parts(r)
+        p = parts(r, scales.phases)
         total += p["p"].size * scales.w_power**2 + p["s"].size * scales.w_soc**2
         if USE_VOLTAGE:
             total += p["v"].size * scales.w_voltage**2
@@ -94,23 +105,24 @@ def segments(reps, scales: Scales) -> list[np.ndarray]:
     """Normalised residual segments (per trip and channel), the pieces `vector` stacks."""
     out = []
     for r in reps:
-        p = parts(r)
+        p = parts(r, scales.phases)
         out += [p["p"] * (scales.w_power / scales.power_w), p["s"] * (scales.w_soc / scales.soc)]
         if USE_VOLTAGE:
             out.append(p["v"] * (scales.w_voltage / scales.voltage_v))
     return out
 
 
-def block_ids(reps, block_s: float) -> np.ndarray:
+def block_ids(reps, block_s: float, phases: bool = False) -> np.ndarray:
     """Per row of `vector(reps, ...)`: the index of the time block (`block_s` long, counted over all trips in
     order) the row falls in; power, voltage and SOC rows of the same stretch of road share a block."""
     out, offset = [], 0
     for r in reps:
-        p = parts(r)
+        p = parts(r, phases)
         dt = float(r.time_s[1] - r.time_s[0]) if r.time_s.size > 1 else 1.0
-        t_p = np.arange(p["p"].size) * BLOCK_S * dt
+        n_p = p["p"].size // 3 if phases else p["p"].size
+        t_p = np.tile(np.arange(n_p) * BLOCK_S * dt, 3 if phases else 1)
         t_s = (np.arange(p["s"].size) + 1) * SOC_EVERY_S * dt - dt
-        ids = [t_p, t_s, t_p[: p["v"].size]] if USE_VOLTAGE else [t_p, t_s]
+        ids = [t_p, t_s, t_p[: p["v"].size]] if USE_VOLTAGE else [t_p, t_s]   # v has n_p rows
         ids = [offset + (t // block_s).astype(int) for t in ids]
         out += ids
         offset = max(int(i.max()) for i in ids if i.size) + 1 if any(i.size for i in ids) else offset

@@ -41,7 +41,7 @@ from ev_gym import parallel
 from ev_gym.measured import effects as fx
 from ev_gym.measured.calibrated_model import CalibratedModel
 from ev_gym.measured.replay import replay
-from ev_gym.measured.residuals import Scales, block_ids, noise_n, periodic_line, vector
+from ev_gym.measured.residuals import Scales, block_ids, noise_n, periodic_line, segments, vector
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -65,6 +65,17 @@ class Criteria:
     # has a dBIC at least as low; if one candidate is left it is named. Equal-k ties stay ambiguous.
     occam: bool = True
     max_effects: int = 5
+    # Parsimony (issue 24 item 3), off by default (the shipped i3_tum recipe was selected without):
+    # priors: a candidate whose fitted magnitude lies outside its effect's physical prior range (Effect.prior)
+    # does not pass; cross_validate: the best passing candidate must lower the residual of trips (>= 3 fit
+    # trips: trip folds) or of interleaved cv_block_s blocks (fewer trips) it was not fitted on (out_of_sample_gain).
+    priors: bool = False
+    cross_validate: bool = False
+    cv_block_s: float = 300.0
+    cv_folds: int = 4
+    # adopt_tradeoffs false: effects of the final fit that trade against each other (pipeline.tradeoffs, in the
+    # model) are reported as ambiguous with their joint fit and not adopted; the other effects are refitted.
+    adopt_tradeoffs: bool = True
     # Outlier fit trips (loop.outlier_trips): starting trip-energy error > outlier_mad scaled MADs and
     # > outlier_min_frac from the fit set's median; 0 disables.
     outlier_mad: float = 5.0
@@ -87,6 +98,7 @@ class Fit:
     free: tuple = ()           # (effect, param) of the free parameters, the order of cov_block
     cov_block: np.ndarray | None = None   # their block-sandwich covariance, physical units
     n_trips: int = 1
+    phases: bool = False       # the residual's power rows were split by driving phase (residuals.parts)
 
 
 class Prepared:
@@ -159,8 +171,9 @@ def _best_start(fun, x0, i, grid) -> float:
     return min(grid, key=sse)
 
 
-def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=None) -> Fit:
-    """Least-squares fit of the free parameters of effects `names` on top of `model`.
+def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=None, rows=None) -> Fit:
+    """Least-squares fit of the free parameters of effects `names` on top of `model` (on the residual's
+    `rows` only if given, a boolean mask over `vector`: the training part of a cross-validation).
 
     Standard errors: sqrt(diag(s^2 (J^T J)^-1)), s^2 = SSE/(n_eff - k), J the Jacobian of the weighted
     residual: for AR(1) residuals this is the white-noise SE inflated by sqrt(n / n_eff)."""
@@ -182,7 +195,8 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
 
     def fun(x):
         vals = _values(names, x, free)
-        return vector(prep.replays(model, list(vals.items())), scales)
+        v = vector(prep.replays(model, list(vals.items())), scales)
+        return v if rows is None else v[rows]
 
     for i, (n, p) in enumerate(free):
         if p.name in CAP_START_GRID and (init or {}).get(n, {}).get(p.name) is None:
@@ -199,7 +213,8 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
         se = np.sqrt(np.clip(np.diag(cov), 0, None))
     except np.linalg.LinAlgError:
         se = np.full(k, np.inf)
-    cov_b, n_blocks = block_covariance(res.jac, res.fun, block_ids(prep.replays(model), SE_BLOCK_S))
+    ids = block_ids(prep.replays(model), SE_BLOCK_S, scales.phases)
+    cov_b, n_blocks = block_covariance(res.jac, res.fun, ids if rows is None else ids[rows])
     scale = np.array([p.scale for _, p in free])
     cov_b = cov_b * np.outer(scale, scale)
     se_block = np.sqrt(np.clip(np.diag(cov_b), 0.0, None)) / np.where(scale > 0, scale, 1.0)
@@ -212,7 +227,7 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
         new = new.with_effect(nm, vals[nm])
     return Fit(names=names, values=vals, stderr=stderr, sse=sse, n=n, n_eff=n_eff, model=new,
                stderr_block=stderr_block, n_blocks=n_blocks, free=tuple((nm, p.name) for nm, p in free),
-               cov_block=cov_b, n_trips=len(prep.trips))
+               cov_block=cov_b, n_trips=len(prep.trips), phases=scales.phases)
 
 
 # Time blocks of the cluster-robust standard errors (s): long enough that a block holds whole stretches of
@@ -308,6 +323,39 @@ def _z(name, f) -> float:
     return float(abs(val - mag.null) / se) if se > 0 else float("inf")
 
 
+def inside_prior(name: str, value: float) -> bool:
+    """Whether a fitted magnitude lies in its effect's prior range (True for an effect without one)."""
+    prior = fx.get(name).prior
+    return prior is None or prior[0] <= value <= prior[1]
+
+
+def out_of_sample_gain(prep: Prepared, model: CalibratedModel, chosen, name: str, scales: Scales,
+                       crit: Criteria, *, init=None) -> float:
+    """Cross-validated gain of adding `name` to the effects `chosen`: summed over folds, the held-out fold's
+    weighted SSE with `chosen` alone minus with `chosen` + `name`, both fitted on the other folds (> 0: it
+    holds out of sample). Folds: trips (index mod cv_folds) with >= 3 fit trips, else interleaved
+    cv_block_s time blocks (even / odd)."""
+    reps = prep.replays(model)
+    if len(prep.trips) >= 3:
+        per_trip = [np.full(s.size, i) for i, r in enumerate(reps) for s in segments([r], scales)]
+        fold = np.concatenate(per_trip) % min(crit.cv_folds, len(prep.trips))
+    else:
+        fold = block_ids(reps, crit.cv_block_s, scales.phases) % 2
+    r_base = vector(reps, scales)
+    gain = 0.0
+    for k in np.unique(fold):
+        test = fold == k
+        with_ = fit(prep, model, [*chosen, name], scales, init=init, rows=~test)
+        r_with = vector(prep.replays(with_.model), scales)[test]
+        if chosen:
+            r_without = vector(prep.replays(fit(prep, model, chosen, scales, init=init, rows=~test).model),
+                               scales)[test]
+        else:
+            r_without = r_base[test]
+        gain += float(r_without @ r_without - r_with @ r_with)
+    return gain
+
+
 def select(prep: Prepared, model: CalibratedModel, scales: Scales, candidates, *,
            criteria: Criteria | None = None, progress=None) -> Selection:
     """Forward stepwise selection (module docstring)."""
@@ -331,11 +379,24 @@ def select(prep: Prepared, model: CalibratedModel, scales: Scales, candidates, *
                            "value": f.values[name][fx.get(name).magnitude.name]})
             if progress:
                 progress(f"  tried {name}: dBIC {dbic:.1f}, z {trials[-1]['z']:.1f}")
-        ok = sorted([t for t in trials if t["dbic"] < -crit.bic_min and t["z"] >= crit.min_z],
-                    key=lambda t: t["dbic"])
+        for t in trials:
+            t["inside_prior"] = inside_prior(t["name"], t["value"])
+        ok = sorted([t for t in trials if t["dbic"] < -crit.bic_min and t["z"] >= crit.min_z
+                     and (t["inside_prior"] or not crit.priors)], key=lambda t: t["dbic"])
         steps.append({"sse_before": sse_cur, "n_eff": n_eff,
                       "trials": [{k: v for k, v in t.items() if k != "fit"}
                                  for t in sorted(trials, key=lambda t: t["dbic"])]})
+        if crit.cross_validate:
+            steps[-1]["cv_dropped"], steps[-1]["cv_gain"] = [], {}
+            while ok:
+                gain = out_of_sample_gain(prep, model, chosen, ok[0]["name"], scales, crit,
+                                          init=joint.values if joint else None)
+                steps[-1]["cv_gain"][ok[0]["name"]] = gain
+                if gain > 0:
+                    break
+                steps[-1]["cv_dropped"].append(ok.pop(0)["name"])
+                if progress:
+                    progress(f"  {steps[-1]['cv_dropped'][-1]} does not hold out of sample (gain {gain:.1f})")
         if not ok:
             break
         best = ok[0]

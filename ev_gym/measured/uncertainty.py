@@ -27,9 +27,10 @@ from scipy import stats
 LEVEL = 0.95
 
 
-def floor_key(names) -> str:
-    """The floors file's key of an effect set: names joined by '+' in the given order."""
-    return "+".join(names)
+def floor_key(names, phases: bool = False) -> str:
+    """The floors file's key of an effect set: names joined by '+' in the given order; '|phases' for fits
+    on the phase-split residual (residuals.parts)."""
+    return "+".join(names) + ("|phases" if phases else "")
 
 
 @cache
@@ -104,7 +105,7 @@ def magnitude_interval(f, floors: dict | None = None) -> Interval:
     idx = [f.free.index((n, fx.get(n).magnitude.name)) for n in f.names]
     value = np.array([f.values[n][fx.get(n).magnitude.name] for n in f.names])
     cov_b = f.cov_block[np.ix_(idx, idx)]
-    cov_f, n_floor, complete = floor_covariance(f.names, floors)
+    cov_f, n_floor, complete = floor_covariance(f.names, floors, f.phases)
     if cov_f is None:
         return Interval(names=tuple(f.names), value=value, cov_block=cov_b, cov_total=cov_b, floor_measured=False,
                         dof=float("inf"))
@@ -112,14 +113,14 @@ def magnitude_interval(f, floors: dict | None = None) -> Interval:
                     floor_measured=complete, dof=float(n_floor - 1))
 
 
-def floor_covariance(names, floors: dict) -> tuple[np.ndarray | None, int, bool]:
+def floor_covariance(names, floors: dict, phases: bool = False) -> tuple[np.ndarray | None, int, bool]:
     """(floor covariance of effect set `names`, trips it rests on, whether every member has one): the set's
     own when measured, else the diagonal of its members' single-effect floors (their correlation unmeasured;
     a member without a floor contributes 0); (None, 0, False) if no member has one."""
-    own = floors.get(floor_key(names))
+    own = floors.get(floor_key(names, phases))
     if own is not None:
         return np.atleast_2d(np.asarray(own["cov"], float)), int(own["n_trips"]), True
-    singles = [floors.get(floor_key([n])) for n in names]
+    singles = [floors.get(floor_key([n], phases)) for n in names]
     if not any(singles):
         return None, 0, False
     cov = np.diag([float(np.asarray(s["cov"]).ravel()[0]) if s else 0.0 for s in singles])

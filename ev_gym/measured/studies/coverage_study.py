@@ -51,13 +51,14 @@ REDUCED = {"trips": ("TripA27", "TripA31", "TripB26", "TripB35"), "magnitude": 1
 FLOORS_FILE = "trip_floors.json"
 
 
-def forced_fit(trip, base, names):
-    """Forced joint fit of effect set `names` on one trip (declared loads in the replays)."""
+def forced_fit(trip, base, names, phases: bool = False):
+    """Forced joint fit of effect set `names` on one trip (declared loads in the replays; `phases`: on the
+    phase-split residual)."""
     prep = Prepared([trip], declared_loads=True)
-    return fit(prep, base, list(names), estimate_scales(prep.replays(base)))
+    return fit(prep, base, list(names), estimate_scales(prep.replays(base), phases=phases))
 
 
-def measure_floors(base, trips=FLOOR_TRIPS, sets=tuple(CASES)) -> dict:
+def measure_floors(base, trips=FLOOR_TRIPS, sets=tuple(CASES), phases: bool = False) -> dict:
     """Per effect set: the between-trip covariance of its forced fits on `trips` (method of moments:
     covariance of the fitted magnitudes less the mean block covariance, eigenvalues clipped at 0)."""
     loaded = [load_trip(n) for n in trips]
@@ -65,7 +66,7 @@ def measure_floors(base, trips=FLOOR_TRIPS, sets=tuple(CASES)) -> dict:
     for names in sets:
         vals, covs = [], []
         for t in loaded:
-            f = forced_fit(t, base, names)
+            f = forced_fit(t, base, names, phases)
             iv = magnitude_interval(f, floors={})
             vals.append(iv.value)
             covs.append(iv.cov_block)
@@ -73,17 +74,17 @@ def measure_floors(base, trips=FLOOR_TRIPS, sets=tuple(CASES)) -> dict:
         raw = np.atleast_2d(np.cov(v, rowvar=False, ddof=1))
         w, q = np.linalg.eigh(raw - np.mean(covs, axis=0))
         between = (q * np.clip(w, 0.0, None)) @ q.T
-        out[floor_key(names)] = {"names": list(names), "n_trips": len(trips), "mean": v.mean(axis=0).tolist(),
+        out[floor_key(names, phases)] = {"names": list(names), "n_trips": len(trips), "mean": v.mean(axis=0).tolist(),
                                  "cov": between.tolist(), "cov_raw": raw.tolist(),
                                  "values": {t.name: x.tolist() for t, x in zip(loaded, v, strict=True)}}
     return out
 
 
-def case(trip, base, names, magnitudes, floors) -> dict:
+def case(trip, base, names, magnitudes, floors, phases: bool = False) -> dict:
     """Inject `magnitudes` of effect set `names` into `trip`, refit it, and check the three intervals."""
     effects = [(n, {**fx.get(n).null_values(), fx.get(n).magnitude.name: m}) for n, m in zip(names, magnitudes,
                                                                                              strict=True)]
-    f = forced_fit(inject(trip, base, effects), base, names)
+    f = forced_fit(inject(trip, base, effects), base, names, phases)
     total = magnitude_interval(f, floors)
     block = magnitude_interval(f, floors={})
     mags = [fx.get(n).magnitude.name for n in names]
@@ -98,7 +99,7 @@ def case(trip, base, names, magnitudes, floors) -> dict:
             "joint_covered_total": total.joint_contains(truth)}
 
 
-def run(base, trips=COVERAGE_TRIPS, cases=CASES, floors=None, magnitudes=None) -> list[dict]:
+def run(base, trips=COVERAGE_TRIPS, cases=CASES, floors=None, magnitudes=None, phases: bool = False) -> list[dict]:
     """Every (trip, effect set, magnitude) case; `magnitudes`: indices of the magnitudes to use (all)."""
     floors = load_floors()["floors"] if floors is None else floors
     loaded = [load_trip(n) for n in trips]
@@ -106,7 +107,7 @@ def run(base, trips=COVERAGE_TRIPS, cases=CASES, floors=None, magnitudes=None) -
     for names, mags in cases.items():
         for i, m in enumerate(mags):
             if magnitudes is None or i in magnitudes:
-                rows += [case(t, base, names, m, floors) for t in loaded]
+                rows += [case(t, base, names, m, floors, phases) for t in loaded]
     return rows
 
 
@@ -140,13 +141,15 @@ def main(argv=None, out=sys.stdout) -> int:
     ap.add_argument("--floors", action="store_true", help="measure the trip floors and rewrite the shipped file")
     ap.add_argument("--reduced", action="store_true", help="the CI subset (4 trips, one magnitude)")
     ap.add_argument("--json", default=None, help="write the case rows here")
+    ap.add_argument("--phases", action="store_true", help="fit on the phase-split residual (its own floors)")
     args = ap.parse_args(argv)
     base = load_model()
     if args.floors:
         path = resources.files("ev_gym") / "data" / "calibration" / FLOORS_FILE
         rec = {"base": base.config.name, "level": LEVEL, "trips": list(FLOOR_TRIPS),
                "command": "python -m ev_gym.measured.studies.coverage_study --floors",
-               "date": datetime.date.today().isoformat(), "floors": measure_floors(base)}
+               "date": datetime.date.today().isoformat(),
+               "floors": {**measure_floors(base), **measure_floors(base, phases=True)}}
         with resources.as_file(path) as p:
             p.parent.mkdir(parents=True, exist_ok=True)
             p.write_text(json.dumps(rec, indent=1) + "\n")
@@ -157,7 +160,7 @@ def main(argv=None, out=sys.stdout) -> int:
                   f"{np.sqrt(np.diag(v['cov_raw'])).round(4).tolist()})", file=out)
         return 0
     trips, mags = (REDUCED["trips"], {REDUCED["magnitude"]}) if args.reduced else (COVERAGE_TRIPS, None)
-    rows = run(base, trips, magnitudes=mags)
+    rows = run(base, trips, magnitudes=mags, phases=args.phases)
     print(table(rows), file=out)
     if args.json:
         with open(args.json, "w") as fh:
