@@ -76,3 +76,28 @@ def test_prior_ranges_are_stated_for_every_effect_but_the_power_cap():
     assert inside_prior("aero_drag", 0.19) and not inside_prior("aero_drag", 0.22)     # +32 % drag area: out
     assert inside_prior("drivetrain_efficiency", -0.099) and not inside_prior("drivetrain_efficiency", -0.116)
     assert inside_prior("regen_limit", 1e9)
+
+
+def test_parsimony_on_the_issues_mass_case_names_no_spurious_cap_and_holds_both_truths():
+    """Issue 24's case: +250 kg injected into a quiet summer trip (TripA22), the loop on the shipped default.
+    Without parsimony it names extra_mass and a 68 Nm regen torque cap that is not there. With it
+    (priors, out-of-sample gain, compensating pairs not adopted) the cap does not hold out of sample, and
+    mass is either named with an interval holding 250 kg or reported with drivetrain efficiency as a
+    compensating pair whose joint intervals hold both truths (250 kg, 0)."""
+    from ev_gym.measured.pipeline import run_loop
+    from ev_gym.measured.selection import Criteria
+
+    base, trip = load_model(), load_trip("TripA22")
+    mod = inject(trip, base, [("extra_mass", {"mass_kg": 250.0})])
+    rep = run_loop([mod], base=base, criteria=Criteria(priors=True, cross_validate=True, adopt_tradeoffs=False),
+                   thermal=False, progress=lambda s: None).report
+    named = {e.name: e for e in rep.effects}
+    assert "regen_torque_limit" not in named
+    if "extra_mass" in named:
+        lo, hi = named["extra_mass"].interval_95
+        assert lo <= 250.0 <= hi
+    else:
+        pair = next(a for a in rep.ambiguous if not a.adopted and "extra_mass" in a.names)
+        truth = {"extra_mass": 250.0, "drivetrain_efficiency": 0.0}
+        for e in pair.fit_in_model:
+            assert e.interval_95[0] <= truth.get(e.name, 0.0) <= e.interval_95[1], e

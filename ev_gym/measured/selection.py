@@ -67,8 +67,9 @@ class Criteria:
     max_effects: int = 5
     # Parsimony (issue 24 item 3), off by default (the shipped i3_tum recipe was selected without):
     # priors: a candidate whose fitted magnitude lies outside its effect's physical prior range (Effect.prior)
-    # does not pass; cross_validate: the best passing candidate must lower the residual of trips (>= 3 fit
-    # trips: trip folds) or of interleaved cv_block_s blocks (fewer trips) it was not fitted on (out_of_sample_gain).
+    # or at a bound of its search does not pass, and its z uses the total (block + trip floor) SE;
+    # cross_validate: the best passing candidate must lower the residual of trips (>= 3 fit trips: trip
+    # folds) or of interleaved cv_block_s blocks (fewer trips) it was not fitted on (out_of_sample_gain).
     priors: bool = False
     cross_validate: bool = False
     cv_block_s: float = 300.0
@@ -315,11 +316,20 @@ def sse_of(prep: Prepared, model: CalibratedModel, scales: Scales) -> float:
     return float(r @ r)
 
 
-def _z(name, f) -> float:
+def _z(name, f, *, total: bool = False) -> float:
+    """|magnitude - null| / SE: the Jacobian SE, or with `total` the block + trip-floor SE
+    (uncertainty.magnitude_interval; a magnitude pinned at a bound counts as 0)."""
     mag = fx.get(name).magnitude
     if not mag.lower <= mag.null <= mag.upper:
         return float("inf")
     val, se = f.values[name][mag.name], f.stderr[name].get(mag.name, np.inf)
+    if total:
+        from ev_gym.measured.uncertainty import magnitude_interval
+
+        if min(abs(val - mag.lower), abs(val - mag.upper)) <= 1e-6 * mag.scale:
+            return 0.0
+        iv = magnitude_interval(f)
+        se = float(iv.stderr[iv.names.index(name)])
     return float(abs(val - mag.null) / se) if se > 0 else float("inf")
 
 
@@ -375,7 +385,8 @@ def select(prep: Prepared, model: CalibratedModel, scales: Scales, candidates, *
             f = fit(prep, model, [*chosen, name], scales, init=joint.values if joint else None)
             k = len(_free([name]))
             dbic = n_eff * np.log(max(f.sse, 1e-12) / sse_cur) + k * np.log(n_eff)
-            trials.append({"name": name, "fit": f, "dbic": float(dbic), "z": _z(name, f), "sse": f.sse,
+            trials.append({"name": name, "fit": f, "dbic": float(dbic), "z": _z(name, f, total=crit.priors),
+                           "sse": f.sse,
                            "value": f.values[name][fx.get(name).magnitude.name]})
             if progress:
                 progress(f"  tried {name}: dBIC {dbic:.1f}, z {trials[-1]['z']:.1f}")
