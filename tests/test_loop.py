@@ -240,8 +240,8 @@ def test_outlier_trip_rule_hand_computed():
                                meas={"battery_power_w": np.array([1.0])})
     reps = [rep(f"T{i}", e) for i, e in enumerate([0.0, 0.05, 0.1, 0.0, 0.1, 1.2])]
     out = outlier_trips(reps, Criteria())
-    assert [o["trip"] for o in out] == ["T5"]
-    assert np.isclose(out[0]["median_frac"], 0.075) and np.isclose(out[0]["limit_frac"], 5 * 1.4826 * 0.05)
+    assert [o.trip for o in out] == ["T5"]
+    assert np.isclose(out[0].median_frac, 0.075) and np.isclose(out[0].limit_frac, 5 * 1.4826 * 0.05)
     assert outlier_trips(reps[:3], Criteria()) == [] and outlier_trips(reps, Criteria(outlier_mad=0)) == []
 
 
