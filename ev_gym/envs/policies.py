@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ev_gym.envs.env import CABIN_TASKS, TASKS
+from ev_gym.envs import tasks as task_registry
 from ev_gym.envs.observation import N_OBS, OBS_NAMES, OBS_OFFSET, OBS_SCALE
 from ev_gym.errors import ConfigError
 from ev_gym.model.cabin import climate_demand_w, hvac_electric_w
@@ -26,8 +26,7 @@ _CABIN_OBS = ("cabin_temp_c", "cabin_setpoint_c", "ambient_temp_c", "time_to_dep
 
 
 def _check_task(task: str) -> str:
-    if task not in TASKS:
-        raise ConfigError(f"task = {task!r}: allowed values {TASKS}")
+    task_registry.get(task)   # ConfigError listing the registered tasks
     return task
 
 
@@ -40,11 +39,14 @@ def _batch(obs) -> tuple[np.ndarray, bool]:
     return x, single
 
 
-def _assemble(task: str, regen_frac: np.ndarray, heater_frac: np.ndarray, single: bool,
+def _assemble(task: str, regen_frac: np.ndarray, battery_heater_frac: np.ndarray, single: bool,
               cabin_frac: np.ndarray | None = None) -> np.ndarray:
-    """Actions in [-1, 1] from fractions in [0, 1] (inverse of the env's (x + 1) / 2 mapping)."""
-    cols = {"regen_blend": [regen_frac], "preheat": [heater_frac], "both": [regen_frac, heater_frac],
-            "cabin": [cabin_frac], "all": [regen_frac, heater_frac, cabin_frac]}[task]
+    """Actions in [-1, 1] from fractions in [0, 1] (inverse of the env's (x + 1) / 2 mapping), in the task's
+    action-column order (`ev_gym.envs.tasks`)."""
+    shares = {"regen_frac": regen_frac, "battery_heater": battery_heater_frac, "cabin_heater": cabin_frac}
+    cols = [shares[control] for control in task_registry.get(task).actions]
+    if any(c is None for c in cols):
+        raise ConfigError(f"task {task!r} controls the cabin heater: this policy gives no cabin heater share")
     action = (2.0 * np.stack(cols, axis=1) - 1.0).astype(np.float32)
     return action[0] if single else action
 
@@ -71,15 +73,16 @@ class ClimatePolicy:
         from ev_gym.config import load_config
 
         self.task = _check_task(task)
-        if self.task not in CABIN_TASKS:
-            raise ConfigError(f"ClimatePolicy needs a cabin heater action: task must be one of {CABIN_TASKS}")
+        if not task_registry.get(self.task).needs_cabin:
+            cabin = [t for t in task_registry.names() if task_registry.get(t).needs_cabin]
+            raise ConfigError(f"ClimatePolicy needs a cabin heater action: task must be one of {cabin}")
         for name, value in (("precondition_min", precondition_min), ("setpoint_offset_k", setpoint_offset_k)):
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} = {value!r}: must be a finite number >= 0")
         self.precondition_min, self.setpoint_offset_k = float(precondition_min), float(setpoint_offset_k)
         self.cabin = load_config(config).cabin
 
-    def heater_frac(self, x: np.ndarray) -> np.ndarray:
+    def cabin_heater_frac(self, x: np.ndarray) -> np.ndarray:
         """Cabin heater share (0..1) per observation row."""
         c = self.cabin
         temp_c, setpoint_c, ambient_c, to_departure_s = _decode_columns(x, _CABIN_OBS)
@@ -91,15 +94,15 @@ class ClimatePolicy:
             target_c = setpoint_c[i] - (0.0 if plugged[i] else self.setpoint_offset_k)
             demand = climate_demand_w(temp_c[i], ambient_c[i], target_c, c.conductance_w_per_k,
                                       c.controller_gain_w_per_k, c.solar_load_w)
-            heater_w, _ = hvac_electric_w(demand, c.ptc_power_max_w, c.ptc_efficiency_frac, c.aircon_power_max_w,
-                                          c.aircon_cop)
-            out[i] = heater_w / c.ptc_power_max_w if c.ptc_power_max_w > 0 else 0.0
+            heater_w, _ = hvac_electric_w(demand, c.cabin_heater_power_max_w, c.cabin_heater_efficiency_frac,
+                                          c.aircon_power_max_w, c.aircon_cop)
+            out[i] = heater_w / c.cabin_heater_power_max_w if c.cabin_heater_power_max_w > 0 else 0.0
         return out
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         x, single = _batch(observation)
         n = x.shape[0]
-        return _assemble(self.task, np.ones(n), np.zeros(n), single, self.heater_frac(x)), None
+        return _assemble(self.task, np.ones(n), np.zeros(n), single, self.cabin_heater_frac(x)), None
 
 
 def PreconditionPolicy(task: str = "cabin", minutes: float = 30.0, *, config=None) -> ClimatePolicy:
@@ -114,7 +117,7 @@ class StockPolicy:
 
     def __init__(self, task: str = "regen_blend", *, config=None):
         self.task = _check_task(task)
-        self._climate = ClimatePolicy(task, config=config) if task in CABIN_TASKS else None
+        self._climate = ClimatePolicy(task, config=config) if task_registry.get(task).needs_cabin else None
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         if self._climate is not None:
@@ -127,22 +130,24 @@ class StockPolicy:
 class ThermostatPolicy:
     """Stock regen plus a battery-heater thermostat with hysteresis.
 
-    The heater switches on (at `heater_frac` of its maximum) when the battery is below `on_below_c` and
+    The heater switches on (at `battery_heater_frac` of its maximum) when the battery is below `on_below_c` and
     off above `off_above_c`; in between it keeps its last state per sub-env (reset at episode_start).
     `plugged_only=True` heats only in the plugged pre-conditioning window (grid energy, not battery).
     """
 
     def __init__(self, task: str = "preheat", *, on_below_c: float = 5.0, off_above_c: float = 10.0,
-                 heater_frac: float = 1.0, plugged_only: bool = False):
+                 battery_heater_frac: float = 1.0, plugged_only: bool = False):
         self.task = _check_task(task)
-        if self.task not in ("preheat", "both"):
-            raise ConfigError("ThermostatPolicy needs a battery heater action: task must be 'preheat' or 'both'")
+        spec = task_registry.get(self.task)
+        if "battery_heater" not in spec.actions or spec.needs_cabin:
+            raise ConfigError("ThermostatPolicy needs a battery heater action and no cabin heater action: task must "
+                              "be 'preheat' or 'both'")
         if not on_below_c <= off_above_c:
             raise ConfigError(f"on_below_c = {on_below_c!r} must be <= off_above_c = {off_above_c!r}")
-        if not 0.0 <= heater_frac <= 1.0:
-            raise ConfigError(f"heater_frac = {heater_frac!r}: must be within [0, 1]")
+        if not 0.0 <= battery_heater_frac <= 1.0:
+            raise ConfigError(f"battery_heater_frac = {battery_heater_frac!r}: must be within [0, 1]")
         self.on_below_c, self.off_above_c = float(on_below_c), float(off_above_c)
-        self.heater_frac, self.plugged_only = float(heater_frac), bool(plugged_only)
+        self.battery_heater_frac, self.plugged_only = float(battery_heater_frac), bool(plugged_only)
         self._on: np.ndarray | None = None
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
@@ -157,7 +162,7 @@ class ThermostatPolicy:
         heat = self._on.copy()
         if self.plugged_only:
             heat &= x[:, _I_PLUGGED] > 0.5
-        return _assemble(self.task, np.ones(n), np.where(heat, self.heater_frac, 0.0), single), None
+        return _assemble(self.task, np.ones(n), np.where(heat, self.battery_heater_frac, 0.0), single), None
 
     def reset(self) -> None:
         """Forget the hysteresis state (all heaters off)."""

@@ -118,7 +118,7 @@ def setpoint_c(trip, default_c: float = 22.0) -> float:
 DECLARED_BY = {"cabin_heating": "heater_power_w", "air_conditioning": "aircon_power_w"}
 
 # Rated electrical power of the BMW i3's high-voltage PTC coolant heater (5.5 kW): a fixed shape parameter of
-# cabin_heating (`max_power_w`, folded into `cabin.ptc_power_max_w`).
+# cabin_heating (`max_power_w`, folded into `cabin.cabin_heater_power_max_w`).
 HEATER_MAX_POWER_W = 5500.0
 
 
@@ -131,7 +131,7 @@ def trip_climate(cfg: ModelConfig, trip) -> ModelConfig:
     heater, aircon = (getattr(trip, DECLARED_BY[n]) is not None for n in ("cabin_heating", "air_conditioning"))
     if heater and aircon:
         return _rep(cfg, "cabin", enabled=False)
-    changes = {"ptc_power_max_w": 0.0} if heater else {}
+    changes = {"cabin_heater_power_max_w": 0.0} if heater else {}
     if aircon:
         changes["aircon_power_max_w"] = 0.0
     return _rep(cfg, "cabin", setpoint_c=setpoint_c(trip, cfg.cabin.setpoint_c), **changes)
@@ -176,7 +176,7 @@ LIBRARY: tuple[Effect, ...] = (
                    Param(name="gain_w_per_k", null=600.0, lower=10.0, upper=5000.0, scale=300.0,
                          field="cabin.controller_gain_w_per_k"),
                    Param(name="max_power_w", null=HEATER_MAX_POWER_W, lower=1000.0, upper=20000.0, scale=1000.0,
-                         fixed=True, field="cabin.ptc_power_max_w")),
+                         fixed=True, field="cabin.cabin_heater_power_max_w")),
            signature="offset growing with (set-point - ambient), plus a warm-up at the heater's rated power "
                      "from a cold cabin (the kernel's cabin climate and stock controller)"),
     Effect(name="air_conditioning", prior=(0.0, 3000.0), kind="aux", profile=aircon_w,

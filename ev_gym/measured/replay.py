@@ -22,7 +22,7 @@ from ev_gym.model.layout import OUT
 from ev_gym.simulate import simulate
 
 CHANNELS = ("battery_power_w", "battery_current_a", "battery_voltage_v", "soc", "battery_temp_c")
-CABIN_CHANNELS = ("cabin_temp_c", "power_cabin_heater_w", "power_aircon_w")
+CABIN_CHANNELS = ("cabin_temp_c", "cabin_heater_power_w", "power_aircon_w")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -60,7 +60,7 @@ def cabin_heater_w(trip, model: CalibratedModel) -> np.ndarray:
     """Cabin heater electrical power the model's own climate controller draws on this trip (W, per
     sample; the last sample repeats the last step). Zeros where the cabin climate is off (disabled, or
     the trip declares its measured heater/A/C)."""
-    heater = replay(trip, model, channels=("power_cabin_heater_w",)).pred["power_cabin_heater_w"]
+    heater = replay(trip, model, channels=("cabin_heater_power_w",)).pred["cabin_heater_power_w"]
     return np.concatenate((heater, heater[-1:]))
 
 

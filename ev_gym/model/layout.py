@@ -8,6 +8,8 @@ and the step record `o`. Their index constants are GENERATED here, never retyped
   (`PARAM_DERIVED`, properties of the dataclass) and the packing's own entries (`SITE`, loss-map and
   cell-table descriptors). `p[P.vehicle.mass_kg]` is `config.vehicle.mass_kg`.
 * `S.<name>`: the state, `STATE_NAMES`.
+* `U.<name>`: the step's inputs, `INPUT_NAMES` (target speeds, grade, ambient, loads, heater requests, regen
+  share, grid supply, dt); `kernel.step(p, tab, s, u, o)` copies them into the step record.
 * `O.<name>`: the step record, `OUT_NAMES` (inputs, every stage's named quantities, end-of-step state);
   one row of `simulate`'s trace.
 
@@ -98,6 +100,22 @@ S = namespace("S", STATE_NAMES)
 STATE = dict(S._asdict())
 N_STATE = len(STATE_NAMES)
 
+# The step's inputs (means over the step [t, t+dt]); `kernel.record_inputs` copies each into the step record,
+# under the same name except target_next_mps (O.target_speed_mps) and regen_frac (O.regen_frac_request).
+INPUT_NAMES = (
+    "target_now_mps", "target_next_mps",   # target speed at the start and end of the step (m/s)
+    "grade_rad",                           # mean road grade, positive uphill
+    "ambient_temp_c",
+    "extra_load_w",                        # electrical load beyond the constant aux (W)
+    "battery_heater_request_w",            # clipped to [0, thermal.battery_heater_power_max_w]
+    "regen_frac",                          # share (0..1) of the available regen used; friction brakes the rest
+    "grid_supply",                         # > 0.5: plugged in (aux and heaters from the grid)
+    "dt_s",
+    "cabin_heater_request_w",              # < 0 (cabin.STOCK_CLIMATE_W): the stock climate controller decides
+)
+U = namespace("U", INPUT_NAMES)
+N_INPUT = len(INPUT_NAMES)
+
 # The step record, grouped by the stage that writes it. Powers in W (mean over the step), battery current
 # positive on discharge, terminal power positive out of the battery, forces resist motion when positive.
 # Step means, except speed_mps, soc, v_rc_v, battery_temp_c: end-of-step values.
@@ -108,13 +126,13 @@ OUT_NAMES = (
     "force_friction_brake_n", "torque_demand_nm", "motor_torque_nm", "motor_speed_radps",
     "power_aero_w", "power_rolling_w", "power_grade_w", "power_inertia_w", "power_wheel_w",
     "power_friction_brake_w", "power_diff_loss_w", "power_motor_mech_w", "power_motor_loss_w",
-    "power_motor_elec_w", "power_aux_w", "power_heater_w", "power_grid_w", "battery_power_w",
+    "power_motor_elec_w", "power_aux_w", "battery_heater_power_w", "power_grid_w", "battery_power_w",
     "battery_chem_power_w", "battery_loss_w", "battery_heat_w", "battery_current_a", "battery_voltage_v",
     "ocv_v", "v_rc_v", "r0_ohm", "r1_ohm", "r_int_ohm", "soc", "battery_temp_c",
     "limit_discharge_w", "limit_charge_w", "limiter_state", "regen_available_nm", "clamp_flags",
     "unmet_power_w",
     # step inputs (kernel.record_inputs); target_speed_mps and grade_rad above
-    "target_now_mps", "ambient_temp_c", "extra_load_w", "heater_request_w", "regen_frac_request",
+    "target_now_mps", "ambient_temp_c", "extra_load_w", "battery_heater_request_w", "regen_frac_request",
     "grid_supply", "dt_s", "cabin_heater_request_w",
     # vehicle.road_conditions
     "air_density_kgpm3", "cos_grade", "sin_grade", "rolling_coeff",
@@ -131,7 +149,7 @@ OUT_NAMES = (
     # battery.battery_current
     "v_rc_mean_v", "battery_power_infeasible",
     # cabin.cabin_climate (end-of-step cabin temperature; electrical powers over the step)
-    "cabin_temp_c", "power_cabin_heater_w", "power_aircon_w", "power_cabin_hvac_w", "cabin_heat_loss_w",
+    "cabin_temp_c", "cabin_heater_power_w", "power_aircon_w", "power_cabin_hvac_w", "cabin_heat_loss_w",
     # bms.bms_charge_envelope (W, charging negative: the envelope as a charge limit)
     "bms_charge_limit_w",
 )
