@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ev_gym.measured import effects as fx
-from ev_gym.measured.model import CalibratedModel
+from ev_gym.measured.calibrated_model import CalibratedModel
+from ev_gym.measured.replay import cabin_heater_w
 from ev_gym.measured.residuals import metrics
 from ev_gym.measured.selection import Prepared
 
@@ -14,7 +15,7 @@ TORQUE_FLOOR_PERCENTILE = 0.1
 BRAKING_TORQUE_NM = -5.0   # a measured motor torque below this counts as a braking (generating) sample
 
 
-def heater_check(model: CalibratedModel, trips) -> dict | None:
+def heater_check(model: CalibratedModel, trips, *, declared_loads: bool = False) -> dict | None:
     """The heater power the model's own cabin climate controller draws (W) against the measured heater channel
     of the trips where that channel was withheld: Pearson correlation of the 1 Hz series and energy ratio
     inferred / measured, pooled over those trips; and the 1 Hz power RMSE of the same model with its HVAC
@@ -23,12 +24,13 @@ def heater_check(model: CalibratedModel, trips) -> dict | None:
     trips = [t for t in trips if t.withheld_value("heater") is not None]
     if not trips:
         return None
-    inferred = np.concatenate([model.cabin_heater_w(t) for t in trips])
+    inferred = np.concatenate([cabin_heater_w(t, model) for t in trips])
     measured = np.concatenate([t.withheld_value("heater") for t in trips])
     corr = float(np.corrcoef(inferred, measured)[0, 1]) if inferred.std() > 0 and measured.std() > 0 else 0.0
     oracle = CalibratedModel(config=model.config,
                              aux_effects=tuple(e for e in model.aux_effects if e[0] not in fx.DECLARED_BY))
-    rmse = metrics(Prepared([t.restore(["heater", "aircon"]) for t in trips]).replays(oracle))["power_rmse_w"]
+    restored = Prepared([t.restore(["heater", "aircon"]) for t in trips], declared_loads=declared_loads)
+    rmse = metrics(restored.replays(oracle))["power_rmse_w"]
     return {"correlation": corr, "energy_ratio": float(inferred.sum() / measured.sum()),
             "inferred_mean_w": float(inferred.mean()), "measured_mean_w": float(measured.mean()),
             "power_rmse_with_measured_hvac_w": rmse, "trips": [t.name for t in trips]}

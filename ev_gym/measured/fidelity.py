@@ -5,7 +5,8 @@ own cabin climate controller produces the HVAC load (never the measured channel)
 error (pred - meas) / meas of the net battery energy, SOC MAE (percentage points), battery temperature
 RMSE (K), pack voltage RMSE (V), cabin temperature RMSE (K) against the TUM cabin sensor, and the model's
 heater power against the measured heater channel (Pearson correlation of the 1 Hz series, energy ratio
-model / measured). None of these channels is fed to the model; the cabin starts at the sensor's first
+model / measured). A trip's declared extra load (notes such as '+70 kg') is in the vehicle mass. None of these
+channels is fed to the model; the cabin starts at the sensor's first
 reading (an initial condition, like the battery temperature).
 
 The TUM cabin sensor reads 10.0 degC at and below its floor (the raw files' head-level thermocouples show
@@ -19,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ev_gym.measured.calibrated_model import CalibratedModel
 from ev_gym.measured.load import load_trip
-from ev_gym.measured.model import CalibratedModel
 from ev_gym.measured.replay import CABIN_CHANNELS, CHANNELS, replay
 from ev_gym.measured.studies.floor_study import WINTER_FIT, WINTER_HOLDOUT
 from ev_gym.measured.studies.injection_study import SUMMER_FIT, SUMMER_HOLDOUT
@@ -44,17 +45,20 @@ class TripFidelity:
     heater_correlation: float | None
     heater_energy_ratio: float | None
     model_hvac_energy_kwh: float
+    model_heater_energy_kwh: float = 0.0
+    measured_heater_energy_kwh: float | None = None   # the withheld heater channel, never fed
 
 
 def _rmse(a, b) -> float:
     return float(np.sqrt(np.mean((a - b) ** 2)))
 
 
-def trip_fidelity(trip, model: CalibratedModel) -> TripFidelity:
-    """Replay `trip` (its HVAC channels must be withheld) and compare with the measured channels."""
+def trip_fidelity(trip, model: CalibratedModel, *, declared_loads: bool = True) -> TripFidelity:
+    """Replay `trip` (its HVAC channels must be withheld; with its declared extra load unless
+    `declared_loads` is false) and compare with the measured channels."""
     if trip.heater_power_w is not None or trip.aircon_power_w is not None:
         raise ValueError(f"{trip.name}: withhold the heater and A/C channels (the model's controller drives them)")
-    rep = replay(trip, model, channels=(*CHANNELS, *CABIN_CHANNELS))
+    rep = replay(trip, model, channels=(*CHANNELS, *CABIN_CHANNELS), declared_loads=declared_loads)
     pred, meas = rep.pred, rep.meas
     e_meas = float(np.sum(meas["battery_power_w"]))
     cabin = None
@@ -67,6 +71,9 @@ def trip_fidelity(trip, model: CalibratedModel) -> TripFidelity:
         h_pred = pred["cabin_heater_power_w"]
         corr = float(np.corrcoef(h_pred, h_meas)[0, 1]) if h_pred.std() > 0 and h_meas.std() > 0 else None
         ratio = float(h_pred.sum() / h_meas.sum()) if h_meas.sum() > 0 else None
+        heater_kwh = float(h_meas.sum() * trip.dt_s / 3.6e6)
+    else:
+        heater_kwh = None
     return TripFidelity(
         trip=trip.name, ambient_temp_c=float(np.mean(trip.ambient_temp_c)),
         energy_error_frac=float((np.sum(pred["battery_power_w"]) - e_meas) / e_meas),
@@ -76,12 +83,15 @@ def trip_fidelity(trip, model: CalibratedModel) -> TripFidelity:
         voltage_rmse_v=_rmse(pred["battery_voltage_v"], meas["battery_voltage_v"]),
         cabin_temp_rmse_k=cabin, heater_correlation=corr, heater_energy_ratio=ratio,
         model_hvac_energy_kwh=float(np.sum(pred["cabin_heater_power_w"] + pred["power_aircon_w"]) * trip.dt_s
-                                    / 3.6e6))
+                                    / 3.6e6),
+        model_heater_energy_kwh=float(np.sum(pred["cabin_heater_power_w"]) * trip.dt_s / 3.6e6),
+        measured_heater_energy_kwh=heater_kwh)
 
 
-def fidelity_table(model: CalibratedModel, trips=HOLDOUT) -> list[TripFidelity]:
+def fidelity_table(model: CalibratedModel, trips=HOLDOUT, *, declared_loads: bool = True) -> list[TripFidelity]:
     """`trip_fidelity` for every trip name/path in `trips`, HVAC channels withheld."""
-    return [trip_fidelity(load_trip(t, withhold=["heater", "aircon"]), model) for t in trips]
+    return [trip_fidelity(load_trip(t, withhold=["heater", "aircon"]), model, declared_loads=declared_loads)
+            for t in trips]
 
 
 def _fmt(v, spec: str) -> str:
@@ -91,13 +101,15 @@ def _fmt(v, spec: str) -> str:
 def format_table(rows: list[TripFidelity]) -> str:
     """Markdown table, one row per trip, then the median |energy error| and the worst SOC MAE."""
     head = ("| trip | ambient (degC) | energy error | SOC MAE (pp) | battery T RMSE (K) | voltage RMSE (V) "
-            "| cabin T RMSE (K) | heater corr | heater energy ratio | model HVAC (kWh) |")
-    lines = [head, "|" + "---|" * 10]
+            "| cabin T RMSE (K) | heater corr | heater energy ratio | heater model / measured (kWh) "
+            "| model HVAC (kWh) |")
+    lines = [head, "|" + "---|" * 11]
     for r in rows:
         lines.append(f"| {r.trip} | {r.ambient_temp_c:.1f} | {r.energy_error_frac:+.3f} | {r.soc_mae_pp:.2f} | "
                      f"{_fmt(r.battery_temp_rmse_k, '.2f')} | {r.voltage_rmse_v:.1f} | "
                      f"{_fmt(r.cabin_temp_rmse_k, '.2f')} | {_fmt(r.heater_correlation, '.2f')} | "
-                     f"{_fmt(r.heater_energy_ratio, '.2f')} | {r.model_hvac_energy_kwh:.2f} |")
+                     f"{_fmt(r.heater_energy_ratio, '.2f')} | {r.model_heater_energy_kwh:.2f} / "
+                     f"{_fmt(r.measured_heater_energy_kwh, '.2f')} | {r.model_hvac_energy_kwh:.2f} |")
     med = float(np.median([abs(r.energy_error_frac) for r in rows]))
     lines.append("")
     lines.append(f"median |energy error| {med:.3f}; max SOC MAE {max(r.soc_mae_pp for r in rows):.2f} pp; "

@@ -1,12 +1,13 @@
 """Replay: drive the one simulator along a measured trip and line prediction up with measurement.
 
 The model follows the measured speed and grade at the measured (mean) ambient temperature, initial SOC
-and initial battery temperature. Declared measured HVAC channels (heater, A/C; W electrical) are fed
-as `aux_power_w`; withheld ones are not. With the config's cabin climate on ([cabin] enabled) and no
-HVAC channel declared, the model's own controller heats and cools the cabin (from the trip's first
-cabin-sensor reading, at the trip's set-point): the measured heater/A/C never enter.
-Predictions are per step k -> k+1; the matching measured
-value is the mean of samples k and k+1 (power, current, voltage) or sample k+1 (SOC, temperature).
+and initial battery temperature; with `declared_loads` it carries the trip's declared extra load (its notes,
+'+70 kg'): `ev-gym replay` and `ev-gym validate` do, the loop only with `--declared-loads`. Declared
+measured HVAC channels (heater, A/C; W electrical) are fed as `aux_power_w`; withheld ones are not. With the
+config's cabin climate on ([cabin] enabled) and no HVAC channel declared, the model's own controller heats
+and cools the cabin (from the trip's first cabin-sensor reading, at the trip's set-point): the measured
+heater/A/C never enter. Predictions are per step k -> k+1; the matching measured value is the mean of
+samples k and k+1 (power, current, voltage) or sample k+1 (SOC, temperature).
 """
 
 from __future__ import annotations
@@ -15,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ev_gym.measured.effects import cabin_start_temp_c, trip_climate
-from ev_gym.measured.model import CalibratedModel
+from ev_gym.measured.calibrated_model import CalibratedModel
+from ev_gym.measured.effects import cabin_start_temp_c, declared_load, trip_climate
 from ev_gym.model.layout import OUT
 from ev_gym.simulate import simulate
 
@@ -33,11 +34,34 @@ class Replay:
     pred: dict
     meas: dict
     aux_input_w: np.ndarray   # what was fed as aux_power_w (per sample), W
+    phase: np.ndarray | None = None   # driving phase of each step (PHASES), from the measured speed
 
     def residual(self, channel: str) -> np.ndarray | None:
         """Measured minus predicted."""
         m = self.meas.get(channel)
         return None if m is None else m - self.pred[channel]
+
+
+# Driving phases of a step k -> k+1 (the residual's phase split, residuals.parts): 0 cruise or standstill,
+# 1 acceleration (dv/dt > PHASE_ACCEL_MPS2), 2 braking (dv/dt < -PHASE_ACCEL_MPS2 or measured power < 0: regen).
+PHASES = ("cruise", "acceleration", "braking")
+PHASE_ACCEL_MPS2 = 0.3
+
+
+def driving_phase(trip) -> np.ndarray:
+    """Phase code (index into PHASES) of every step of `trip`."""
+    accel = np.diff(trip.speed_mps) / trip.dt_s
+    p = trip.battery_power_w
+    regen = 0.5 * (p[:-1] + p[1:]) < 0.0
+    return np.where((accel < -PHASE_ACCEL_MPS2) | regen, 2, np.where(accel > PHASE_ACCEL_MPS2, 1, 0)).astype(np.int8)
+
+
+def cabin_heater_w(trip, model: CalibratedModel) -> np.ndarray:
+    """Cabin heater electrical power the model's own climate controller draws on this trip (W, per
+    sample; the last sample repeats the last step). Zeros where the cabin climate is off (disabled, or
+    the trip declares its measured heater/A/C)."""
+    heater = replay(trip, model, channels=("cabin_heater_power_w",)).pred["cabin_heater_power_w"]
+    return np.concatenate((heater, heater[-1:]))
 
 
 def declared_hvac_w(trip) -> np.ndarray:
@@ -60,10 +84,13 @@ def measured_steps(trip) -> dict:
 
 
 def replay(trip, model: CalibratedModel, *, config=None, extra_aux_w=None, cycle=None,
-           meas: dict | None = None, channels: tuple[str, ...] = CHANNELS) -> Replay:
+           meas: dict | None = None, channels: tuple[str, ...] = CHANNELS, declared_loads: bool = False) -> Replay:
     """Simulate `trip` with `model` (or `config` overriding model.config), adding `extra_aux_w` (W).
-    `channels`: the simulator outputs (`ev_gym.model.layout.OUT` names) kept in `pred`."""
+    `channels`: the simulator outputs (`ev_gym.model.layout.OUT` names) kept in `pred`. `declared_loads`:
+    add the trip's declared extra load (its notes, `TripMeta.extra_mass_kg`) to the vehicle mass."""
     cfg = trip_climate(model.config if config is None else config, trip)
+    if declared_loads:
+        cfg = declared_load(cfg, trip)
     aux = declared_hvac_w(trip) + model.aux_profile_w(trip)
     if extra_aux_w is not None:
         aux = aux + extra_aux_w
@@ -76,5 +103,6 @@ def replay(trip, model: CalibratedModel, *, config=None, extra_aux_w=None, cycle
     mat = res.matrix
     pred = {ch: mat[:, OUT[ch]] for ch in channels}
     return Replay(trip_name=trip.name, time_s=res.time_s - trip.time_s[0], pred=pred,
-                  meas=meas if meas is not None else measured_steps(trip), aux_input_w=aux)
+                  meas=meas if meas is not None else measured_steps(trip), aux_input_w=aux,
+                  phase=driving_phase(trip))
 

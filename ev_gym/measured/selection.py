@@ -39,9 +39,9 @@ from scipy.optimize import least_squares
 
 from ev_gym import parallel
 from ev_gym.measured import effects as fx
-from ev_gym.measured.model import CalibratedModel
+from ev_gym.measured.calibrated_model import CalibratedModel
 from ev_gym.measured.replay import replay
-from ev_gym.measured.residuals import Scales, noise_n, periodic_line, vector
+from ev_gym.measured.residuals import Scales, block_ids, noise_n, periodic_line, segments, vector
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -65,6 +65,18 @@ class Criteria:
     # has a dBIC at least as low; if one candidate is left it is named. Equal-k ties stay ambiguous.
     occam: bool = True
     max_effects: int = 5
+    # Parsimony (issue 24 item 3), off by default (the shipped i3_tum recipe was selected without):
+    # priors: a candidate whose fitted magnitude lies outside its effect's physical prior range (Effect.prior)
+    # or at a bound of its search does not pass, and its z uses the total (block + trip floor) SE;
+    # cross_validate: the best passing candidate must lower the residual of trips (>= 3 fit trips: trip
+    # folds) or of interleaved cv_block_s blocks (fewer trips) it was not fitted on (out_of_sample_gain).
+    priors: bool = False
+    cross_validate: bool = False
+    cv_block_s: float = 300.0
+    cv_folds: int = 4
+    # adopt_tradeoffs false: effects of the final fit that trade against each other (pipeline.tradeoffs, in the
+    # model) are reported as ambiguous with their joint fit and not adopted; the other effects are refitted.
+    adopt_tradeoffs: bool = True
     # Outlier fit trips (loop.outlier_trips): starting trip-energy error > outlier_mad scaled MADs and
     # > outlier_min_frac from the fit set's median; 0 disables.
     outlier_mad: float = 5.0
@@ -82,15 +94,22 @@ class Fit:
     n: int
     n_eff: float               # effective sample size of the residual after the fit
     model: CalibratedModel     # base model with the effects added
+    stderr_block: dict         # effect -> {param: block (cluster) sandwich standard error}, see block_stderr
+    n_blocks: int              # time blocks behind stderr_block
+    free: tuple = ()           # (effect, param) of the free parameters, the order of cov_block
+    cov_block: np.ndarray | None = None   # their block-sandwich covariance, physical units
+    n_trips: int = 1
+    phases: bool = False       # the residual's power rows were split by driving phase (residuals.parts)
 
 
 class Prepared:
     """Trips with their cycles and measured step arrays cached for repeated replays."""
 
-    def __init__(self, trips):
+    def __init__(self, trips, *, declared_loads: bool = False):
         from ev_gym.measured.replay import measured_steps
 
         self.trips = list(trips)
+        self.declared_loads = declared_loads   # replays carry each trip's declared extra load (replay.replay)
         self.cycles = [t.to_cycle() for t in self.trips]
         self.meas = [measured_steps(t) for t in self.trips]
         self._stored: tuple = (None, [])  # (executor, per-trip handles) of the last parallel replays
@@ -99,10 +118,9 @@ class Prepared:
         """Replay every trip with `model` plus `effects` = [(name, values)] applied on top."""
         cfg = model.config
         for name, values in effects:
-            eff = fx.get(name)
-            if eff.kind == "config":
-                cfg, _ = eff.apply(cfg, None, values)
-        return parallel.active_map(_replay_trip, [(h, model, cfg, tuple(effects)) for h in self._handles()])
+            cfg = fx.get(name).configure(cfg, values)
+        return parallel.active_map(_replay_trip, [(h, model, cfg, tuple(effects), self.declared_loads)
+                                                  for h in self._handles()])
 
     def _handles(self) -> list:
         """Per trip (trip, cycle, measured steps), put once into the active executor's store (parallel.put)."""
@@ -116,14 +134,14 @@ class Prepared:
 
 def _replay_trip(job):
     """One trip's replay with the config effects already in `cfg` and its aux effects added here."""
-    handle, model, cfg, effects = job
+    handle, model, cfg, effects, declared_loads = job
     t, c, m = parallel.get(handle)
     extra = np.zeros(t.n_steps)
     for name, values in effects:
         eff = fx.get(name)
         if eff.kind == "aux":
-            extra += eff.apply(cfg, t, values)[1]
-    return replay(t, model, config=cfg, extra_aux_w=extra, cycle=c, meas=m)
+            extra += eff.load_w(t, values)
+    return replay(t, model, config=cfg, extra_aux_w=extra, cycle=c, meas=m, declared_loads=declared_loads)
 
 
 def _free(names, fixed_values=None):
@@ -154,8 +172,9 @@ def _best_start(fun, x0, i, grid) -> float:
     return min(grid, key=sse)
 
 
-def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=None) -> Fit:
-    """Least-squares fit of the free parameters of effects `names` on top of `model`.
+def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=None, rows=None) -> Fit:
+    """Least-squares fit of the free parameters of effects `names` on top of `model` (on the residual's
+    `rows` only if given, a boolean mask over `vector`: the training part of a cross-validation).
 
     Standard errors: sqrt(diag(s^2 (J^T J)^-1)), s^2 = SSE/(n_eff - k), J the Jacobian of the weighted
     residual: for AR(1) residuals this is the white-noise SE inflated by sqrt(n / n_eff)."""
@@ -177,7 +196,8 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
 
     def fun(x):
         vals = _values(names, x, free)
-        return vector(prep.replays(model, list(vals.items())), scales)
+        v = vector(prep.replays(model, list(vals.items())), scales)
+        return v if rows is None else v[rows]
 
     for i, (n, p) in enumerate(free):
         if p.name in CAP_START_GRID and (init or {}).get(n, {}).get(p.name) is None:
@@ -194,13 +214,42 @@ def fit(prep: Prepared, model: CalibratedModel, names, scales: Scales, *, init=N
         se = np.sqrt(np.clip(np.diag(cov), 0, None))
     except np.linalg.LinAlgError:
         se = np.full(k, np.inf)
-    stderr = {nm: {} for nm in names}
-    for (nm, p), s in zip(free, se, strict=True):
+    ids = block_ids(prep.replays(model), SE_BLOCK_S, scales.phases)
+    cov_b, n_blocks = block_covariance(res.jac, res.fun, ids if rows is None else ids[rows])
+    scale = np.array([p.scale for _, p in free])
+    cov_b = cov_b * np.outer(scale, scale)
+    se_block = np.sqrt(np.clip(np.diag(cov_b), 0.0, None)) / np.where(scale > 0, scale, 1.0)
+    stderr, stderr_block = {nm: {} for nm in names}, {nm: {} for nm in names}
+    for (nm, p), s, sb in zip(free, se, se_block, strict=True):
         stderr[nm][p.name] = float(s * p.scale)
+        stderr_block[nm][p.name] = float(sb * p.scale)
     new = model
     for nm in names:
         new = new.with_effect(nm, vals[nm])
-    return Fit(names=names, values=vals, stderr=stderr, sse=sse, n=n, n_eff=n_eff, model=new)
+    return Fit(names=names, values=vals, stderr=stderr, sse=sse, n=n, n_eff=n_eff, model=new,
+               stderr_block=stderr_block, n_blocks=n_blocks, free=tuple((nm, p.name) for nm, p in free),
+               cov_block=cov_b, n_trips=len(prep.trips), phases=scales.phases)
+
+
+# Time blocks of the cluster-robust standard errors (s): long enough that a block holds whole stretches of
+# the residual's systematic parts (a hill's grade error, a driver's braking habit, gusts), short enough that a
+# 15-minute trip has several.
+SE_BLOCK_S = 120.0
+
+
+def block_covariance(jac: np.ndarray, res: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, int]:
+    """Cluster-robust (block sandwich) covariance of a least-squares fit, in the fit's parameter units, and
+    the number of blocks G: cov = B M B G/(G-1), B = (J^T J)^-1, M = sum over blocks b of
+    (J_b^T r_b)(J_b^T r_b)^T. The residual's correlation within a block (autocorrelation and the systematic
+    parts of one stretch of road) enters as it is; only blocks are taken as independent (the linearised
+    block bootstrap). Inf on the diagonal with fewer than 2 blocks."""
+    groups = np.unique(ids)
+    if groups.size < 2 or jac.size == 0:
+        return np.diag(np.full(jac.shape[1], np.inf)), int(groups.size)
+    score = np.zeros((groups.size, jac.shape[1]))
+    np.add.at(score, np.searchsorted(groups, ids), jac * res[:, None])
+    bread = np.linalg.pinv(jac.T @ jac)
+    return bread @ (score.T @ score) @ bread * groups.size / (groups.size - 1), int(groups.size)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -267,12 +316,54 @@ def sse_of(prep: Prepared, model: CalibratedModel, scales: Scales) -> float:
     return float(r @ r)
 
 
-def _z(name, f) -> float:
+def _z(name, f, *, total: bool = False) -> float:
+    """|magnitude - null| / SE: the Jacobian SE, or with `total` the block + trip-floor SE
+    (uncertainty.magnitude_interval; a magnitude pinned at a bound counts as 0)."""
     mag = fx.get(name).magnitude
     if not mag.lower <= mag.null <= mag.upper:
         return float("inf")
     val, se = f.values[name][mag.name], f.stderr[name].get(mag.name, np.inf)
+    if total:
+        from ev_gym.measured.uncertainty import magnitude_interval
+
+        if min(abs(val - mag.lower), abs(val - mag.upper)) <= 1e-6 * mag.scale:
+            return 0.0
+        iv = magnitude_interval(f)
+        se = float(iv.stderr[iv.names.index(name)])
     return float(abs(val - mag.null) / se) if se > 0 else float("inf")
+
+
+def inside_prior(name: str, value: float) -> bool:
+    """Whether a fitted magnitude lies in its effect's prior range (True for an effect without one)."""
+    prior = fx.get(name).prior
+    return prior is None or prior[0] <= value <= prior[1]
+
+
+def out_of_sample_gain(prep: Prepared, model: CalibratedModel, chosen, name: str, scales: Scales,
+                       crit: Criteria, *, init=None) -> float:
+    """Cross-validated gain of adding `name` to the effects `chosen`: summed over folds, the held-out fold's
+    weighted SSE with `chosen` alone minus with `chosen` + `name`, both fitted on the other folds (> 0: it
+    holds out of sample). Folds: trips (index mod cv_folds) with >= 3 fit trips, else interleaved
+    cv_block_s time blocks (even / odd)."""
+    reps = prep.replays(model)
+    if len(prep.trips) >= 3:
+        per_trip = [np.full(s.size, i) for i, r in enumerate(reps) for s in segments([r], scales)]
+        fold = np.concatenate(per_trip) % min(crit.cv_folds, len(prep.trips))
+    else:
+        fold = block_ids(reps, crit.cv_block_s, scales.phases) % 2
+    r_base = vector(reps, scales)
+    gain = 0.0
+    for k in np.unique(fold):
+        test = fold == k
+        with_ = fit(prep, model, [*chosen, name], scales, init=init, rows=~test)
+        r_with = vector(prep.replays(with_.model), scales)[test]
+        if chosen:
+            r_without = vector(prep.replays(fit(prep, model, chosen, scales, init=init, rows=~test).model),
+                               scales)[test]
+        else:
+            r_without = r_base[test]
+        gain += float(r_without @ r_without - r_with @ r_with)
+    return gain
 
 
 def select(prep: Prepared, model: CalibratedModel, scales: Scales, candidates, *,
@@ -294,15 +385,29 @@ def select(prep: Prepared, model: CalibratedModel, scales: Scales, candidates, *
             f = fit(prep, model, [*chosen, name], scales, init=joint.values if joint else None)
             k = len(_free([name]))
             dbic = n_eff * np.log(max(f.sse, 1e-12) / sse_cur) + k * np.log(n_eff)
-            trials.append({"name": name, "fit": f, "dbic": float(dbic), "z": _z(name, f), "sse": f.sse,
+            trials.append({"name": name, "fit": f, "dbic": float(dbic), "z": _z(name, f, total=crit.priors),
+                           "sse": f.sse,
                            "value": f.values[name][fx.get(name).magnitude.name]})
             if progress:
                 progress(f"  tried {name}: dBIC {dbic:.1f}, z {trials[-1]['z']:.1f}")
-        ok = sorted([t for t in trials if t["dbic"] < -crit.bic_min and t["z"] >= crit.min_z],
-                    key=lambda t: t["dbic"])
+        for t in trials:
+            t["inside_prior"] = inside_prior(t["name"], t["value"])
+        ok = sorted([t for t in trials if t["dbic"] < -crit.bic_min and t["z"] >= crit.min_z
+                     and (t["inside_prior"] or not crit.priors)], key=lambda t: t["dbic"])
         steps.append({"sse_before": sse_cur, "n_eff": n_eff,
                       "trials": [{k: v for k, v in t.items() if k != "fit"}
                                  for t in sorted(trials, key=lambda t: t["dbic"])]})
+        if crit.cross_validate:
+            steps[-1]["cv_dropped"], steps[-1]["cv_gain"] = [], {}
+            while ok:
+                gain = out_of_sample_gain(prep, model, chosen, ok[0]["name"], scales, crit,
+                                          init=joint.values if joint else None)
+                steps[-1]["cv_gain"][ok[0]["name"]] = gain
+                if gain > 0:
+                    break
+                steps[-1]["cv_dropped"].append(ok.pop(0)["name"])
+                if progress:
+                    progress(f"  {steps[-1]['cv_dropped'][-1]} does not hold out of sample (gain {gain:.1f})")
         if not ok:
             break
         best = ok[0]
