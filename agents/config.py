@@ -44,8 +44,9 @@ from ev_gym.benchmark.protocol import PROTOCOL_PATH
 from ev_gym.benchmark.protocol import load as load_protocol
 from ev_gym.config import resolve_toml
 from ev_gym.errors import ConfigError
+from ev_gym.resources import agent_configs_dir
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "agents"
+CONFIG_DIR = agent_configs_dir()
 TASKS = ("preheat", "regen_blend", "both", "cabin", "all")
 ALGOS = ("ppo", "sac")
 TOP_LEVEL = ("name", "task", "algo", "train", "env", *ALGOS)

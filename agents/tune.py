@@ -26,8 +26,9 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from agents.config import CONFIG_DIR, AgentConfig, config_from_dict, default_config_name, load
 from ev_gym.errors import ConfigError, EvGymError
+
+from .config import CONFIG_DIR, AgentConfig, config_from_dict, default_config_name, load
 
 METRIC = "val_mean_reward"
 # Per SB3 key: ("log", lo, hi) log-uniform float, ("float", lo, hi) uniform float, or ("choice", options).
@@ -88,7 +89,7 @@ def trial_config(cfg: AgentConfig, values: dict[str, Any], *, timesteps: int, va
 
 def run_trial(cfg: AgentConfig, out_dir: Path) -> float:
     """Train one trial config; its score: the mean reward of the selected model on the validation episodes."""
-    from agents.train import train
+    from .train import train
 
     _, meta = train(cfg, out_dir=out_dir, progress_bar=False)
     return float(meta["validation_selection"]["selected_val_mean_reward"])

@@ -5,7 +5,7 @@ An optional `[provenance]` table (written by `ev-gym loop --write-config`) recor
 obtained; the loader ignores it. Every key of every section must be present; an unknown or missing key is
 a `ConfigError` naming the file, section and key. Exception: a section in `OPTIONAL_SECTIONS` may be left out
 as a whole (it then takes its neutral defaults: no [bms] = no charge envelope). Shipped configs live in the
-top-level `configs/` directory.
+repository's top-level `configs/` directory, installed as package data (`ev_gym.resources`).
 """
 
 from __future__ import annotations
@@ -18,8 +18,9 @@ from pathlib import Path
 
 from ev_gym.errors import ConfigError
 from ev_gym.model.params import SECTION_CLASSES, ModelConfig
+from ev_gym.resources import configs_dir
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+CONFIG_DIR = configs_dir()
 # Sections a config file may leave out: their defaults are the neutral component ([bms]: no charge envelope).
 OPTIONAL_SECTIONS = frozenset({"bms"})
 DEFAULT_CONFIG = "i3_tum"   # the i3 as calibrated on the TUM trips; i3_stock / study_96s2p: the study

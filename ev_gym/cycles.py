@@ -19,8 +19,9 @@ import pandas as pd
 from ev_gym.errors import ConfigError, DataError
 from ev_gym.grade import DEFAULT_WINDOW_M, grade_from_elevation
 from ev_gym.model import units
+from ev_gym.resources import cycles_dir
 
-CYCLES_DIR = Path(__file__).resolve().parent.parent / "cycles"
+CYCLES_DIR = cycles_dir()
 MAX_SPEED_MPS = 100.0  # 360 km/h: anything above is taken as a unit mistake
 MAX_GRADE_FRAC = 1.0  # 100 % (45 deg): anything above is probably percent
 STEP_RTOL = 1e-6  # tolerance on a uniform time step, relative to the first step

@@ -314,9 +314,15 @@ def test_every_package_folder_is_listed_for_installation():
 
     root = Path(__file__).resolve().parents[1]
     folders = {".".join(p.parent.relative_to(root).parts) for p in (root / "ev_gym").rglob("__init__.py")}
+    # the top-level data folders, installed inside the package (ev_gym/resources)
+    data = {"ev_gym.resources." + ".".join(p.parent.relative_to(root).parts)
+            for top in ("configs", "cycles") for p in (root / top).rglob("__init__.py")}
+    assert data == {"ev_gym.resources.configs", "ev_gym.resources.configs.agents", "ev_gym.resources.cycles"}
     listed = set(_pyproject()["tool"]["setuptools"]["packages"])
-    assert folders | {"ev_gym_agents"} == listed
-    assert _pyproject()["tool"]["setuptools"]["package-dir"]["ev_gym_agents"] == "agents"
+    assert folders | data | {"ev_gym_agents"} == listed
+    package_dir = _pyproject()["tool"]["setuptools"]["package-dir"]
+    assert package_dir["ev_gym_agents"] == "agents"
+    assert package_dir["ev_gym.resources.configs"] == "configs" and package_dir["ev_gym.resources.cycles"] == "cycles"
 
 
 def test_agents_install_as_ev_gym_agents_and_still_run_as_agents_from_the_repo(tmp_path):

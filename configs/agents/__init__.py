@@ -1,0 +1,1 @@
+"""Shipped agent training configs, installed as ev_gym.resources.configs.agents (see ev_gym/resources)."""
