@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from ev_gym.errors import ConfigError, EvGymError
+from ev_gym.resources import portable_source
 
 from .config import TASKS, AgentConfig, algo_class, default_config_name, load
 from .envs import make_env
@@ -191,7 +192,8 @@ def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str
         "wall_time_s": round(wall_s, 1),
         "vec_env": vec_kind, "n_envs": tp.n_envs, "torch_threads": tp.torch_threads, "versions": versions(),
         "model_config": model_config,
-        "command": command, "config_source": cfg.source, "protocol_source": cfg.protocol_source,
+        "command": command, "config_source": portable_source(cfg.source),
+        "protocol_source": portable_source(cfg.protocol_source),
         "config": cfg.to_dict(),
         "held_out_eval": {"n_episodes": tp.n_eval_episodes, "mean_reward": float(mean_r),
                           "std_reward": float(std_r)},

@@ -7,7 +7,10 @@ old indices and return wrong numbers without any error. `invalidate_if_stale()` 
 before anything is compiled or loaded) fingerprints every source file of the package, the Python and numba
 versions, and deletes the package's cached `*.nbi`/`*.nbc` files when the fingerprint changed.
 
-Scope: the caches numba writes beside the sources (`__pycache__/`) and under `NUMBA_CACHE_DIR` if set.
+Scope: ev_gym's own cache files only: those numba writes beside the sources (`__pycache__/` inside the package)
+and, if `NUMBA_CACHE_DIR` is set, those in the package's folders there (numba files the cache of a function
+defined in folder F under NUMBA_CACHE_DIR/<F's name>_<sha1 of F's absolute path>), never another package's
+cache in the same NUMBA_CACHE_DIR.
 """
 
 from __future__ import annotations
@@ -36,15 +39,22 @@ def sources_fingerprint(package_dir: Path = PACKAGE_DIR) -> str:
     return digest.hexdigest()
 
 
+def user_cache_dirs(package_dir: Path = PACKAGE_DIR) -> list[Path]:
+    """The folders under NUMBA_CACHE_DIR (none if unset) that hold the package's caches, named as numba's
+    cache locator names them (numba.core.caching, `get_suitable_cache_subpath`): one per source folder."""
+    if not os.environ.get("NUMBA_CACHE_DIR"):
+        return []
+    folders = sorted({os.path.abspath(p.parent) for p in package_dir.rglob("*.py")})
+    return [Path(os.environ["NUMBA_CACHE_DIR"]) / f"{os.path.basename(f)}_{hashlib.sha1(f.encode()).hexdigest()}"
+            for f in folders]
+
+
 def cache_files(package_dir: Path = PACKAGE_DIR) -> list[Path]:
-    """numba cache files of the package: beside the sources and under NUMBA_CACHE_DIR (if set)."""
-    roots = [package_dir]
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        roots.append(Path(os.environ["NUMBA_CACHE_DIR"]))
-    found = []
-    for root in roots:
-        if root.is_dir():
-            found += [p for p in root.rglob("*") if p.suffix in CACHE_SUFFIXES and p.is_file()]
+    """numba cache files of the package: beside its sources and in its own folders under NUMBA_CACHE_DIR."""
+    found = [p for p in package_dir.rglob("*") if p.suffix in CACHE_SUFFIXES and p.is_file()]
+    for folder in user_cache_dirs(package_dir):
+        if folder.is_dir():
+            found += [p for p in folder.iterdir() if p.suffix in CACHE_SUFFIXES and p.is_file()]
     return found
 
 

@@ -2,7 +2,8 @@
 
 Policy (every command that writes files follows it):
 - Paths are checked up front (`check_file`, `check_dir`): the parent directory must exist (a directory
-  output may itself be created), a file output must not be a directory and vice versa. A bad path is an
+  output may itself be created), a file output must not be a directory and vice versa. A command's default
+  output folder (no path given) is created with its parents (`default_dir`). A bad path is an
   `OutputError` naming the option and the path, before any simulation runs.
 - Existing files are replaced (the overwrite policy is "replace"), never half-written: `OutputSet` writes
   each file to a temporary name in the same directory and renames all of them only when every file of the
@@ -21,7 +22,7 @@ from pathlib import Path
 
 from ev_gym.errors import OutputError
 
-__all__ = ["OutputError", "OutputSet", "check_dir", "check_file", "strict_json"]
+__all__ = ["OutputError", "OutputSet", "check_dir", "check_file", "default_dir", "strict_json"]
 
 
 def check_file(option: str, path: str | Path | None) -> Path | None:
@@ -50,6 +51,15 @@ def check_dir(option: str, path: str | Path | None) -> Path | None:
         parent = p.parent if str(p.parent) else Path(".")
         if not parent.is_dir():
             raise OutputError(f"{option} {str(p)!r}: parent directory {str(parent)!r} does not exist")
+    return p
+
+
+def default_dir(path: str | Path) -> Path:
+    """A command's default output directory (the user gave none): created now with its parents. Returns it."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"default output {str(p)!r}: exists and is not a directory; give --out")
+    p.mkdir(parents=True, exist_ok=True)
     return p
 
 

@@ -6,7 +6,7 @@ import pytest
 from ev_gym import cycles
 from ev_gym.errors import ConfigError, DataError
 
-# distance_km, duration_s from /work/shared/data/cycles/INDEX.csv (reproduced in cycles/PROVENANCE.md)
+# distance_km, duration_s from ../shared/data/cycles/INDEX.csv (reproduced in cycles/PROVENANCE.md)
 EXPECTED = {
     "udds": (11.990433188725001, 1369),
     "hwfet": (16.506817470511, 765),

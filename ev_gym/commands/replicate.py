@@ -27,9 +27,13 @@ STUDY = {  # Table 6 (Wh/km) and Table 5 / text, per temperature 25 / 0 / -20 de
 }
 
 
+DEFAULT_OUT = "out/replicate"
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", default="out/replicate",
-                        help="directory for tables and figures (created if missing; its files are replaced)")
+    parser.add_argument("--out", default=None,
+                        help=f"directory for tables and figures (default {DEFAULT_OUT}, created with its parents; "
+                             "a given directory is created if missing, its parent must exist; files are replaced)")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
 
 
@@ -98,9 +102,9 @@ def study_resistance_config():
 
 
 def run(args: argparse.Namespace) -> int:
-    from ev_gym.outputs import OutputSet, check_dir
+    from ev_gym.outputs import OutputSet, check_dir, default_dir
 
-    out_dir = check_dir("--out", args.out)     # before any work
+    out_dir = check_dir("--out", args.out) if args.out is not None else default_dir(DEFAULT_OUT)  # before any work
     text = ["# Replication of the study's tables", ""]
     summaries = {}
     scaled, factor = study_resistance_config()

@@ -24,6 +24,16 @@ def package_dir(package: str) -> Path:
     return root
 
 
+def portable_source(path: str | Path) -> str:
+    """How a file is named in a record meant to travel (an agent's JSON, a report): a shipped data file by its
+    path in the repository (e.g. 'configs/agents/preheat_ppo.toml'), any other file as given."""
+    resolved = Path(path).resolve()
+    for top, folder in (("configs", configs_dir()), ("cycles", cycles_dir())):
+        if resolved.is_relative_to(folder.resolve()):
+            return str(Path(top) / resolved.relative_to(folder.resolve()))
+    return str(path)
+
+
 def configs_dir() -> Path:
     """The shipped model configs and the benchmark protocol (the repository's configs/)."""
     return package_dir("ev_gym.resources.configs")
