@@ -51,8 +51,9 @@ def cmdline(pid: int) -> str:
 class CliRun:
     """`python -m ev_gym.cli ARGS` with stderr collected by a thread (progress: the last `k/N [` of tqdm)."""
 
-    def __init__(self, args: list[str], *, cwd: str | Path | None = None, module: str = "ev_gym.cli"):
-        env = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+    def __init__(self, args: list[str], *, cwd: str | Path | None = None, module: str = "ev_gym.cli",
+                 env: dict[str, str] | None = None):
+        env = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", **(env or {})}
         self.proc = subprocess.Popen([sys.executable, "-m", module, *args], cwd=cwd, env=env,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         self.stderr = b""
@@ -102,16 +103,24 @@ class CliRun:
             self.proc.wait()
 
 
-# a grid of ~40 episodes (~20-40 s on 2 cores): long enough to interrupt after a few have finished
-INTERRUPT_GRID = ["benchmark", "--policies", "baseline,open-loop-bound", "--tasks", "regen_blend", "--cycles",
+# a grid of 40 episodes, 20 of them of the `gated` policy (tests/gated_provider.py): all but its first 3 wait at
+# a gate that stays closed, so the run cannot finish before the interrupt, however fast or loaded the machine
+INTERRUPT_GRID = ["benchmark", "--policies", "baseline,gated", "--tasks", "regen_blend", "--cycles",
                   "munich_urban", "--temps=-20,-10,0,10,25", "--seeds", "4", "--workers", "2", "--no-plots"]
 
 
-def interrupt_benchmark(out: Path, extra: list[str], *, start_timeout_s: float = 240.0) -> dict:
-    """Run INTERRUPT_GRID, send SIGINT once >= 3 episodes finished; returns what a test checks."""
-    run = CliRun([*INTERRUPT_GRID, "--out", str(out), *extra])
+def interrupt_benchmark(tmp_path: Path, extra: list[str], *, start_timeout_s: float = 240.0) -> dict:
+    """Run INTERRUPT_GRID into tmp_path/out, send SIGINT once >= 3 episodes finished and an episode waits at the
+    gate; returns what a test checks."""
+    from gated_provider import FREE_EPISODES, install
+
+    gate = tmp_path / "gate"
+    gate.mkdir()
+    env = install(tmp_path / "site")
+    run = CliRun([*INTERRUPT_GRID, "--agents-dir", str(gate), "--out", str(tmp_path / "out"), *extra], env=env)
     try:
-        started = run.wait_until(lambda: run.finished() >= 3, start_timeout_s)
+        started = run.wait_until(lambda: run.finished() >= 3 and (gate / f"ticket_{FREE_EPISODES}").exists(),
+                                 start_timeout_s)
         assert started and run.proc.poll() is None, f"did not get 3 episodes in time: {run.text()[-2000:]}"
         tree = descendants(run.proc.pid)
         stop_s = run.interrupt()

@@ -254,5 +254,5 @@ def check_interrupted_run(out, result) -> None:
 def test_ctrl_c_keeps_the_finished_episodes_local_backend(tmp_path):
     from cli_process import interrupt_benchmark
 
-    check_interrupted_run(tmp_path, interrupt_benchmark(tmp_path, []))
+    check_interrupted_run(tmp_path / "out", interrupt_benchmark(tmp_path, []))
 

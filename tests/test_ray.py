@@ -106,7 +106,7 @@ def test_a_killed_ray_worker_is_retried_and_every_row_is_kept(tmp_path):
 
 
 def test_ctrl_c_keeps_the_finished_episodes_ray_backend(tmp_path):
-    check_interrupted_run(tmp_path, interrupt_benchmark(tmp_path, ["--backend", "ray"]))
+    check_interrupted_run(tmp_path / "out", interrupt_benchmark(tmp_path, ["--backend", "ray"]))
 
 
 def test_an_unreachable_address_is_one_error_line_not_a_local_fallback(tmp_path, capsys):
