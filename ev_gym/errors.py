@@ -11,6 +11,12 @@ class ConfigError(EvGymError, ValueError):
     """A configuration file or argument is wrong (unknown/missing key, bad value)."""
 
 
+class UnknownArgumentError(ConfigError, TypeError):
+    """An unknown keyword argument. Also a TypeError with Python's own wording ("got an unexpected keyword
+    argument 'x'"), so clients that probe optional arguments the usual way (TorchRL's GymEnv drops
+    `frameskip` on that TypeError) keep working."""
+
+
 class DataError(EvGymError, ValueError):
     """An input data file is malformed. The message names file, column and value."""
 

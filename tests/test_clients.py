@@ -241,3 +241,99 @@ def test_readme_client_paragraph_commands_are_the_tested_ones():
     text = (Path(__file__).resolve().parents[1] / "docs" / "env.md").read_text()
     assert "--gym-packages ev_gym --conf-file ev_gym_agents.rl_zoo" in text
     assert 'vectorization_mode="vector_entry_point"' in text and "step_info=False" in text
+
+
+def test_an_unknown_keyword_is_a_type_error_with_pythons_wording():
+    for make in (lambda: gym.make(ENV_ID, frameskip=4, **SHORT), lambda: ev_gym.make_vec(2, frameskip=4, **SHORT)):
+        with pytest.raises(TypeError, match="got an unexpected keyword argument 'frameskip'") as caught:
+            make()
+        assert isinstance(caught.value, ConfigError) and "allowed arguments" in str(caught.value)
+
+
+def test_native_vector_env_reset_info_is_the_single_envs_batched_and_it_has_autoreset_mode():
+    single_keys = set(_single().reset(seed=0)[1])
+    venv = ev_gym.make_vec(3, **{**SHORT, "ambient_temp_c": (-20.0, 10.0), "initial_soc": (0.5, 0.9)})
+    assert venv.autoreset_mode == venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+    _, info = venv.reset(seed=7)
+    assert {k for k in info if not k.startswith("_")} == single_keys
+    assert all(info[f"_{k}"].tolist() == [True] * 3 for k in single_keys)
+    assert len(set(info["ambient_temp_c"].tolist())) == 3  # one draw per sub-env
+    for _ in range(US06_STEPS):
+        _, _, _, truncated, step = venv.step(np.zeros((3, 1), dtype=np.float32))
+    assert truncated.all()
+    for i, metrics in enumerate(step["episode_metrics"]):  # the episode that just ended started as reset() said
+        for key in single_keys:
+            assert metrics[key] == info[key][i], key
+    assert ev_gym.make_vec(2, step_info=False, **SHORT).reset(seed=0)[1] == {}
+
+
+def test_torchrl_gym_env_by_id_runs_an_episode():
+    pytest.importorskip("torchrl", reason="torchrl not installed (pip install 'ev_gym[clients]')")
+    from torchrl.envs import GymEnv
+    from torchrl.envs.utils import check_env_specs
+
+    env = GymEnv(ENV_ID, **SHORT)  # passes frameskip=1 first and drops it on the TypeError (its documented path)
+    check_env_specs(env)
+    td = env.rollout(US06_STEPS + 50, break_when_any_done=True)
+    assert td.shape == (US06_STEPS,) and td["next", "truncated"][-1].item() and not td["next", "done"][:-1].any()
+    assert np.isfinite(td["next", "reward"].numpy()).all()
+
+
+def test_torchrl_gym_wrapper_on_the_native_vector_env_autoresets():
+    pytest.importorskip("torchrl", reason="torchrl not installed (pip install 'ev_gym[clients]')")
+    from torchrl.envs import GymWrapper
+    from torchrl.envs.utils import check_env_specs
+
+    env = GymWrapper(ev_gym.make_vec(8, step_info=False, **SHORT))
+    check_env_specs(env)
+    td = env.rollout(US06_STEPS + 50, break_when_any_done=False)
+    assert td.shape == (8, US06_STEPS + 50)
+    done = td["next", "done"].squeeze(-1)
+    assert done.sum().item() == 8 and done[:, US06_STEPS - 1].all()  # each sub-env's episode ends at step 600
+    assert np.isfinite(td["next", "reward"].numpy()).all()
+
+
+@pytest.mark.xfail(strict=True, raises=(AttributeError, RuntimeError),
+                   reason="TorchRL's batched info reader needs the same flat numeric info keys at reset and every "
+                          "step; the vector env's default info has the nested info['reward_terms'] per step (and "
+                          "the reset info at reset only): use step_info=False with GymWrapper")
+def test_torchrl_gym_wrapper_on_the_native_vector_env_with_the_step_info():
+    pytest.importorskip("torchrl", reason="torchrl not installed (pip install 'ev_gym[clients]')")
+    from torchrl.envs import GymWrapper
+
+    GymWrapper(ev_gym.make_vec(8, **SHORT)).rollout(20, break_when_any_done=False)
+
+
+@pytest.mark.xfail(strict=True, reason="info['episode_metrics'] still carries strings (cycle, task) on the last step, "
+                                      "which Tianshou's buffer stores as NaN (MalformedBufferError); the numbers-only "
+                                      "episode_metrics of the architecture branch (h-arch) fixes it")
+def test_tianshou_ppo_trains_on_its_vector_env_through_episode_ends():
+    pytest.importorskip("tianshou", reason="tianshou not installed (pip install 'ev_gym[clients]')")
+    import torch
+    from tianshou.algorithm.modelfree.ppo import PPO
+    from tianshou.algorithm.modelfree.reinforce import ProbabilisticActorPolicy
+    from tianshou.algorithm.optim import AdamOptimizerFactory
+    from tianshou.data import Collector, VectorReplayBuffer
+    from tianshou.env import DummyVectorEnv
+    from tianshou.trainer import OnPolicyTrainerParams
+    from tianshou.utils.net.common import Net
+    from tianshou.utils.net.continuous import ContinuousActorProbabilistic, ContinuousCritic
+    from torch.distributions import Independent, Normal
+
+    torch.manual_seed(0)
+    envs = DummyVectorEnv([_single for _ in range(4)])
+    envs.seed(0)
+    obs_space, act_space = envs.observation_space[0], envs.action_space[0]
+    actor = ContinuousActorProbabilistic(preprocess_net=Net(state_shape=obs_space.shape, hidden_sizes=[16]),
+                                         action_shape=act_space.shape, unbounded=True)
+    critic = ContinuousCritic(preprocess_net=Net(state_shape=obs_space.shape, hidden_sizes=[16]))
+    policy = ProbabilisticActorPolicy(actor=actor, dist_fn=lambda loc_scale: Independent(Normal(*loc_scale), 1),
+                                      action_space=act_space)
+    algorithm = PPO(policy=policy, critic=critic, optim=AdamOptimizerFactory(lr=3e-4))
+    buffer = VectorReplayBuffer(3 * US06_STEPS * 4, len(envs))
+    steps = 3 * US06_STEPS * 4  # three 600-step episodes per sub-env: info of three episode ends in the buffer
+    result = algorithm.run_training(OnPolicyTrainerParams(
+        training_collector=Collector(algorithm, envs, buffer), max_epochs=1, epoch_num_steps=steps,
+        collection_step_num_env_steps=US06_STEPS * 4, batch_size=US06_STEPS, test_in_training=False))
+    # the trainer raises MalformedBufferError on a NaN in the buffer after any collection step
+    assert result.train_step == steps and result.train_episode == 3 * 4 and result.update_step == 3

@@ -29,7 +29,7 @@ from ev_gym.envs.observation import (
     RunArrays,
     decode_observation,
 )
-from ev_gym.errors import ConfigError, UnsupportedRenderModeError
+from ev_gym.errors import ConfigError, UnknownArgumentError, UnsupportedRenderModeError
 from ev_gym.model.layout import N_OUT, N_STATE, OUT, S
 from ev_gym.model.params import ModelConfig
 from ev_gym.model.plating import load_derating
@@ -127,7 +127,8 @@ class EnvOptions:
         allowed = [f.name for f in dataclasses.fields(cls)]
         unknown = [key for key in kwargs if key not in allowed]
         if unknown:
-            raise ConfigError(f"EVColdCycle-v0: unknown argument(s) {unknown}; allowed arguments: {allowed}")
+            raise UnknownArgumentError(f"EVColdCycle-v0 __init__() got an unexpected keyword argument {unknown[0]!r} "
+                                       f"(unknown: {unknown}); allowed arguments: {allowed}")
         return cls(**kwargs)
 
 
@@ -281,6 +282,14 @@ class Run:
 
     def action_space(self) -> spaces.Box:
         return spaces.Box(-1.0, 1.0, shape=(self.n_actions,), dtype=np.float32)
+
+    def start_info(self, ep: np.ndarray) -> dict:
+        """The reset info of an episode from its episode vector: cycle name, ambient (degC), initial SOC,
+        initial battery temperature (degC), plugged pre-conditioning window (s)."""
+        return {"cycle": self.cycle_names[int(ep[EP["cycle_index"]])], "ambient_temp_c": float(ep[EP["ambient_c"]]),
+                "initial_soc": float(ep[EP["initial_soc"]]),
+                "initial_battery_temp_c": float(ep[EP["initial_battery_temp_c"]]),
+                "preconditioning_s": float(ep[EP["n_pre"]]) * self.options.dt_s}
 
     def episode_metrics(self, ep: np.ndarray, s: np.ndarray, terminated: bool) -> dict:
         """The `info["episode_metrics"]` dict of a finished episode (see EVColdCycleEnv)."""
@@ -487,8 +496,7 @@ class EVColdCycleEnv(gym.Env):
         env_obs.encode(r.p, r.tab, self._s, self._o, self._probe_o, self._ep, r.g, r.target_mps, r.grade_rad,
                        r.plating_temp_c, r.plating_c_rate, r.preview_steps, self._obs)
         self._done = False
-        return self._obs.copy(), {"cycle": run.cycle_names[index], "ambient_temp_c": ambient_c, "initial_soc": soc0,
-                                  "initial_battery_temp_c": tb0, "preconditioning_s": n_pre * self.options.dt_s}
+        return self._obs.copy(), run.start_info(self._ep)
 
     def step(self, action):
         if self._done:

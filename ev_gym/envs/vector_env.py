@@ -1,11 +1,14 @@
 """Batched EVColdCycle-v0: all sub-envs advance in one compiled call of `ev_gym.model.kernel.step` loops.
 
-`EVColdCycleVectorEnv` is a `gymnasium.vector.VectorEnv` (autoreset mode SAME_STEP: when a sub-env's
-episode ends, the returned observation is already the first of its next episode; the last one is in
-`info["final_obs"]`, the episode's metrics in `info["episode_metrics"]`, masks `info["_final_obs"]`,
-`info["_episode_metrics"]`). Per-sub-env state lives in 2-D arrays (one row per sub-env) and the same
-compiled functions as the single env (`ev_gym.envs.observation`) do the step, the observation, the reward and
-the reset, so a sub-env follows exactly the trajectory of `EVColdCycleEnv` given the same start.
+`EVColdCycleVectorEnv` is a `gymnasium.vector.VectorEnv` (autoreset mode SAME_STEP, also its `autoreset_mode`
+attribute: when a sub-env's episode ends, the returned observation is already the first of its next episode;
+the last one is in `info["final_obs"]`, the episode's metrics in `info["episode_metrics"]`, masks
+`info["_final_obs"]`, `info["_episode_metrics"]`). `reset()` returns the single env's reset info batched the
+Gymnasium way (one array per key, masks `_key`); with `step_info=False` the info is empty except at an episode's
+end (the lean form TorchRL's `GymWrapper` reads: it needs the same flat numeric keys at reset and every step).
+Per-sub-env state lives in 2-D arrays (one row per sub-env) and the same compiled functions as the single env
+(`ev_gym.envs.observation`) do the step, the observation, the reward and the reset, so a sub-env follows
+exactly the trajectory of `EVColdCycleEnv` given the same start.
 
 Randomness: every step draws the start conditions a sub-env would use if it resets (three uniforms per
 sub-env, a fourth when the plugged window is a range) from `self.np_random`; same seed -> same trajectories.
@@ -133,6 +136,7 @@ class EVColdCycleVectorEnv(VectorEnv):
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+    autoreset_mode = AutoresetMode.SAME_STEP  # the attribute Gymnasium's own vector envs have (TorchRL reads it)
 
     def __init__(self, num_envs: int, *, parallel: bool = False, **kwargs):
         if not (isinstance(num_envs, int | np.integer) and num_envs >= 1):
@@ -165,7 +169,10 @@ class EVColdCycleVectorEnv(VectorEnv):
             raise ConfigError(f"reset(options={options!r}): EVColdCycleVectorEnv takes no reset options")
         _reset_all(self._r, self._b, self.np_random.random((self.num_envs, self.run.n_draws)))
         self._needs_reset = False
-        return self._b.obs.copy(), {}
+        info: dict = {}
+        for i in range(self.num_envs if self.options.step_info else 0):
+            info = self._add_info(info, self.run.start_info(self._b.ep[i]), i)
+        return self._b.obs.copy(), info
 
     def step(self, actions):
         if self._needs_reset:
