@@ -180,7 +180,7 @@ def test_bad_actions():
 
 
 @pytest.mark.parametrize("kwargs,match", [
-    (dict(tsak="preheat"), r"unknown argument\(s\) \['tsak'\].*allowed arguments"),
+    (dict(tsak="preheat"), r"unexpected keyword argument 'tsak' \(unknown: \['tsak'\]\).*allowed arguments"),
     (dict(task="heat"), r"task = 'heat': allowed values \('regen_blend', 'preheat', 'both', 'cabin', 'all'\)"),
     (dict(cycle="nope"), r"cycle = 'nope'.*shipped cycles"),
     (dict(cycle=3), r"cycle = 3"),

@@ -116,6 +116,6 @@ def test_bad_actions_and_arguments():
         venv.step(bad)
     with pytest.raises(ConfigError, match="num_envs"):
         ev_gym.make_vec(0)
-    with pytest.raises(ConfigError, match=r"unknown argument\(s\) \['colour'\]"):
+    with pytest.raises(ConfigError, match=r"unexpected keyword argument 'colour' \(unknown: \['colour'\]\)"):
         ev_gym.make_vec(2, colour="red")
     assert venv.bytes_per_env > 0
