@@ -18,6 +18,8 @@ import numpy as np
 from ev_gym.envs.observation import N_OBS
 from ev_gym.errors import ConfigError
 
+from .safe_load import load_without_unpickling
+
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
 _STEM = re.compile(r"^(?P<name>.+)_s(?P<seed>\d+)$")
 REQUIRED_META = ("task", "algo")
@@ -41,7 +43,8 @@ class TrainedAgent:
         return self.meta["algo"]
 
     def load(self):
-        """The SB3 model (CPU); has `predict(obs, state, episode_start, deterministic)`.
+        """The SB3 model (CPU); has `predict(obs, state, episode_start, deterministic)`. Loaded as data: nothing
+        in the file is unpickled (`safe_load`); a file that needs it is refused.
 
         Raises:
             ConfigError: naming the zip when SB3/torch are missing or the file cannot be loaded.
@@ -53,11 +56,16 @@ class TrainedAgent:
         except ImportError as err:
             raise ConfigError(f"{self.zip_path}: loading a trained agent needs stable-baselines3 and torch "
                               f"(pip install 'ev_gym[rl]'): {err}") from err
+        import gymnasium as gym
+
+        task_env = gym.make("EVColdCycle-v0", task=self.task)  # the spaces come from the task, not the file
         try:
-            model = cls.load(self.zip_path, device="cpu")
-        except Exception as err:  # any SB3/zip/pickle failure: re-raised naming the file
-            raise ConfigError(f"{self.zip_path}: cannot load the {self.algo} agent: {type(err).__name__}: {err}") \
-                from err
+            model = load_without_unpickling(self.zip_path, cls, task_env.observation_space, task_env.action_space)
+        except Exception as err:  # a refused field, any SB3/zip/tensor failure: re-raised naming the file
+            cause = str(err) if isinstance(err, ConfigError) else f"{type(err).__name__}: {err}"
+            raise ConfigError(f"{self.zip_path}: cannot load the {self.algo} agent: {cause}") from err
+        finally:
+            task_env.close()
         n_model = model.observation_space.shape[-1]
         return ObservationPrefix(model, n_model) if n_model < N_OBS else model
 
