@@ -94,10 +94,11 @@ def test_standstill_only_trip_is_a_reported_warning(tmp_path):
     assert any("standstill only" in w and "'speed_mps'" in w and "parked.csv" in w for w in trip.warnings)
 
 
-@pytest.mark.parametrize("factor", [0.1, 3.0])
+@pytest.mark.parametrize("factor", [0.1, 0.5])
 def test_current_voltage_energy_far_from_the_soc_energy_is_a_reported_warning(tmp_path, factor):
+    # (a current scaled up, e.g. 3x, exceeds the pack's current limits: an error, tests/test_channel_ranges.py)
     df = _real("TripB23")
-    df["battery_current_a"] *= factor             # e.g. current logged in 10 A or 0.1 A units
+    df["battery_current_a"] *= factor             # e.g. current logged in 10 A units, or half the channels
     trip = load_trip(_write(tmp_path, df))
     hit = [w for w in trip.warnings if "x the SOC energy" in w]
     assert hit and "drive.csv" in hit[0]

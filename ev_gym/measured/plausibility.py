@@ -4,11 +4,12 @@ Each finding names the file, the channel and the evidence. Errors (`DataError`) 
 mean what its name says and a replay would be nonsense; warnings (kept in `Trip.warnings`, printed by
 the commands and listed in the loop report) where the trip still replays but a metric or a fit may mislead:
 
-- errors: battery current sign inconsistent with the SOC change (SOC falls while the current integrates
-  to a charge, or the reverse); a SOC fraction in a percent column (every value within 0..1 yet changing,
-  checked in `ev_gym.measured.columns`); speed above `MAX_SPEED_MPS` (km/h in an m/s column: the TUM i3
-  tops out at 41 m/s); battery current zero in every row (no energy to replay); the same trip twice in a
-  run by name or content (`check_distinct`); a trip in both the fit set and the holdout
+- errors: a channel outside the physical range of the car (`channel_ranges`: heater and A/C power, current,
+  voltage, temperatures, SOC steps); battery current sign inconsistent with the SOC change (SOC falls while
+  the current integrates to a charge, or the reverse); a SOC fraction in a percent column (every value within
+  0..1 yet changing, checked in `ev_gym.measured.columns`); speed above `MAX_SPEED_MPS` (km/h in an m/s
+  column: the TUM i3 tops out at 41 m/s); battery current zero in every row (no energy to replay); the same
+  trip twice in a run by name or content (`check_distinct`); a trip in both the fit set and the holdout
   (`check_holdout_disjoint`).
 - errors (speed unit): with an accelerometer channel that tracks dv/dt, its slope against dv/dt outside
   `ACCEL_SLOPE_RANGE` (km/h labelled m/s reads ~0.28, m/s labelled km/h ~3.6).
@@ -26,6 +27,7 @@ import hashlib
 import numpy as np
 
 from ev_gym.errors import ConfigError, DataError
+from ev_gym.measured.channel_ranges import check_ranges
 
 MAX_SPEED_MPS = 70.0             # 252 km/h: above any car's drive in the data sets; km/h in m/s otherwise
 MIN_SOC_CHANGE = 0.01            # SOC change (fraction) needed to judge the current sign
@@ -65,6 +67,7 @@ def trip_findings(arr: dict, *, file: str, nominal_capacity_ah: float) -> list[s
                         f"by {100 * abs(d_soc):.1f} % while the current integrates to {q_ah:+.2f} Ah "
                         "(+ = discharge); is the current positive on charge? (generic schema: "
                         "current_positive = 'charge')", file=file, column="battery_current_a", value=round(q_ah, 3))
+    check_ranges(arr, file=file)  # after the sign check: a flipped current names its cause first
     warnings = _accel_warning(arr, file)
     if np.ptp(soc) == 0.0 and abs(q_ah) >= MIN_CHARGE_FOR_STUCK_AH:
         warnings.append(f"{file}: column 'soc': constant SOC {soc[0]:.3f} over the trip while {abs(q_ah):.1f} Ah "
