@@ -1,10 +1,10 @@
 """Train an SB3 agent on EVColdCycle-v0 and save it with its config and training metadata.
 
-    python -m agents.train --task preheat --algo ppo [--timesteps N] [--seed S]     # from the repository root
+    python -m ev_gym_agents.train --task preheat --algo ppo [--timesteps N] [--seed S]     # from the repository root
     python -m ev_gym_agents.train ...                                                # the same, from anywhere
                            [--config configs/agents/preheat_ppo.toml] [--out agents/trained]
                            [--tensorboard DIR] [--no-progress]
-    python -m agents.train --task preheat --algo ppo --seeds 0-4 [--backend local|ray] [--address ADDR]
+    python -m ev_gym_agents.train --task preheat --algo ppo --seeds 0-4 [--backend local|ray] [--address ADDR]
                            [--workers N] [--cpus-per-seed C] [--out STORAGE]
 
 Several seeds (`--seeds 0-4` or `0,2,7`): one job per seed on the execution layer (ev_gym/parallel.py),
@@ -256,7 +256,7 @@ def _cpus_per_seed(cfg: AgentConfig, requested: float | None) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m ev_gym_agents.train", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", choices=TASKS, required=True)
     parser.add_argument("--algo", choices=("ppo", "sac"), required=True)
@@ -290,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
         overrides = {k: v for k, v in (("total_timesteps", args.timesteps), ("seed", args.seed),
                                        ("n_envs", args.n_envs)) if v is not None}
         cfg = replace(cfg, train=replace(cfg.train, **overrides))
-        command = "python -m agents.train " + " ".join(sys.argv[1:] if argv is None else argv)
+        command = "python -m ev_gym_agents.train " + " ".join(sys.argv[1:] if argv is None else argv)
         if args.seeds is not None:
             return _main_seeds(args, cfg, command)
         _, meta = train(cfg, out_dir=args.out, tensorboard_log=args.tensorboard,

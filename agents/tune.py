@@ -1,6 +1,6 @@
 """Hyper-parameter search over an agent config's SB3 keys, Optuna as the searcher, written back as a config.
 
-    python -m agents.tune --task preheat [--algo ppo] --trials 20 [--timesteps N] [--backend local|ray]
+    python -m ev_gym_agents.tune --task preheat [--algo ppo] --trials 20 [--timesteps N] [--backend local|ray]
                           [--address ADDR] [--keys learning_rate,gamma] [--storage DIR] [--out FILE.toml]
 
 Search space: the keys of the config's [ppo]/[sac] table that `SPACE` knows (RL-Zoo-style ranges), or the
@@ -8,7 +8,7 @@ Search space: the keys of the config's [ppo]/[sac] table that `SPACE` knows (RL-
 scored on the VALIDATION episodes from the training cycles only (agents.train `validation_episodes`: every
 training cycle x val_temps_c at val_initial_soc; the better of the best checkpoint and the final model); the
 held-out split is never used to choose. The best trial's values are written as a full agent config
-(default configs/agents/<task>_<algo>_tuned.toml) that `python -m agents.train --config` takes as it is.
+(default configs/agents/<task>_<algo>_tuned.toml) that `python -m ev_gym_agents.train --config` takes as it is.
 
 Backends:
 - local (default): an Optuna study (TPE sampler, seeded) stored in SQLite at <storage>/study.db. Resumable:
@@ -214,7 +214,7 @@ def write_best(cfg: AgentConfig, result: dict, out: Path, *, note: str) -> Path:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m agents.tune", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m ev_gym_agents.tune", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", choices=("preheat", "regen_blend", "both"), required=True)
     parser.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
@@ -258,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
                               workers=args.workers, **common)
         else:
             result = tune_local(cfg, keys, **common)
-        note = (f"Tuned by python -m agents.tune ({args.backend}, Optuna TPE seed {args.seed}): "
+        note = (f"Tuned by python -m ev_gym_agents.tune ({args.backend}, Optuna TPE seed {args.seed}): "
                 f"{len(result['trials'])} trials of {timesteps} steps over {keys}.\n"
                 f"Score: mean reward on the validation episodes from the training cycles "
                 f"(best {result['best_score']:.4f}); the held-out split was not used.\nBase: {cfg.source}")

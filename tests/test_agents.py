@@ -336,4 +336,4 @@ def test_agents_install_as_ev_gym_agents_and_still_run_as_agents_from_the_repo(t
     assert done.stdout.split() == ["True", "True"]  # no generic top-level `agents` outside the repository
     root = Path(__file__).resolve().parents[1]
     done = subprocess.run([sys.executable, "-m", "agents.train", "--help"], cwd=root, capture_output=True, text=True)
-    assert done.returncode == 0 and "python -m agents.train" in done.stdout
+    assert done.returncode == 0 and "python -m ev_gym_agents.train" in done.stdout  # installed name
