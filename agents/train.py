@@ -33,10 +33,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from ev_gym.envs import tasks
 from ev_gym.errors import ConfigError, EvGymError
 from ev_gym.resources import portable_source
 
-from .config import TASKS, AgentConfig, algo_class, default_config_name, load
+from .config import AgentConfig, algo_class, default_config_name, load
 from .envs import make_env
 
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
@@ -258,7 +259,7 @@ def _cpus_per_seed(cfg: AgentConfig, requested: float | None) -> float:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m ev_gym_agents.train", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--task", choices=TASKS, required=True)
+    parser.add_argument("--task", choices=tasks.names(), required=True)
     parser.add_argument("--algo", choices=("ppo", "sac"), required=True)
     parser.add_argument("--config", default=None,
                         help="agent config (path or name in configs/agents); default <task>_<algo>")

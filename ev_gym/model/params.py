@@ -22,6 +22,12 @@ def _require(condition: bool, cls: str, name: str, value: object, rule: str) -> 
         raise ConfigError(f"{cls}.{name} = {value!r}: must be {rule}")
 
 
+def _raise(message: str) -> None:
+    from ev_gym.errors import ConfigError
+
+    raise ConfigError(message)
+
+
 def _positive(obj, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
@@ -85,13 +91,6 @@ class VehicleParams:
                      "transmission_inertia_kgm2", "motor_rotor_inertia_kgm2"):
             value = getattr(self, name)
             _require(math.isfinite(value) and value >= 0, "VehicleParams", name, value, ">= 0")
-
-    def rolling_coeff_at(self, ambient_temp_c: float) -> float:
-        """Rolling coefficient f (-) at an ambient temperature (degC); the kernel's `rolling_coeff_at_ambient`."""
-        from ev_gym.model.vehicle import rolling_coeff_at_ambient
-
-        return rolling_coeff_at_ambient(self.rolling_coeff_f, self.rolling_cold_slope_per_k,
-                                        self.rolling_cold_ref_temp_c, self.rolling_cold_floor_temp_c, ambient_temp_c)
 
     @property
     def overall_ratio(self) -> float:
@@ -233,16 +232,16 @@ class ThermalParams:
     mode: str = "isothermal"
     heat_capacity_j_per_k: float = 2.3e5       # estimate: ~230 kg pack at ~1000 J/(kg K)
     ua_ambient_w_per_k: float = 12.0           # estimate: insulated pack, ~5 h time constant parked
-    heater_power_max_w: float = 3000.0         # estimate for an i3-class battery heater
-    heater_efficiency_frac: float = 1.0        # resistive heater
+    battery_heater_power_max_w: float = 3000.0 # estimate for an i3-class battery heater
+    battery_heater_efficiency_frac: float = 1.0  # resistive heater
 
     def __post_init__(self) -> None:
         _require(self.mode in ("isothermal", "lumped"), "ThermalParams", "mode", self.mode,
                  "'isothermal' or 'lumped'")
         _positive(self, "heat_capacity_j_per_k", "ua_ambient_w_per_k")
-        _fraction(self, "heater_efficiency_frac")
-        _require(self.heater_power_max_w >= 0, "ThermalParams", "heater_power_max_w",
-                 self.heater_power_max_w, ">= 0")
+        _fraction(self, "battery_heater_efficiency_frac")
+        _require(self.battery_heater_power_max_w >= 0, "ThermalParams", "battery_heater_power_max_w",
+                 self.battery_heater_power_max_w, ">= 0")
 
     @property
     def is_lumped(self) -> float:
@@ -325,20 +324,20 @@ class CabinParams:
     ventilation_w_per_k: float = 0.0           # fresh-air mass flow x cp (W/K); in cabin_ua_w_per_k if fitted
     solar_load_w: float = 0.0                  # heat into the cabin from the sun (W), optional
     controller_gain_w_per_k: float = 600.0     # calibration: warm-up time constant C / (UA + K) ~ 210 s
-    ptc_power_max_w: float = 5500.0            # BMW: i3 high-voltage PTC coolant heater, 5.5 kW electrical
-    ptc_efficiency_frac: float = 1.0           # resistive heater: all electrical power becomes heat
+    cabin_heater_power_max_w: float = 5500.0   # BMW: i3 high-voltage PTC coolant heater, 5.5 kW electrical
+    cabin_heater_efficiency_frac: float = 1.0  # resistive heater: all electrical power becomes heat
     aircon_power_max_w: float = 3000.0         # estimate: TUM summer trips' A/C channel peaks at 2.9 kW
     aircon_cop: float = 2.5                    # estimate: electric scroll compressor at moderate ambient
 
     def __post_init__(self) -> None:
         _require(isinstance(self.enabled, bool), "CabinParams", "enabled", self.enabled, "true or false")
         _positive(self, "cabin_heat_capacity_j_per_k", "cabin_ua_w_per_k", "aircon_cop")
-        _fraction(self, "ptc_efficiency_frac")
-        _require(self.ptc_efficiency_frac > 0, "CabinParams", "ptc_efficiency_frac", self.ptc_efficiency_frac,
-                 "> 0")
+        _fraction(self, "cabin_heater_efficiency_frac")
+        _require(self.cabin_heater_efficiency_frac > 0, "CabinParams", "cabin_heater_efficiency_frac",
+                 self.cabin_heater_efficiency_frac, "> 0")
         _require(math.isfinite(self.setpoint_c) and -40.0 <= self.setpoint_c <= 40.0, "CabinParams",
                  "setpoint_c", self.setpoint_c, "within [-40, 40] degC")
-        for name in ("ventilation_w_per_k", "solar_load_w", "controller_gain_w_per_k", "ptc_power_max_w",
+        for name in ("ventilation_w_per_k", "solar_load_w", "controller_gain_w_per_k", "cabin_heater_power_max_w",
                      "aircon_power_max_w"):
             value = getattr(self, name)
             _require(math.isfinite(value) and value >= 0, "CabinParams", name, value, ">= 0")
@@ -373,15 +372,21 @@ class BmsParams:
         _require(len(rows) == len(self.charge_envelope_temp_c) and all(
             isinstance(r, tuple) and len(r) == len(self.charge_envelope_soc) for r in rows), "BmsParams",
             "charge_envelope_w", rows, "one row per temperature, one value per SOC")
-        self.envelope()   # validates the table (ConfigError naming the rule)
+        check_charge_envelope(self.charge_envelope_temp_c, self.charge_envelope_soc,
+                              tuple(v for row in rows for v in row))
 
-    def envelope(self):
-        """The table as a `bms.ChargeEnvelope`."""
-        from ev_gym.model.bms import ChargeEnvelope
 
-        return ChargeEnvelope(temp_c=self.charge_envelope_temp_c, soc=self.charge_envelope_soc,
-                              charge_power_max_w=tuple(v for row in self.charge_envelope_w for v in row),
-                              source=self.charge_envelope_source)
+def check_charge_envelope(temp_c, soc, charge_power_max_w) -> None:
+    """ConfigError unless the axes ascend strictly, SOC is within 0..1 and the len(temp_c) x len(soc) powers
+    (temperature-major) are finite and >= 0 W (the rules of `BmsParams` and `bms.ChargeEnvelope`)."""
+    t, s, v = (tuple(float(x) for x in a) for a in (temp_c, soc, charge_power_max_w))
+    if len(t) < 1 or len(s) < 1 or len(v) != len(t) * len(s):
+        _raise(f"ChargeEnvelope: charge_power_max_w needs len(temp_c) x len(soc) = {len(t)} x {len(s)} values, "
+               f"got {len(v)}")
+    if not (all(b > a for a, b in zip(t, t[1:], strict=False)) and all(b > a for a, b in zip(s, s[1:], strict=False))):
+        _raise("ChargeEnvelope: temp_c and soc must be strictly ascending")
+    if not all(math.isfinite(x) and x >= 0 for x in v) or not (s[0] >= 0 and s[-1] <= 1):
+        _raise("ChargeEnvelope: powers must be finite and >= 0 W, SOC within 0..1 (fraction)")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
