@@ -46,7 +46,7 @@ class ChannelRanges:
         b, cab = cfg.battery, cfg.cabin
         discharge_a = b.n_parallel * b.cell_current_max_discharge_a
         charge_a = b.n_parallel * b.cell_current_max_charge_a
-        return cls(heater_power_max_w=MARGIN * cab.ptc_power_max_w, aircon_power_max_w=MARGIN * cab.aircon_power_max_w,
+        return cls(heater_power_max_w=MARGIN * cab.cabin_heater_power_max_w, aircon_power_max_w=MARGIN * cab.aircon_power_max_w,
                    current_discharge_max_a=MARGIN * discharge_a, current_charge_max_a=MARGIN * charge_a,
                    voltage_range_v=(VOLTAGE_MARGIN[0] * b.pack_voltage_min_v, VOLTAGE_MARGIN[1] * b.pack_voltage_max_v),
                    soc_rate_max_per_s=MARGIN * max(discharge_a, charge_a) / b.pack_capacity_as,
@@ -62,7 +62,7 @@ def default_ranges() -> ChannelRanges:
 def _bounds(r: ChannelRanges) -> dict[str, tuple[float, float, str]]:
     """channel -> (low, high, what the bound is)."""
     return {
-        "heater_power_w": (-np.inf, r.heater_power_max_w, "cabin PTC heater rating (cabin.ptc_power_max_w)"),
+        "heater_power_w": (-np.inf, r.heater_power_max_w, "cabin PTC heater rating (cabin.cabin_heater_power_max_w)"),
         "aircon_power_w": (-np.inf, r.aircon_power_max_w, "A/C rating (cabin.aircon_power_max_w)"),
         "battery_current_a": (-r.current_charge_max_a, r.current_discharge_max_a,
                               "pack current limits (battery.cell_current_max_*_a x n_parallel)"),
