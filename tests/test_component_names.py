@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 import ev_gym
-from ev_gym.benchmark import loop as bench_loop
+from ev_gym.benchmark import episodes as bench_episodes
 from ev_gym.benchmark import run as bench_run
 from ev_gym.envs import tasks
 from ev_gym.envs.core import REWARD_TERMS
@@ -46,7 +46,7 @@ def test_no_public_name_has_a_bare_heater():
         "simulate arguments": list(inspect.signature(ev_gym.simulate).parameters),
         "simulate summary": [*summary, *summary["energy_breakdown_kwh"]],
         "env step info": step_keys, "episode metrics": metric_keys,
-        "benchmark columns": [*bench_loop.METRICS, *bench_loop.EXTRA_METRICS, *bench_loop.STEP_COLUMNS,
+        "benchmark columns": [*bench_episodes.METRICS, *bench_episodes.EXTRA_METRICS, *bench_episodes.STEP_COLUMNS,
                               *bench_run.TRACE_COLUMNS],
         "task controls": list(tasks.CONTROLS),
     }
@@ -57,3 +57,15 @@ def test_no_public_name_has_a_bare_heater():
 def test_the_scan_catches_a_bare_heater():
     assert _bare(["power_heater_w", "battery_heater_power_w", "cabin_heater_power_w", "heater_j"]) == \
         ["heater_j", "power_heater_w"]
+
+
+def test_a_config_with_an_old_heater_key_is_an_error_naming_the_new_one():
+    import pytest
+
+    from ev_gym.config import config_from_dict, config_to_dict, load_config
+    from ev_gym.errors import ConfigError
+
+    data = config_to_dict(load_config("i3_tum"))
+    data["thermal"]["heater_power_max_w"] = data["thermal"].pop("battery_heater_power_max_w")
+    with pytest.raises(ConfigError, match="thermal.heater_power_max_w is now thermal.battery_heater_power_max_w"):
+        config_from_dict(data, origin="old.toml")

@@ -46,7 +46,8 @@ class ChannelRanges:
         b, cab = cfg.battery, cfg.cabin
         discharge_a = b.n_parallel * b.cell_current_max_discharge_a
         charge_a = b.n_parallel * b.cell_current_max_charge_a
-        return cls(heater_power_max_w=MARGIN * cab.cabin_heater_power_max_w, aircon_power_max_w=MARGIN * cab.aircon_power_max_w,
+        return cls(heater_power_max_w=MARGIN * cab.cabin_heater_power_max_w,
+                   aircon_power_max_w=MARGIN * cab.aircon_power_max_w,
                    current_discharge_max_a=MARGIN * discharge_a, current_charge_max_a=MARGIN * charge_a,
                    voltage_range_v=(VOLTAGE_MARGIN[0] * b.pack_voltage_min_v, VOLTAGE_MARGIN[1] * b.pack_voltage_max_v),
                    soc_rate_max_per_s=MARGIN * max(discharge_a, charge_a) / b.pack_capacity_as,
