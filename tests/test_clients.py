@@ -311,7 +311,8 @@ def test_torchrl_gym_wrapper_on_the_native_vector_env_with_the_step_info():
                                       "buffer stores as NaN (MalformedBufferError); without that key the test passes "
                                       "(the cycle name is also in the reset info, cycle_index in the metrics)")
 def test_tianshou_ppo_trains_on_its_vector_env_through_episode_ends():
-    pytest.importorskip("tianshou", reason="tianshou not installed (pip install 'ev_gym[clients]')")
+    pytest.importorskip("tianshou", reason="tianshou not installed (pip install 'ev_gym[tianshou]', not in dev: "
+                                           "it pins pandas<3)")
     import torch
     from tianshou.algorithm.modelfree.ppo import PPO
     from tianshou.algorithm.modelfree.reinforce import ProbabilisticActorPolicy
