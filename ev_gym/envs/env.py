@@ -22,7 +22,7 @@ from ev_gym.envs import observation as env_obs
 from ev_gym.envs import tasks as task_registry
 from ev_gym.envs.core import EP, N_G, N_W, REWARD_TERMS, G, RunArrays, buffer_views
 from ev_gym.envs.observation import N_OBS, OBS_HIGH, OBS_LOW, decode_observation
-from ev_gym.errors import ConfigError, UnsupportedRenderModeError
+from ev_gym.errors import ConfigError, UnknownArgumentError, UnsupportedRenderModeError
 from ev_gym.model.layout import OUT, S
 from ev_gym.model.params import ModelConfig
 from ev_gym.model.plating import load_derating
@@ -111,7 +111,8 @@ class EnvOptions:
         allowed = [f.name for f in dataclasses.fields(cls)]
         unknown = [key for key in kwargs if key not in allowed]
         if unknown:
-            raise ConfigError(f"EVColdCycle-v0: unknown argument(s) {unknown}; allowed arguments: {allowed}")
+            raise UnknownArgumentError(f"EVColdCycle-v0 __init__() got an unexpected keyword argument {unknown[0]!r} "
+                                       f"(unknown: {unknown}); allowed arguments: {allowed}")
         return cls(**kwargs)
 
 
@@ -272,6 +273,14 @@ class Run:
 
     def action_space(self) -> spaces.Box:
         return spaces.Box(-1.0, 1.0, shape=(self.n_actions,), dtype=np.float32)
+
+    def start_info(self, ep: np.ndarray) -> dict:
+        """The reset info of an episode from its episode vector: cycle name, ambient (degC), initial SOC,
+        initial battery temperature (degC), plugged pre-conditioning window (s)."""
+        return {"cycle": self.episode_cycle(ep), "ambient_temp_c": float(ep[EP["ambient_temp_c"]]),
+                "initial_soc": float(ep[EP["initial_soc"]]),
+                "initial_battery_temp_c": float(ep[EP["initial_battery_temp_c"]]),
+                "preconditioning_s": float(ep[EP["n_pre"]]) * self.options.dt_s}
 
     def episode_metrics(self, ep: np.ndarray, s: np.ndarray, terminated: bool) -> dict[str, float | int | bool]:
         """The `info["episode_metrics"]` dict of a finished episode, numbers only: the episode vector's declared
@@ -463,8 +472,7 @@ class EVColdCycleEnv(gym.Env):
         tb0 = ambient_c if self.options.initial_battery_temp_c is None else float(self.options.initial_battery_temp_c)
         entry.env_reset(*self._args, self._w, index, n_pre, ambient_c, soc0, tb0, self._obs)
         self._done = False
-        return self._obs.copy(), {"cycle": run.cycle_names[index], "ambient_temp_c": ambient_c, "initial_soc": soc0,
-                                  "initial_battery_temp_c": tb0, "preconditioning_s": n_pre * self.options.dt_s}
+        return self._obs.copy(), run.start_info(self._ep)
 
     def step(self, action):
         if self._done:
