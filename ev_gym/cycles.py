@@ -132,10 +132,19 @@ class Cycle:
             source=f"{self.source}; resampled to dt_s={dt_s:g} by linear interpolation")
 
 
+def _float_or_nan(cell: str) -> float:
+    """Python's exact (round-trip) decimal parse; NaN for a cell that is not a number (pandas 2's
+    `to_numeric` is off by an ulp on some decimals)."""
+    try:
+        return float(cell)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
 def _numeric(frame: pd.DataFrame, col: str, file: str) -> np.ndarray:
     """Column as float; DataError naming the first non-numeric or empty cell."""
     raw = frame[col]
-    values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
+    values = np.fromiter((_float_or_nan(cell) for cell in raw), dtype=float, count=len(raw))
     bad = np.flatnonzero(np.isnan(values))
     if bad.size:
         i = int(bad[0])

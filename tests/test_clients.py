@@ -149,7 +149,7 @@ def test_step_info_false_drops_the_step_breakdown_but_not_the_trajectory_or_epis
             assert {"battery_power_w", "battery_current_a", "regen_frac", "battery_heater_command_w",
                     "plugged"} <= set(info_a["step"])
     np.testing.assert_array_equal(a, b)
-    assert set(info_b) == {"episode_metrics", "episode_cycle"}
+    assert set(info_b) == {"episode_metrics"}
     assert info_b["episode_metrics"] == info_a["episode_metrics"]
     sync_info = _sync(2, step_info=False)
     sync_info.reset(seed=0)
@@ -264,7 +264,7 @@ def test_native_vector_env_reset_info_is_the_single_envs_batched_and_it_has_auto
         _, _, _, truncated, step = venv.step(np.zeros((3, 1), dtype=np.float32))
     assert truncated.all()
     for i, metrics in enumerate(step["episode_metrics"]):  # the episode that just ended started as reset() said
-        assert step["episode_cycle"][i] == info["cycle"][i]
+        assert venv.run.cycle_names[metrics["cycle_index"]] == info["cycle"][i]
         for key in single_keys - {"cycle"}:
             assert metrics[key] == info[key][i], key
     assert ev_gym.make_vec(2, step_info=False, **SHORT).reset(seed=0)[1] == {}
@@ -307,10 +307,6 @@ def test_torchrl_gym_wrapper_on_the_native_vector_env_with_the_step_info():
     GymWrapper(ev_gym.make_vec(8, **SHORT)).rollout(20, break_when_any_done=False)
 
 
-@pytest.mark.xfail(strict=True, reason="the episode's last step carries the string info['episode_cycle'] (h-arch's "
-                                      "numbers-only episode_metrics moved the cycle name there), which Tianshou's "
-                                      "buffer stores as NaN (MalformedBufferError); without that key the test passes "
-                                      "(the cycle name is also in the reset info, cycle_index in the metrics)")
 def test_tianshou_ppo_trains_on_its_vector_env_through_episode_ends():
     pytest.importorskip("tianshou", reason="tianshou not installed (pip install 'ev_gym[tianshou]', not in dev: "
                                            "it pins pandas<3)")

@@ -87,8 +87,8 @@ def test_episode_metrics_keys_and_truncation_at_cycle_end():
                 "ambient_temp_c"):
         assert key in m
     assert m["total_energy_wh"] == pytest.approx(m["battery_energy_wh"] + m["grid_energy_wh"])
-    assert info["episode_cycle"] == "us06" and m["cycle_index"] == 0 and not m["terminated"]
-    # numbers only (clients such as Tianshou turn strings into NaN): the cycle name is info["episode_cycle"]
+    assert env.unwrapped.run.cycle_names[m["cycle_index"]] == "us06" and m["cycle_index"] == 0 and not m["terminated"]
+    # numbers only (clients such as Tianshou turn strings into NaN): the cycle name is the reset info's "cycle"
     assert all(isinstance(v, int | float) for v in m.values()), {k: v for k, v in m.items() if isinstance(v, str)}
     assert decode_observation(obs[-1])["progress_frac"] == pytest.approx(1.0)
 

@@ -6,15 +6,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("ev_gym", "agents")
-# Circles left to the calibration-loop issue (measured/, fitting/: another branch breaks them); each entry is the
-# exact set of modules of one circle, so any other circle, or a change to these, fails.
-KNOWN_ELSEWHERE = {
-    frozenset({"ev_gym.measured.model", "ev_gym.measured.replay"}),
-    frozenset({"ev_gym.measured.rebuild", "ev_gym.measured.validate"}),
-    frozenset({"ev_gym.fitting.ocv_anchor", "ev_gym.fitting.rc_anchor"}),
-}
-
-
 def _module_name(path: Path) -> str:
     parts = path.relative_to(ROOT).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
@@ -78,8 +69,10 @@ def circles(graph: dict[str, set[str]]) -> list[frozenset[str]]:
 
 
 def test_the_package_has_no_import_circles():
-    found = set(circles(import_graph()))
-    assert found <= KNOWN_ELSEWHERE, f"import circles: {[sorted(c) for c in found - KNOWN_ELSEWHERE]}"
+    graph = import_graph()
+    assert "ev_gym.measured.pipeline" in graph and "ev_gym.fitting.ocv_anchor" in graph
+    found = circles(graph)
+    assert not found, f"import circles: {[sorted(c) for c in found]}"
 
 
 def test_parameters_import_no_physics():
@@ -89,3 +82,10 @@ def test_parameters_import_no_physics():
 
 def test_the_circle_finder_finds_a_circle():
     assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [frozenset({"a", "b", "c"})]
+
+
+def test_calibration_modules_are_named_for_what_they_hold():
+    """Trip repair is not `validate`, the calibration pipeline not `loop` (issue 20 item 6)."""
+    names = {p.stem for pkg in ("measured", "fitting") for p in (ROOT / "ev_gym" / pkg).glob("*.py")}
+    assert {"validate", "loop", "report", "model"}.isdisjoint(names)
+    assert {"trip_repair", "pipeline", "loop_report", "loop_markdown", "calibrated_model"} <= names

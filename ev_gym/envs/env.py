@@ -302,7 +302,7 @@ class Run:
         return out
 
     def episode_cycle(self, ep: np.ndarray) -> str:
-        """The name of the episode's cycle (`info["episode_cycle"]` at the episode end)."""
+        """The name of the episode's cycle (`info["cycle"]` at reset; `cycle_index` in the episode metrics)."""
         return self.cycle_names[int(ep[EP["cycle_index"]])]
 
 
@@ -397,7 +397,7 @@ class EVColdCycleEnv(gym.Env):
     battery_wh_per_km), `missed_trace_steps` (|speed error| > 0.894 m/s), `distance_km`, `cycle_index`,
     `ambient_temp_c`, `comfort_ks` (K s outside the comfort band, the comfort term's total),
     `battery_heater_energy_wh`, `cabin_heater_energy_wh` and more (regen, temperatures); the cycle's name is
-    `info["episode_cycle"]`.
+    the reset info's `cycle` (`cycle_index` here).
 
     ## Arguments
 
@@ -493,7 +493,6 @@ class EVColdCycleEnv(gym.Env):
         if terminated or truncated:
             self._done = True
             info["episode_metrics"] = self.run.episode_metrics(self._ep, self._s, terminated)
-            info["episode_cycle"] = self.run.episode_cycle(self._ep)
         return self._obs.copy(), reward, terminated, truncated, info
 
     def render(self) -> None:

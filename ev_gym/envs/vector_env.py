@@ -194,13 +194,10 @@ class EVColdCycleVectorEnv(VectorEnv):
         if mask.any():
             final_obs = np.full(self.num_envs, None, dtype=object)
             metrics = np.full(self.num_envs, None, dtype=object)
-            cycles = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(mask):
                 final_obs[i] = b.final_obs[i].copy()
                 metrics[i] = self.run.episode_metrics(b.final_ep[i], b.final_s[i], bool(b.terminated[i]))
-                cycles[i] = self.run.episode_cycle(b.final_ep[i])
-            info.update(final_obs=final_obs, _final_obs=mask, episode_metrics=metrics, _episode_metrics=mask,
-                        episode_cycle=cycles, _episode_cycle=mask)
+            info.update(final_obs=final_obs, _final_obs=mask, episode_metrics=metrics, _episode_metrics=mask)
         return b.obs.copy(), b.rewards.copy(), b.terminated.copy(), b.truncated.copy(), info
 
     def episode_steps(self) -> np.ndarray:
