@@ -7,6 +7,12 @@ episode ends, the returned observation is already the first of its next episode;
 compiled functions as the single env (`ev_gym.envs.observation`) do the step, the observation, the reward and
 the reset, so a sub-env follows exactly the trajectory of `EVColdCycleEnv` given the same start.
 
+Action repeat (`action_repeat = k`, default 1): one `step` holds each sub-env's action for k env steps inside
+the compiled loop ("frame skip"), for training at the env's throughput. The returned reward and
+`info["reward_terms"]` are the sums over the sub-steps; a sub-env whose episode ends inside the repeat stops
+there (its `episode_metrics` are those of exactly the steps taken) and is reset, as without repeat. The
+observation is encoded once, after the last sub-step. `action_repeat = 1` is the env's own step.
+
 Randomness: every step draws the start conditions a sub-env would use if it resets (three uniforms per
 sub-env, a fourth when the plugged window is a range) from `self.np_random`; same seed -> same trajectories.
 
@@ -43,6 +49,7 @@ class BatchArrays(NamedTuple):
     terminated: np.ndarray        # bool
     truncated: np.ndarray         # bool
     terms: np.ndarray             # unweighted reward terms (N_TERMS)
+    repeat_terms: np.ndarray      # their sums over an action repeat's sub-steps (N_TERMS)
     final_obs: np.ndarray         # last observation, episode vector and state of an episode that just ended
     final_ep: np.ndarray
     final_s: np.ndarray
@@ -52,7 +59,7 @@ class BatchArrays(NamedTuple):
         f = np.zeros
         return cls(s=f((n, N_STATE)), o=f((n, N_OUT)), probe_o=f((n, N_OUT)), ep=f((n, N_EP)),
                    obs=f((n, N_OBS), dtype=np.float32), rewards=f(n), terminated=f(n, dtype=np.bool_),
-                   truncated=f(n, dtype=np.bool_), terms=f((n, N_TERMS)), final_obs=f((n, N_OBS), dtype=np.float32),
+                   truncated=f(n, dtype=np.bool_), terms=f((n, N_TERMS)), repeat_terms=f((n, N_TERMS)), final_obs=f((n, N_OBS), dtype=np.float32),
                    final_ep=f((n, N_EP)), final_s=f((n, N_STATE)))
 
 
@@ -75,13 +82,43 @@ def _reset_one(r, b, i: int, u) -> None:
 
 
 @njit(cache=True)
-def _step_one(r, b, i: int, actions, u) -> None:
-    """Sub-env i: step (same compiled functions as the single env), and on episode end keep its last
-    observation/episode/state rows and reset it in place."""
+def _advance_one(r, b, i: int, actions):
+    """Sub-env i: one env step with its action (same compiled functions as the single env); returns
+    (reward, terminated, truncated) and leaves the unweighted reward terms in b.terms[i]."""
     regen, heater, cabin = env_obs.action_to_controls(actions[i], r.regen_col, r.battery_heater_col,
                                                       r.battery_heater_max_w, r.cabin_col, r.cabin_heater_max_w)
-    rew, te, tr = env_obs.advance(r.p, r.tab, b.s[i], b.o[i], b.ep[i], r.g, r.target_mps, r.grade_rad,
-                                  r.plating_temp_c, r.plating_c_rate, regen, heater, b.terms[i], cabin)
+    return env_obs.advance(r.p, r.tab, b.s[i], b.o[i], b.ep[i], r.g, r.target_mps, r.grade_rad,
+                           r.plating_temp_c, r.plating_c_rate, regen, heater, b.terms[i], cabin)
+
+
+@njit(cache=True)
+def _advance_repeated(r, b, i: int, actions, repeat: int):
+    """Sub-env i: up to `repeat` env steps with the same action, stopping at its episode end. Returns the summed
+    reward and the last step's (terminated, truncated); b.terms[i] ends as the terms summed over the sub-steps
+    (summed in step order, so a repeat equals that many single steps to the last bit)."""
+    total, te, tr = 0.0, False, False
+    for j in range(b.terms.shape[1]):
+        b.repeat_terms[i, j] = 0.0
+    for _ in range(repeat):
+        rew, te, tr = _advance_one(r, b, i, actions)
+        total += rew
+        for j in range(b.terms.shape[1]):
+            b.repeat_terms[i, j] += b.terms[i, j]
+        if te or tr:
+            break
+    for j in range(b.terms.shape[1]):
+        b.terms[i, j] = b.repeat_terms[i, j]
+    return total, te, tr
+
+
+@njit(cache=True)
+def _step_one(r, b, i: int, actions, u, repeat: int) -> None:
+    """Sub-env i: step `repeat` times with its action, and on episode end keep its last
+    observation/episode/state rows and reset it in place."""
+    if repeat == 1:
+        rew, te, tr = _advance_one(r, b, i, actions)
+    else:
+        rew, te, tr = _advance_repeated(r, b, i, actions, repeat)
     b.rewards[i], b.terminated[i], b.truncated[i] = rew, te, tr
     if te or tr:
         _encode(r, b, i, b.final_obs[i])
@@ -94,22 +131,22 @@ def _step_one(r, b, i: int, actions, u) -> None:
 
 
 @njit(**NO_ALLOC)
-def _loop_serial(r, b, actions, u) -> None:
+def _loop_serial(r, b, actions, u, repeat: int) -> None:
     for i in range(b.s.shape[0]):
-        _step_one(r, b, i, actions, u)
+        _step_one(r, b, i, actions, u, repeat)
 
 
 @njit(**NO_ALLOC)
-def _step_one_called(r, b, i: int, actions, u) -> None:
+def _step_one_called(r, b, i: int, actions, u, repeat: int) -> None:
     """`_step_one` as a called function for the parallel loop: inlined into the prange loop, the sub-envs'
     rewards came out 0 (tests/test_vector_env.py::test_sub_envs_follow_the_single_env_exactly[True])."""
-    _step_one(r, b, i, actions, u)
+    _step_one(r, b, i, actions, u, repeat)
 
 
 @njit(cache=True, parallel=True)
-def _loop_parallel(r, b, actions, u) -> None:
+def _loop_parallel(r, b, actions, u, repeat: int) -> None:
     for i in prange(b.s.shape[0]):
-        _step_one_called(r, b, i, actions, u)
+        _step_one_called(r, b, i, actions, u, repeat)
 
 
 @njit(**NO_ALLOC)
@@ -126,6 +163,7 @@ class EVColdCycleVectorEnv(VectorEnv):
         num_envs: number of sub-envs (int >= 1).
         parallel: False (default): one thread; True: numba `prange` over sub-envs, which only pays off on an
             otherwise idle multi-core machine (see docs/env.md).
+        action_repeat: env steps per `step` call with the same action (int >= 1, default 1; module docstring).
         **kwargs: the keyword arguments of EVColdCycle-v0 (same validation).
 
     Actions: (num_envs, n) in [-1, 1] (clipped); wrong shape or NaN raises ValueError. Observations:
@@ -134,12 +172,16 @@ class EVColdCycleVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int, *, parallel: bool = False, **kwargs):
+    def __init__(self, num_envs: int, *, parallel: bool = False, action_repeat: int = 1, **kwargs):
         if not (isinstance(num_envs, int | np.integer) and num_envs >= 1):
             raise ConfigError(f"num_envs = {num_envs!r}: must be an int >= 1")
         if not isinstance(parallel, bool):
             raise ConfigError(f"parallel = {parallel!r}: allowed values (False, True)")
+        if not (isinstance(action_repeat, int | np.integer) and not isinstance(action_repeat, bool)
+                and action_repeat >= 1):
+            raise ConfigError(f"action_repeat = {action_repeat!r}: must be an int >= 1")
         self.num_envs = int(num_envs)
+        self.action_repeat = int(action_repeat)
         self.options = EnvOptions.from_kwargs(kwargs)
         self.run = run = Run.build(self.options)
         self.render_mode = None
@@ -179,7 +221,7 @@ class EVColdCycleVectorEnv(VectorEnv):
             bad = tuple(int(j) for j in np.argwhere(~np.isfinite(a))[0])
             raise ValueError(f"EVColdCycleVectorEnv: actions contain NaN or inf (first at {bad})")
         b = self._b
-        self._loop(self._r, b, a, self.np_random.random((self.num_envs, self.run.n_draws)))
+        self._loop(self._r, b, a, self.np_random.random((self.num_envs, self.run.n_draws)), self.action_repeat)
         info = {"reward_terms": {name: b.terms[:, j].copy() for j, name in enumerate(REWARD_TERMS)}} \
             if self.options.step_info else {}
         mask = b.terminated | b.truncated
@@ -249,7 +291,8 @@ def make_vec(num_envs: int, *, render_mode: str | None = None, **kwargs) -> EVCo
     Args:
         num_envs: number of sub-envs (int >= 1).
         render_mode: must be None (no rendering).
-        **kwargs: as `gym.make("EVColdCycle-v0", ...)`, plus `parallel` (bool, default False).
+        **kwargs: as `gym.make("EVColdCycle-v0", ...)`, plus `parallel` (bool, default False) and
+            `action_repeat` (int >= 1, default 1).
 
     Returns:
         An `EVColdCycleVectorEnv`.
