@@ -21,22 +21,23 @@ def make_env(env_kwargs: dict[str, Any], *, n_envs: int, seed: int, kind: str = 
              subproc: bool = False, action_repeat: int = 1) -> tuple[VecEnv, str]:
     """A VecEnv of `n_envs` EVColdCycle-v0 copies and the name of the implementation used.
 
-    kind: "project" (ev_gym.make_vec + SB3VecEnvAdapter, which fills SB3's `episode` info itself), "sb3" (SB3
-    make_vec_env over gym.make, each env wrapped in Monitor) or "auto" (project unless action_repeat > 1).
+    kind: "project" (ev_gym.make_vec + SB3VecEnvAdapter, which fills SB3's `episode` info itself; action repeat
+    inside the vector env's compiled step), "sb3" (SB3 make_vec_env over gym.make, each env wrapped in Monitor and,
+    with action_repeat > 1, in `agents.wrappers.ActionRepeat`: the path of the agents trained before the vector
+    env had action repeat) or "auto" (= "project").
     Seeds: "project" seeds its one batch generator with `seed`; "sb3" uses seed, seed+1, ... per env.
-    action_repeat > 1 wraps each env in `agents.wrappers.ActionRepeat` (sb3 kind only).
     """
     _register()
     if kind not in ("auto", "project", "sb3"):
         raise ConfigError(f"vec env kind {kind!r}: allowed 'auto', 'project', 'sb3'")
-    if action_repeat > 1 and kind == "project":
-        raise ConfigError("action_repeat > 1 needs vec_env = 'sb3' (a gym.Wrapper per env)")
-    if kind == "project" or (kind == "auto" and action_repeat == 1):
+    if kind in ("auto", "project"):
+        if subproc:
+            raise ConfigError("subproc = true needs vec_env = 'sb3' (the project vector env is one process)")
         from ev_gym import make_vec
 
         from .sb3_vec_env import SB3VecEnvAdapter
 
-        venv = SB3VecEnvAdapter(make_vec(n_envs, **env_kwargs))
+        venv = SB3VecEnvAdapter(make_vec(n_envs, action_repeat=action_repeat, **env_kwargs))
         venv.seed(seed)
         return venv, "project"
     vec_cls = SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv

@@ -49,18 +49,18 @@ class BatchArrays(NamedTuple):
     terminated: np.ndarray        # bool
     truncated: np.ndarray         # bool
     terms: np.ndarray             # unweighted reward terms (N_TERMS)
-    repeat_terms: np.ndarray      # their sums over an action repeat's sub-steps (N_TERMS)
     final_obs: np.ndarray         # last observation, episode vector and state of an episode that just ended
     final_ep: np.ndarray
     final_s: np.ndarray
+    repeat_terms: np.ndarray      # the reward terms summed over an action repeat's sub-steps (N_TERMS)
 
     @classmethod
     def zeros(cls, n: int) -> BatchArrays:
         f = np.zeros
         return cls(s=f((n, N_STATE)), o=f((n, N_OUT)), probe_o=f((n, N_OUT)), ep=f((n, N_EP)),
                    obs=f((n, N_OBS), dtype=np.float32), rewards=f(n), terminated=f(n, dtype=np.bool_),
-                   truncated=f(n, dtype=np.bool_), terms=f((n, N_TERMS)), repeat_terms=f((n, N_TERMS)), final_obs=f((n, N_OBS), dtype=np.float32),
-                   final_ep=f((n, N_EP)), final_s=f((n, N_STATE)))
+                   truncated=f(n, dtype=np.bool_), terms=f((n, N_TERMS)), final_obs=f((n, N_OBS), dtype=np.float32),
+                   final_ep=f((n, N_EP)), final_s=f((n, N_STATE)), repeat_terms=f((n, N_TERMS)))
 
 
 @njit(cache=True)
