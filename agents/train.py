@@ -110,25 +110,33 @@ def build_model(cfg: AgentConfig, env, *, seed: int, tensorboard_log: str | None
         raise ConfigError(f"{cfg.source}: {err}") from err
 
 
+def training_env(cfg: AgentConfig):
+    """(training VecEnv, implementation name) of a config, torch threads set: the [train] vector env with its
+    action repeat, in VecNormalize when `normalize_reward` (rewards only: the policy sees raw observations, so
+    the saved model needs no normalisation statistics at inference and is scored on the raw reward)."""
+    import torch
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    tp = cfg.train
+    torch.set_num_threads(tp.torch_threads)
+    env, vec_kind = make_env(cfg.env_kwargs(), n_envs=tp.n_envs, seed=tp.seed, kind=tp.vec_env,
+                             subproc=tp.subproc, action_repeat=tp.action_repeat)
+    if tp.normalize_reward:
+        env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=float(cfg.algo_kwargs.get("gamma", 0.99)))
+    return env, vec_kind
+
+
 def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str | None = None,
           progress_bar: bool = True, verbose: int = 0, command: str | None = None) -> tuple[Any, dict]:
     """Train `cfg`; save the final model and its metadata in `out_dir`; return (model, metadata)."""
-    import torch
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.vec_env import VecNormalize
 
     tp = cfg.train
-    torch.set_num_threads(tp.torch_threads)
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = f"{cfg.name}_s{tp.seed}"
-    env, vec_kind = make_env(cfg.env_kwargs(), n_envs=tp.n_envs, seed=tp.seed, kind=tp.vec_env,
-                             subproc=tp.subproc, action_repeat=tp.action_repeat)
-    if tp.normalize_reward:
-        # rewards only (running std of the discounted return): the policy sees raw observations, so the
-        # saved model needs no normalisation statistics at inference and is scored on the raw reward
-        env = VecNormalize(env, norm_obs=False, norm_reward=True,
-                           gamma=float(cfg.algo_kwargs.get("gamma", 0.99)))
+    env, vec_kind = training_env(cfg)
     # held-out evaluation at every env step, exactly as the benchmark runs the agent
     eval_env, _ = make_env(cfg.env_kwargs(held_out=True), n_envs=1, seed=10_000 + tp.seed, kind="sb3")
     if tp.normalize_reward:  # EvalCallback syncs normalisation stats: same wrapper, raw rewards, no updates

@@ -20,8 +20,7 @@ import time
 from dataclasses import replace
 
 from ev_gym_agents.config import AgentConfig, load
-from ev_gym_agents.envs import make_env
-from ev_gym_agents.train import build_model
+from ev_gym_agents.train import build_model, training_env
 
 # The schedule the shipped agents were trained with (agents/trained/*-ppo_s*.json, "config"): everything else
 # (network, gamma, learning rate, action repeat, env) is the shipped config's.
@@ -36,15 +35,9 @@ def before_config(cfg: AgentConfig) -> AgentConfig:
 
 def decisions_per_s(cfg: AgentConfig, decisions: int) -> float:
     """Decisions per wall second of `model.learn(decisions)` after a one-rollout warm-up (numba, torch)."""
-    import torch
-    from stable_baselines3.common.vec_env import VecNormalize
-
     tp = cfg.train
-    torch.set_num_threads(tp.torch_threads)
-    env, _ = make_env(cfg.env_kwargs(), n_envs=tp.n_envs, seed=0, kind=tp.vec_env, action_repeat=tp.action_repeat)
-    if tp.normalize_reward:
-        env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=float(cfg.algo_kwargs.get("gamma", 0.99)))
-    model = build_model(cfg, env, seed=0)
+    env, _ = training_env(cfg)
+    model = build_model(cfg, env, seed=tp.seed)
     rollout = tp.n_envs * int(cfg.algo_kwargs["n_steps"])
     model.learn(total_timesteps=rollout)
     start = time.perf_counter()

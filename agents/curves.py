@@ -1,0 +1,227 @@
+"""Learning curves: held-out score against env steps, mean and spread over training seeds, as CSV + plot.
+
+    python -m agents.curves --task preheat [--seeds 0-2] [--scale 10] [--points 10]
+                            [--temps -20,0,25] [--cycles test] [--yardstick bound|heuristic] [--out docs/curves]
+
+One run per seed trains the task's agent config (configs/agents/<task>_ppo.toml, the new vector-env path) for
+`scale` x its shipped budget (`[train].total_timesteps` decisions) and scores the current policy every
+1/`points` of the SHIPPED budget up to it, then on a log-spaced grid up to `scale` x. PPO's learning rate and clip
+range are constant in the shipped configs, so the curve up to 1x is the shipped run's own curve.
+
+Score: the mean episode reward on fixed held-out episodes (the protocol's held-out cycles x `--temps`, env seed
+`SEED_BASE` of the benchmark, stepped every second through `ev_gym.benchmark.loop.run_episode` like the
+benchmark), as a share of the yardstick's gain over stock: (agent - stock) / (yardstick - stock). 0 = stock,
+1 = the yardstick. The yardstick is today's open-loop bound (`--yardstick bound`, the benchmark's schedule
+search; the hindsight optimum replaces it when it lands) or the tuned heuristic (`heuristic`, cheap). The
+references (stock, tuned heuristic, yardstick) are scored once on the same episodes and written beside.
+
+Writes `<out>/curves_<task>.csv` (one row per seed x evaluation), `<out>/curves_<task>_summary.csv` (mean, std,
+min, max over seeds per point) and `<out>/curves_<task>.png`. Read a curve as: still rising at 10x -> limited
+by samples; flat well below the yardstick at both budgets -> limited by the algorithm or by what the
+observation shows (the seeds' spread separates the two: a wide spread at a plateau points to optimisation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ev_gym.envs import tasks
+from ev_gym.errors import ConfigError, EvGymError
+
+from .config import AgentConfig, load
+from .train import build_model, parse_seeds, training_env
+
+DOCS_CURVES = Path(__file__).resolve().parent.parent / "docs" / "curves"
+YARDSTICKS = ("bound", "heuristic")
+
+
+@dataclass(frozen=True, slots=True)
+class HeldOut:
+    """The fixed held-out episodes (gym.make kwargs), reset with the env seed of benchmark seed `seed_index`."""
+
+    episodes: tuple[dict, ...]
+    seed_index: int = 0
+
+    @property
+    def env_seed(self) -> int:
+        from ev_gym.benchmark.run import SEED_BASE
+
+        return SEED_BASE + self.seed_index
+
+    @classmethod
+    def build(cls, cfg: AgentConfig, *, temps_c: list[float], cycles: list[str] | None) -> HeldOut:
+        from ev_gym.envs.env import CYCLE_SPLITS
+
+        kwargs = cfg.env_kwargs(held_out=True)
+        split = kwargs["cycle"]
+        names = cycles or (list(CYCLE_SPLITS[split]) if split in CYCLE_SPLITS else [split])
+        return cls(tuple({**kwargs, "cycle": c, "ambient_temp_c": float(t)} for c in names for t in temps_c))
+
+    def mean_reward(self, policy) -> float:
+        """Mean deterministic episode reward of `policy` (SB3-style predict) over the episodes."""
+        from ev_gym.benchmark.loop import make_env, run_episode
+
+        rewards = []
+        for kwargs in self.episodes:
+            env = make_env(kwargs)
+            rewards.append(run_episode(policy, env, seed=self.env_seed)[0]["episode_reward"])
+            env.close()
+        return float(np.mean(rewards))
+
+
+def reference_rewards(task: str, held_out: HeldOut, yardstick: str) -> dict[str, float]:
+    """Mean held-out reward of stock, the tuned heuristic and the yardstick (bound: the benchmark's own job)."""
+    from ev_gym.benchmark import policies as pol
+
+    out = {"stock": held_out.mean_reward(pol.builtin_policy("baseline", task)),
+           "tuned_heuristic": held_out.mean_reward(pol.builtin_policy(pol.HEURISTIC, task))}
+    if yardstick == "bound":
+        from ev_gym.benchmark.run import Job, run_job
+
+        rewards = [run_job(Job(task, pol.BOUND, kw["cycle"], kw["ambient_temp_c"], held_out.seed_index,
+                               {k: v for k, v in kw.items() if k not in ("cycle", "ambient_temp_c")}))[0]
+                   ["episode_reward"] for kw in held_out.episodes]
+        out["yardstick"] = float(np.mean(rewards))
+    else:
+        out["yardstick"] = out["tuned_heuristic"]
+    return out
+
+
+def share_of_gain(reward: float, stock: float, yardstick: float) -> float:
+    """(reward - stock) / (yardstick - stock); NaN when the yardstick gains nothing over stock."""
+    gain = yardstick - stock
+    return (reward - stock) / gain if abs(gain) > 1e-12 else float("nan")
+
+
+def evaluation_points(budget: int, scale: float, points: int, rollout: int) -> list[int]:
+    """Decisions at which to score: `points` even steps up to `budget`, then log-spaced to scale x budget;
+    rounded up to whole rollouts (PPO stops only between rollouts)."""
+    even = np.linspace(budget / points, budget, points)
+    extra = np.geomspace(budget, scale * budget, max(2, points // 2))[1:] if scale > 1 else np.empty(0)
+    return sorted({int(np.ceil(x / rollout) * rollout) for x in (*even, *extra)})
+
+
+def curve_one_seed(cfg: AgentConfig, held_out: HeldOut, refs: dict[str, float], *, scale: float,
+                   points: int) -> list[dict]:
+    """Train one seed to scale x the budget, scoring the policy at `evaluation_points`."""
+    tp = cfg.train
+    env, _ = training_env(cfg)
+    model = build_model(cfg, env, seed=tp.seed)
+    rollout = tp.n_envs * int(cfg.algo_kwargs.get("n_steps", 1))
+    rows, start = [], time.perf_counter()
+    for decisions in evaluation_points(tp.total_timesteps, scale, points, rollout):
+        model.learn(total_timesteps=decisions - model.num_timesteps, reset_num_timesteps=False)
+        reward = held_out.mean_reward(model)
+        rows.append({"task": cfg.task, "seed": tp.seed, "decisions": int(model.num_timesteps),
+                     "env_steps": int(model.num_timesteps) * tp.action_repeat,
+                     "budget_frac": model.num_timesteps / tp.total_timesteps, "held_out_reward": reward,
+                     "share_of_gain": share_of_gain(reward, refs["stock"], refs["yardstick"]),
+                     "wall_s": round(time.perf_counter() - start, 1)})
+    env.close()
+    return rows
+
+
+def summarise(rows: pd.DataFrame) -> pd.DataFrame:
+    """Mean, std, min, max of the score over seeds at each evaluation point."""
+    grouped = rows.groupby(["task", "decisions", "env_steps", "budget_frac"])
+    out = grouped["share_of_gain"].agg(["mean", "std", "min", "max", "count"]).add_prefix("share_")
+    return out.join(grouped["held_out_reward"].mean().rename("held_out_reward_mean")).reset_index()
+
+
+def plot(summary: pd.DataFrame, refs: dict[str, float], cfg: AgentConfig, path: Path, yardstick: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    x = summary["env_steps"]
+    ax.plot(x, summary["share_mean"], marker="o", label=f"{cfg.name}: mean over {int(summary['share_count'].max())} "
+                                                          "seeds")
+    ax.fill_between(x, summary["share_min"], summary["share_max"], alpha=0.25, label="min-max over seeds")
+    ax.axhline(0.0, color="k", lw=0.8, label="stock")
+    ax.axhline(share_of_gain(refs["tuned_heuristic"], refs["stock"], refs["yardstick"]), color="C2", ls="--",
+               label="tuned heuristic")
+    ax.axvline(cfg.train.total_timesteps * cfg.train.action_repeat, color="grey", ls=":", label="shipped budget")
+    ax.set_xscale("log")
+    ax.set_xlabel("env steps (1 s each)")
+    ax.set_ylabel(f"share of the {'open-loop bound' if yardstick == 'bound' else 'tuned heuristic'}'s gain over stock")
+    ax.set_title(f"{cfg.task}: held-out learning curve")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run(cfg: AgentConfig, *, seeds: list[int], scale: float, points: int, temps_c: list[float],
+        cycles: list[str] | None, yardstick: str, out_dir: Path) -> dict[str, Path]:
+    """Curves of one task config over seeds; writes the CSVs and the plot, returns their paths."""
+    if yardstick not in YARDSTICKS:
+        raise ConfigError(f"--yardstick {yardstick!r}: allowed {YARDSTICKS}")
+    if scale < 1 or points < 1:
+        raise ConfigError(f"--scale {scale!r} must be >= 1 and --points {points!r} >= 1")
+    held_out = HeldOut.build(cfg, temps_c=temps_c, cycles=cycles)
+    refs = reference_rewards(cfg.task, held_out, yardstick)
+    rows = []
+    for seed in seeds:
+        rows += curve_one_seed(replace(cfg, train=replace(cfg.train, seed=seed)), held_out, refs, scale=scale,
+                               points=points)
+    frame = pd.DataFrame(rows)
+    for name, value in refs.items():
+        frame[f"{name}_reward"] = value
+    frame["yardstick"] = yardstick
+    summary = summarise(frame)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {"rows": out_dir / f"curves_{cfg.task}.csv", "summary": out_dir / f"curves_{cfg.task}_summary.csv",
+             "plot": out_dir / f"curves_{cfg.task}.png"}
+    frame.to_csv(paths["rows"], index=False)
+    summary.to_csv(paths["summary"], index=False)
+    plot(summary, refs, cfg, paths["plot"], yardstick)
+    return paths
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ConfigError(f"--temps {text!r}: expected numbers like -20,0,25") from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m agents.curves", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--task", choices=tasks.names(), required=True)
+    parser.add_argument("--config", default=None, help="agent config (default <task>_ppo)")
+    parser.add_argument("--seeds", default="0-2")
+    parser.add_argument("--scale", type=float, default=10.0, help="train to this multiple of the shipped budget")
+    parser.add_argument("--points", type=int, default=8, help="evaluations up to the shipped budget")
+    parser.add_argument("--timesteps", type=int, default=None, help="override the budget ([train].total_timesteps)")
+    parser.add_argument("--n-envs", type=int, default=None, help="override [train].n_envs")
+    parser.add_argument("--temps", default="-20,0,25", help="held-out ambient temperatures, degC")
+    parser.add_argument("--cycles", default=None, help="held-out cycles (default: the protocol's split)")
+    parser.add_argument("--yardstick", default="bound", choices=YARDSTICKS)
+    parser.add_argument("--out", type=Path, default=DOCS_CURVES)
+    args = parser.parse_args(argv)
+    try:
+        cfg = load(args.config or f"{args.task}_ppo")
+        overrides = {k: v for k, v in (("total_timesteps", args.timesteps), ("n_envs", args.n_envs)) if v is not None}
+        cfg = replace(cfg, train=replace(cfg.train, **overrides))
+        paths = run(cfg, seeds=parse_seeds(args.seeds), scale=args.scale, points=args.points,
+                    temps_c=_floats(args.temps), cycles=args.cycles.split(",") if args.cycles else None,
+                    yardstick=args.yardstick, out_dir=args.out)
+    except EvGymError as err:
+        print(f"agents.curves: error: {err}", file=sys.stderr)
+        return 2
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

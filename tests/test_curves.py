@@ -1,0 +1,48 @@
+"""The learning-curve command (agents/curves.py) on a tiny budget: files, columns, the share arithmetic."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from ev_gym_agents import curves  # noqa: E402
+
+
+def test_share_of_gain_is_the_fraction_of_the_yardstick_gain_over_stock():
+    assert curves.share_of_gain(-8.0, stock=-10.0, yardstick=-6.0) == 0.5
+    assert curves.share_of_gain(-10.0, stock=-10.0, yardstick=-6.0) == 0.0
+    assert curves.share_of_gain(-6.0, stock=-10.0, yardstick=-6.0) == 1.0
+    assert curves.share_of_gain(-12.0, stock=-10.0, yardstick=-6.0) == -0.5
+    assert math.isnan(curves.share_of_gain(-3.0, stock=-10.0, yardstick=-10.0))
+
+
+def test_evaluation_points_cover_the_budget_then_ten_times_it_in_whole_rollouts():
+    pts = curves.evaluation_points(1000, 10.0, 4, rollout=100)
+    assert pts[:4] == [300, 500, 800, 1000] and pts[-1] == 10_000
+    assert all(p % 100 == 0 for p in pts) and pts == sorted(set(pts))
+    assert curves.evaluation_points(1000, 1.0, 2, rollout=64) == [512, 1024]
+
+
+def test_curve_command_on_a_tiny_budget(tmp_path):
+    rc = curves.main(["--task", "preheat", "--seeds", "0-1", "--timesteps", "128", "--n-envs", "8", "--scale", "2",
+                      "--points", "2", "--temps", "-10", "--cycles", "us06", "--out", str(tmp_path)])
+    assert rc == 0
+    rows = pd.read_csv(tmp_path / "curves_preheat.csv")
+    summary = pd.read_csv(tmp_path / "curves_preheat_summary.csv")
+    assert (tmp_path / "curves_preheat.png").stat().st_size > 0
+    assert sorted(rows["seed"].unique()) == [0, 1]
+    assert (rows["env_steps"] == rows["decisions"] * 120).all()      # preheat's action repeat
+    assert rows.groupby("seed")["decisions"].max().eq(256).all()      # scale 2 x the 128-decision budget
+    expected = (rows["held_out_reward"] - rows["stock_reward"]) / (rows["yardstick_reward"] - rows["stock_reward"])
+    np.testing.assert_allclose(rows["share_of_gain"], expected, rtol=1e-12)
+    means = rows.groupby("decisions")["share_of_gain"].mean().to_numpy()
+    np.testing.assert_allclose(summary["share_mean"], means, rtol=1e-12)
+    assert (summary["share_count"] == 2).all()
+    # the open-loop search includes "heater off" (= stock for preheat): the yardstick is not below stock
+    assert (rows["yardstick_reward"] >= rows["stock_reward"] - 1e-9).all()
+    assert curves.main(["--task", "preheat", "--scale", "0.5", "--out", str(tmp_path)]) == 2
