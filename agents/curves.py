@@ -124,6 +124,8 @@ def curve_one_seed(cfg: AgentConfig, held_out: HeldOut, refs: dict[str, float], 
                      "budget_frac": model.num_timesteps / tp.total_timesteps, "held_out_reward": reward,
                      "share_of_gain": share_of_gain(reward, refs["stock"], refs["yardstick"]),
                      "wall_s": round(time.perf_counter() - start, 1)})
+        print(f"{cfg.name} seed {tp.seed}: {rows[-1]['env_steps']:,} env steps, held-out reward {reward:.3f}, share "
+              f"{rows[-1]['share_of_gain']:.3f} ({rows[-1]['wall_s']:.0f} s)", flush=True)
     env.close()
     return rows
 
