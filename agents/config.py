@@ -63,7 +63,8 @@ class TrainParams:
     total_timesteps: int = 100_000      # env steps in total
     seed: int = 0                       # SB3 / torch / env seed
     n_envs: int = 2                     # parallel training envs
-    vec_env: str = "auto"               # "auto" (project vector env unless action_repeat > 1), "project", "sb3"
+    vec_env: str = "auto"               # "auto" = "project" (ev_gym.make_vec, action repeat in its compiled step);
+    #                                     "sb3": make_vec_env over gym.make + the ActionRepeat wrapper (the old path)
     subproc: bool = False               # sb3 only: SubprocVecEnv instead of DummyVecEnv
     eval_freq: int = 10_000             # env steps between held-out evaluations (0 = none)
     n_eval_episodes: int = 4            # episodes per held-out evaluation
