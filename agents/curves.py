@@ -9,7 +9,7 @@ One run per seed trains the task's agent config (configs/agents/<task>_ppo.toml,
 range are constant in the shipped configs, so the curve up to 1x is the shipped run's own curve.
 
 Score: the mean episode reward on fixed held-out episodes (the protocol's held-out cycles x `--temps`, env seed
-`SEED_BASE` of the benchmark, stepped every second through `ev_gym.benchmark.loop.run_episode` like the
+`SEED_BASE` of the benchmark, stepped every second through `ev_gym.benchmark.episodes.run_episode` like the
 benchmark), as a share of the yardstick's gain over stock: (agent - stock) / (yardstick - stock). 0 = stock,
 1 = the yardstick. The yardstick is today's open-loop bound (`--yardstick bound`, the benchmark's schedule
 search; the hindsight optimum replaces it when it lands) or the tuned heuristic (`heuristic`, cheap). The
@@ -66,7 +66,7 @@ class HeldOut:
 
     def mean_reward(self, policy) -> float:
         """Mean deterministic episode reward of `policy` (SB3-style predict) over the episodes."""
-        from ev_gym.benchmark.loop import make_env, run_episode
+        from ev_gym.benchmark.episodes import make_env, run_episode
 
         rewards = []
         for kwargs in self.episodes:
@@ -78,7 +78,7 @@ class HeldOut:
 
 def reference_rewards(task: str, held_out: HeldOut, yardstick: str) -> dict[str, float]:
     """Mean held-out reward of stock, the tuned heuristic and the yardstick (bound: the benchmark's own job)."""
-    from ev_gym.benchmark import policies as pol
+    from ev_gym.benchmark import policy_catalog as pol
 
     out = {"stock": held_out.mean_reward(pol.builtin_policy("baseline", task)),
            "tuned_heuristic": held_out.mean_reward(pol.builtin_policy(pol.HEURISTIC, task))}

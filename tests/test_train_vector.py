@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from ev_gym.benchmark.loop import make_env, run_episode  # noqa: E402
+from ev_gym.benchmark.episodes import make_env, run_episode  # noqa: E402
 from ev_gym_agents import config as agent_config  # noqa: E402
 from ev_gym_agents.train import train  # noqa: E402
 
