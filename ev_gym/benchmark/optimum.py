@@ -1,0 +1,242 @@
+"""The hindsight optimum of one benchmark episode: dynamic programming over the slow states, replayed through the env.
+
+Method (docs/benchmark.md, "References"): the episode (cycle, ambient, initial SOC, plugged window) is known in
+hindsight. Time is cut into stages of `stage_s` (the plugged window and the drive separately, so no stage straddles
+the departure). The DP state is the battery temperature (tasks with a battery heater) and the cabin temperature
+(tasks with a cabin heater), on a grid per stage boundary spanning what the episode can reach (between the
+heaters-off and heaters-full trajectories; the cabin capped `cabin_cap_k` above the comfort band). Each stage's
+transition and reward come from the env's own compiled step (`stage.run_stage` -> `observation.advance` ->
+`kernel.step`) started from the heaters-off trajectory's full state at that time with the slow states set to the
+grid point; the battery- and cabin-heater shares are held over the stage, the regen share is chosen per step by
+the oracle inside (`stage.oracle_step`). Backward pass: V_k(x) = max_a [stage reward + V_{k+1}(x')] with V_{k+1}
+interpolated bilinearly (edge values held). Forward pass: from the TRUE episode state, each stage's action maximises
+the simulated stage reward + V_{k+1}; the resulting per-step actions are replayed through the unchanged env
+(`loop.run_episode`), and that replay is the reference's score.
+
+What the reduction neglects: the fast states at a grid point (speed, RC voltage, PID and limiter memory) and the
+SOC come from the heaters-off trajectory (SOC differs by the heating energy drawn from the battery, a few %), and
+the heater shares are held per stage on a level grid. The forward pass uses the true state, so these errors only
+mis-rank actions; they never inflate the score. The grid-halving check measures their effect
+(tests/test_optimum.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from ev_gym.benchmark import stage as st
+from ev_gym.envs.observation import E, G
+
+REGEN_ACTIONS = tuple(float(np.float32(2.0 * f - 1.0)) for f in np.round(np.linspace(1.0, 0.0, 11), 3))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class DPGrid:
+    """Discretisation of the DP (shares are fractions 0..1 of the heater ratings; temperatures in K)."""
+
+    stage_s: float = 60.0                                   # stage length (s)
+    battery_points: int = 13                                # max battery-temperature grid points per stage
+    cabin_points: int = 17                                  # max cabin-temperature grid points per stage
+    min_spacing_k: float = 0.25                             # fewer points where the reachable band is narrow
+    cabin_cap_k: float = 4.0                                # cabin grid top: set-point + comfort band + this
+    battery_heater_shares: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
+    cabin_heater_shares: tuple[float, ...] = tuple(np.round(np.linspace(0.0, 1.0, 11), 3))
+    regen_actions: tuple[float, ...] = REGEN_ACTIONS        # oracle levels (env actions, descending)
+
+    def halved(self) -> DPGrid:
+        """Every grid twice as fine: half the stage, twice the state intervals, twice the heater intervals."""
+        def finer(shares):
+            return tuple(np.round(np.linspace(shares[0], shares[-1], 2 * len(shares) - 1), 4))
+
+        return dataclasses.replace(self, stage_s=self.stage_s / 2, battery_points=2 * self.battery_points - 1,
+                                   cabin_points=2 * self.cabin_points - 1,
+                                   min_spacing_k=self.min_spacing_k / 2,
+                                   battery_heater_shares=finer(self.battery_heater_shares),
+                                   cabin_heater_shares=finer(self.cabin_heater_shares))
+
+
+# The protocol's grids per task (documented in docs/benchmark.md; `all` is coarser in the heater shares).
+TASK_GRIDS = {
+    "regen_blend": DPGrid(),
+    "preheat": DPGrid(),
+    "both": DPGrid(),
+    "cabin": DPGrid(),
+    "all": DPGrid(battery_points=9, cabin_points=15, battery_heater_shares=(0.0, 0.5, 1.0),
+                  cabin_heater_shares=(0.0, 0.2, 0.4, 0.6, 0.8, 1.0)),
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Optimum:
+    """A solved episode: per-step env actions (float32, steps x action columns), the held heater columns per
+    stage, and the reward the forward pass predicted (the replay through the env must give the same)."""
+
+    actions: np.ndarray
+    stage_actions: np.ndarray
+    stage_steps: tuple[int, ...]
+    predicted_reward: float
+
+
+@dataclass
+class Replay:
+    """Policy replaying a fixed action sequence (SB3-style `predict`; `reset` rewinds)."""
+
+    actions: np.ndarray
+    _at: int = 0
+
+    def reset(self) -> None:
+        self._at = 0
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        action = self.actions[min(self._at, len(self.actions) - 1)]
+        self._at += 1
+        return action.copy(), None
+
+
+class Episode:
+    """The hindsight data of one reset env: run arrays and the initial full state."""
+
+    def __init__(self, env, seed: int):
+        env.reset(seed=seed)
+        base = env.unwrapped
+        self.run, self.r = base.run, base.run.arrays
+        self.s0, self.o0, self.ep0 = base._s.copy(), base._o.copy(), base._ep.copy()
+        self.n_pre, self.n_drive = int(self.ep0[E.n_pre]), int(self.ep0[E.n_drive])
+        self.n_cols = base.run.n_actions
+
+    def stages(self, stage_s: float) -> list[int]:
+        """Steps per stage: the plugged window and the drive each cut into stages of `stage_s`."""
+        n = max(1, round(stage_s / float(self.r.g[G.dt_s])))
+        out = []
+        for length in (self.n_pre, self.n_drive):
+            out += [n] * (length // n) + ([length % n] if length % n else [])
+        return out
+
+    def start(self):
+        return self.s0.copy(), self.o0.copy(), self.ep0.copy()
+
+    def action_rows(self, grid: DPGrid) -> np.ndarray:
+        """Held action rows (float32 env actions): every battery-heater x cabin-heater share of the grid."""
+        r = self.r
+        heaters = grid.battery_heater_shares if r.heater_col >= 0 else (0.0,)
+        cabins = grid.cabin_heater_shares if r.cabin_col >= 0 else (0.0,)
+        rows = []
+        for h, c in itertools.product(heaters, cabins):
+            row = np.ones(self.n_cols, dtype=np.float32)
+            if r.heater_col >= 0:
+                row[r.heater_col] = 2.0 * h - 1.0
+            if r.cabin_col >= 0:
+                row[r.cabin_col] = 2.0 * c - 1.0
+            rows.append(row)
+        return np.array(rows, dtype=np.float32)
+
+    def trajectory(self, row: np.ndarray, steps: list[int], levels: np.ndarray):
+        """States (s, o, ep) at every stage boundary under the held action `row` (regen by the oracle)."""
+        s, o, ep = self.start()
+        probe, terms, log = np.empty_like(o), np.zeros(8), np.empty((0, self.n_cols), dtype=np.float32)
+        out = [(s.copy(), o.copy(), ep.copy())]
+        for n in steps:
+            st.run_stage(self.r, s, o, probe, ep, terms, row.copy(), n, levels, False, log, 0)
+            out.append((s.copy(), o.copy(), ep.copy()))
+        return out
+
+
+def _grid(lo: float, hi: float, points: int, spacing: float) -> np.ndarray:
+    n = int(min(points, max(1, 1 + np.ceil((hi - lo) / spacing - 1e-9))))
+    return np.linspace(lo, hi, n) if n > 1 else np.array([0.5 * (lo + hi)])
+
+
+def state_grids(episode: Episode, grid: DPGrid, off, on) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(battery grid, cabin grid) per stage boundary, spanning the heaters-off / heaters-full trajectories;
+    [nan] for a state the task does not control (the nominal value is kept)."""
+    from ev_gym.model.layout import P, S
+
+    r = episode.r
+    cabin_top = r.p[P.cabin.setpoint_c] + r.g[G.comfort_band_k] + grid.cabin_cap_k
+    out = []
+    for (s_off, _, _), (s_on, _, _) in zip(off, on, strict=True):
+        nan = np.array([np.nan])
+        gb = nan
+        if r.heater_col >= 0:
+            lo, hi = sorted((s_off[S.battery_temp_c], s_on[S.battery_temp_c]))
+            gb = _grid(lo, hi, grid.battery_points, grid.min_spacing_k)
+        gc = nan
+        if r.cabin_col >= 0:
+            lo, hi = sorted((s_off[S.cabin_temp_c], s_on[S.cabin_temp_c]))
+            gc = _grid(lo, max(lo, min(hi, cabin_top)), grid.cabin_points, grid.min_spacing_k)
+        out.append((gb, gc))
+    return out
+
+
+def solve(env, seed: int, grid: DPGrid | None = None) -> Optimum:
+    """The DP optimum of the episode `env.reset(seed=seed)` (module docstring)."""
+    episode = Episode(env, seed)
+    grid = grid or TASK_GRIDS[episode.run.options.task]
+    levels = np.array(grid.regen_actions, dtype=np.float32)
+    steps = episode.stages(grid.stage_s)
+    rows = episode.action_rows(grid)
+    off = episode.trajectory(-np.ones(episode.n_cols, dtype=np.float32), steps, levels)
+    on = episode.trajectory(np.ones(episode.n_cols, dtype=np.float32), steps, levels)
+    grids = state_grids(episode, grid, off, on)
+    values = [np.zeros((grids[-1][0].size, grids[-1][1].size))]
+    for k in range(len(steps) - 1, -1, -1) if rows.shape[0] > 1 else ():  # one row: nothing to choose
+        gb, gc = grids[k]
+        q = np.empty((gb.size, gc.size, rows.shape[0]))
+        s, o, ep = off[k]
+        st.stage_values(episode.r, s, o, ep, steps[k], gb, gc, rows, levels, values[0], *grids[k + 1], q)
+        values.insert(0, q.max(axis=2))
+    values = values if rows.shape[0] > 1 else None
+    return forward(episode, steps, rows, levels, values, grids)
+
+
+def forward(episode: Episode, steps: list[int], rows: np.ndarray, levels: np.ndarray, values, grids) -> Optimum:
+    """From the true initial state: per stage the held row maximising simulated stage reward + V_{k+1}."""
+    r = episode.r
+    s, o, ep = episode.start()
+    probe, terms = np.empty_like(o), np.zeros(8)
+    log = np.empty((sum(steps), episode.n_cols), dtype=np.float32)
+    none = np.empty((0, episode.n_cols), dtype=np.float32)
+    chosen, total, at = [], 0.0, 0
+    for k, n in enumerate(steps):
+        best, best_q = 0, -np.inf
+        for a in range(rows.shape[0]) if rows.shape[0] > 1 else ():
+            s1, o1, ep1 = s.copy(), o.copy(), ep.copy()
+            rew, done = st.run_stage(r, s1, o1, probe, ep1, terms, rows[a].copy(), n, levels, False, none, 0)
+            q = rew + (0.0 if done else st.interp2(values[k + 1], *grids[k + 1], *_slow(s1)))
+            if q > best_q + 1e-12:
+                best, best_q = a, q
+        rew, done = st.run_stage(r, s, o, probe, ep, terms, rows[best].copy(), n, levels, False, log, at)
+        chosen.append(rows[best])
+        total += rew
+        at += n
+        if done:
+            break
+    return Optimum(log[:at], np.array(chosen), tuple(steps[:len(chosen)]), total)
+
+
+def _slow(s) -> tuple[float, float]:
+    from ev_gym.model.layout import S
+
+    return float(s[S.battery_temp_c]), float(s[S.cabin_temp_c])
+
+
+def replay_stage_actions(env, seed: int, stage_actions: np.ndarray, stage_steps, grid: DPGrid | None = None
+                         ) -> Optimum:
+    """The per-step actions of given held stage rows (the regen oracle recomputed): the cache's replay."""
+    episode = Episode(env, seed)
+    grid = grid or TASK_GRIDS[episode.run.options.task]
+    levels = np.array(grid.regen_actions, dtype=np.float32)
+    s, o, ep = episode.start()
+    probe, terms = np.empty_like(o), np.zeros(8)
+    log = np.empty((sum(stage_steps), episode.n_cols), dtype=np.float32)
+    total, at = 0.0, 0
+    for row, n in zip(stage_actions, stage_steps, strict=True):
+        rew, _ = st.run_stage(episode.r, s, o, probe, ep, terms, np.asarray(row, np.float32).copy(), int(n), levels,
+                              False, log, at)
+        total += rew
+        at += int(n)
+    return Optimum(log[:at], np.asarray(stage_actions, np.float32), tuple(int(n) for n in stage_steps), total)
