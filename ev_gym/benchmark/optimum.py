@@ -72,13 +72,15 @@ TASK_GRIDS = {
 
 @dataclass(frozen=True, slots=True)
 class Optimum:
-    """A solved episode: per-step env actions (float32, steps x action columns), the held heater columns per
-    stage, and the reward the forward pass predicted (the replay through the env must give the same)."""
+    """A solved episode: per-step env actions (float32, steps x action columns), the held row chosen per stage
+    (index into `Episode.action_rows`), and the reward the forward pass predicted (the replay through the env
+    must give the same)."""
 
     actions: np.ndarray
-    stage_actions: np.ndarray
+    stage_rows: tuple[int, ...]
     stage_steps: tuple[int, ...]
     predicted_reward: float
+    stage_lambdas: tuple[tuple[float, float], ...] = ()   # the oracle's heat values per stage (1/K)
 
 
 @dataclass
@@ -140,7 +142,7 @@ class Episode:
         probe, terms, log = np.empty_like(o), np.zeros(8), np.empty((0, self.n_cols), dtype=np.float32)
         out = [(s.copy(), o.copy(), ep.copy())]
         for n in steps:
-            st.run_stage(self.r, s, o, probe, ep, terms, row.copy(), n, levels, False, log, 0)
+            st.run_stage(self.r, s, o, probe, ep, terms, row.copy(), n, levels, False, 0.0, 0.0, log, 0)
             out.append((s.copy(), o.copy(), ep.copy()))
         return out
 
@@ -194,28 +196,28 @@ def solve(env, seed: int, grid: DPGrid | None = None) -> Optimum:
 
 
 def forward(episode: Episode, steps: list[int], rows: np.ndarray, levels: np.ndarray, values, grids) -> Optimum:
-    """From the true initial state: per stage the held row maximising simulated stage reward + V_{k+1}."""
+    """From the true initial state: per stage the held row maximising simulated stage reward + V_{k+1}
+    (`values` None: a single row, nothing to choose)."""
     r = episode.r
     s, o, ep = episode.start()
     probe, terms = np.empty_like(o), np.zeros(8)
-    log = np.empty((sum(steps), episode.n_cols), dtype=np.float32)
     none = np.empty((0, episode.n_cols), dtype=np.float32)
-    chosen, total, at = [], 0.0, 0
+    chosen, lambdas = [], []
     for k, n in enumerate(steps):
         best, best_q = 0, -np.inf
-        for a in range(rows.shape[0]) if rows.shape[0] > 1 else ():
+        lam = st.slopes(values[k + 1], *grids[k + 1], *_slow(s)) if values is not None else (0.0, 0.0)
+        for a in range(rows.shape[0]) if values is not None else ():
             s1, o1, ep1 = s.copy(), o.copy(), ep.copy()
-            rew, done = st.run_stage(r, s1, o1, probe, ep1, terms, rows[a].copy(), n, levels, False, none, 0)
+            rew, done = st.run_stage(r, s1, o1, probe, ep1, terms, rows[a].copy(), n, levels, False, *lam, none, 0)
             q = rew + (0.0 if done else st.interp2(values[k + 1], *grids[k + 1], *_slow(s1)))
             if q > best_q + 1e-12:
                 best, best_q = a, q
-        rew, done = st.run_stage(r, s, o, probe, ep, terms, rows[best].copy(), n, levels, False, log, at)
-        chosen.append(rows[best])
-        total += rew
-        at += n
+        _, done = st.run_stage(r, s, o, probe, ep, terms, rows[best].copy(), n, levels, False, *lam, none, 0)
+        chosen.append(best)
+        lambdas.append((float(lam[0]), float(lam[1])))
         if done:
             break
-    return Optimum(log[:at], np.array(chosen), tuple(steps[:len(chosen)]), total)
+    return _run_rows(episode, steps[:len(chosen)], rows, tuple(chosen), tuple(lambdas), levels)
 
 
 def _slow(s) -> tuple[float, float]:
@@ -224,19 +226,26 @@ def _slow(s) -> tuple[float, float]:
     return float(s[S.battery_temp_c]), float(s[S.cabin_temp_c])
 
 
-def replay_stage_actions(env, seed: int, stage_actions: np.ndarray, stage_steps, grid: DPGrid | None = None
-                         ) -> Optimum:
-    """The per-step actions of given held stage rows (the regen oracle recomputed): the cache's replay."""
+def replay_rows(env, seed: int, stage_rows, stage_lambdas, grid: DPGrid | None = None) -> Optimum:
+    """The per-step actions of the held rows `stage_rows` (indices into `Episode.action_rows(grid)`, one per
+    stage) with the oracle's heat values `stage_lambdas`, the oracle recomputed: how a cached optimum is
+    replayed."""
     episode = Episode(env, seed)
     grid = grid or TASK_GRIDS[episode.run.options.task]
-    levels = np.array(grid.regen_actions, dtype=np.float32)
+    steps = episode.stages(grid.stage_s)[:len(stage_rows)]
+    return _run_rows(episode, steps, episode.action_rows(grid), tuple(int(i) for i in stage_rows),
+                     tuple((float(a), float(b)) for a, b in stage_lambdas),
+                     np.array(grid.regen_actions, dtype=np.float32))
+
+
+def _run_rows(episode: Episode, steps, rows: np.ndarray, chosen: tuple[int, ...], lambdas, levels) -> Optimum:
     s, o, ep = episode.start()
     probe, terms = np.empty_like(o), np.zeros(8)
-    log = np.empty((sum(stage_steps), episode.n_cols), dtype=np.float32)
+    log = np.empty((sum(steps), episode.n_cols), dtype=np.float32)
     total, at = 0.0, 0
-    for row, n in zip(stage_actions, stage_steps, strict=True):
-        rew, _ = st.run_stage(episode.r, s, o, probe, ep, terms, np.asarray(row, np.float32).copy(), int(n), levels,
-                              False, log, at)
+    for a, lam, n in zip(chosen, lambdas, steps, strict=True):
+        rew, _ = st.run_stage(episode.r, s, o, probe, ep, terms, rows[a].copy(), int(n), levels, False, *lam, log,
+                              at)
         total += rew
         at += int(n)
-    return Optimum(log[:at], np.asarray(stage_actions, np.float32), tuple(int(n) for n in stage_steps), total)
+    return Optimum(log[:at], chosen, tuple(steps), total, tuple(lambdas))

@@ -10,7 +10,10 @@ Built-in names (run on every benchmarked task they apply to, `builtin_applies`):
 | `precondition-20min` | `ev_gym.envs.policies.PreconditionPolicy(task, 20)`: the stock climate controller |
 |                      | from 20 min before departure (grid), then driving (cabin, all)                   |
 | `tuned-heuristic`    | reference heuristic with its parameters tuned on the TRAINING split (references.py) |
-| `open-loop-bound`    | best open-loop schedule on a coarse grid, searched per episode (references.py)   |
+| `dp-optimum`         | hindsight optimum per episode: DP over the slow states, replayed (optimum.py)    |
+| `mpc`                | model-predictive control with a cycle preview, the kernel as model (mpc.py)      |
+| `schedule-search`    | best open-loop schedule on a coarse grid, searched per episode (references.py);  |
+|                      | not run by default (`DEFAULT_BUILTIN`): the DP optimum supersedes it             |
 
 Any other name comes from a policy provider (`PolicyProvider`): the benchmark's `providers` argument, or
 else every provider installed under the entry point group `ev_gym.policy_providers` (pyproject.toml), each
@@ -29,11 +32,14 @@ from typing import Any, Protocol
 
 from ev_gym.errors import ConfigError, EvGymError
 
-BUILTIN = ("baseline", "thermostat", "precondition-20min", "tuned-heuristic", "open-loop-bound")
+BUILTIN = ("baseline", "thermostat", "precondition-20min", "tuned-heuristic", "dp-optimum", "mpc", "schedule-search")
 PRECONDITION = "precondition-20min"
 PRECONDITION_MIN = 20.0
 HEURISTIC = "tuned-heuristic"
-BOUND = "open-loop-bound"
+OPTIMUM = "dp-optimum"
+MPC = "mpc"
+SCHEDULE_SEARCH = "schedule-search"  # the former open-loop-bound: a search over a coarse schedule family
+DEFAULT_BUILTIN = tuple(name for name in BUILTIN if name != SCHEDULE_SEARCH)
 PROVIDER_GROUP = "ev_gym.policy_providers"
 
 
@@ -52,7 +58,7 @@ class PolicyProvider(Protocol):
 
 
 def builtin_policy(name: str, task: str, tuned: dict | None = None):
-    """A built-in policy object (not the bound, which is a search, see run.run_job)."""
+    """A built-in policy object (not the optimum or the schedule search, which are searches, see run.run_job)."""
     from ev_gym.benchmark.references import tuned_heuristic
 
     if name == "baseline":

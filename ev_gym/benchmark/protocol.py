@@ -28,6 +28,7 @@ from ev_gym.errors import ConfigError
 
 PROTOCOL_PATH = CONFIG_DIR / "benchmark.toml"
 TOP_LEVEL = ("held_out_cycles", "temps_c", "seeds", "tasks")
+OPTIONAL = ("mpc",)   # [mpc]: the MPC reference's horizon_s and interval_s (ev_gym.benchmark.mpc.MPCSettings)
 GRID_KEYS = ("task", "cycle", "ambient_temp_c")  # set per episode by the grid, never in [tasks.<task>]
 EVAL_AMBIENT = "eval_ambient_temp_c"  # optional in [tasks.<task>]: training's held-out ambient range (degC)
 
@@ -42,6 +43,7 @@ class Protocol:
     task_env: dict[str, dict[str, Any]]
     source: str
     eval_ambient_c: dict[str, tuple[float, float]]  # per task, when given; else (min(temps_c), max(temps_c))
+    mpc: Any = None                                  # MPCSettings of the `mpc` reference
 
     def env_kwargs(self, task: str) -> dict[str, Any]:
         """gym.make kwargs of every benchmark episode of `task` (with `task`; the grid adds cycle and
@@ -85,11 +87,11 @@ def protocol_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> Proto
     """Validate a parsed benchmark config; every task table is checked by building its env options."""
     from ev_gym.envs.env import TASKS, EnvOptions, ResolvedOptions
 
-    unknown = [key for key in data if key not in TOP_LEVEL]
+    unknown = [key for key in data if key not in (*TOP_LEVEL, *OPTIONAL)]
     missing = [key for key in TOP_LEVEL if key not in data]
     if unknown or missing:
         raise ConfigError(f"{origin}: unknown top-level key(s) {unknown}, missing {missing}; a benchmark config has "
-                          f"exactly {list(TOP_LEVEL)}")
+                          f"{list(TOP_LEVEL)} and optionally {list(OPTIONAL)}")
     cycles = data["held_out_cycles"]
     if isinstance(cycles, list) and cycles and all(isinstance(c, str) for c in cycles):
         cycles = tuple(cycles)
@@ -131,4 +133,20 @@ def protocol_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> Proto
         except ConfigError as err:
             raise ConfigError(f"{where}: {err}") from None
     return Protocol(held_out_cycles=cycles, temps_c=temps, seeds=int(seeds), task_env=task_env, source=origin,
-                    eval_ambient_c=eval_ambient)
+                    eval_ambient_c=eval_ambient, mpc=_mpc_settings(data.get("mpc", {}), origin))
+
+
+def _mpc_settings(table: Any, origin: str):
+    """[mpc] -> MPCSettings; unknown keys and bad values are a ConfigError naming the key."""
+    import dataclasses
+
+    from ev_gym.benchmark.mpc import MPCSettings
+
+    allowed = [f.name for f in dataclasses.fields(MPCSettings)]
+    if not isinstance(table, dict) or any(k not in allowed for k in table):
+        raise ConfigError(f"{origin}: [mpc] = {table!r}: expected a table with keys among {allowed}")
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()}
+    try:
+        return MPCSettings(**values)
+    except ConfigError as err:
+        raise ConfigError(f"{origin}: [mpc]: {err}") from None

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from ev_gym.benchmark import policies as pol
@@ -53,6 +54,7 @@ class Job:
     tuned: dict = field(default_factory=dict, hash=False)
     trace: bool = False
     provider: Any = field(default=None, hash=False)  # a learned policy's PolicyProvider (None: built-in)
+    mpc: Any = field(default=None, hash=False)       # the protocol's MPCSettings (policy `mpc`)
 
 
 def run_job(job: Job) -> tuple[dict[str, Any], pd.DataFrame | None]:
@@ -60,17 +62,24 @@ def run_job(job: Job) -> tuple[dict[str, Any], pd.DataFrame | None]:
     env = make_env({**job.env_kwargs, "cycle": job.cycle, "ambient_temp_c": float(job.ambient_temp_c)})
     env_seed = SEED_BASE + job.seed
     extra: dict[str, Any] = {}
-    if job.policy == pol.BOUND:
+    if job.policy == pol.OPTIMUM:
+        metrics, rows, extra = _optimum_episode(job, env, env_seed)
+    elif job.policy == pol.MPC:
+        from ev_gym.benchmark.mpc import MPCPolicy
+
+        mpc = MPCPolicy({**job.env_kwargs, "cycle": job.cycle, "ambient_temp_c": float(job.ambient_temp_c)},
+                        job.mpc)
+        metrics, rows = run_episode(mpc, env, seed=env_seed, trace=job.trace)
+        extra = {"mpc_decisions": len(mpc.decision_ms),
+                 "mpc_ms_per_decision": float(np.mean(mpc.decision_ms)) if mpc.decision_ms else float("nan")}
+    elif job.policy == pol.SCHEDULE_SEARCH:
         from ev_gym.benchmark.references import open_loop_candidates
 
-        best, curve = None, []
+        best = None
         for candidate in open_loop_candidates(job.task):
             metrics, _ = run_episode(candidate, env, seed=env_seed)
-            curve.append([metrics["battery_energy_wh"], metrics["plating_metric_as"]])
             if best is None or metrics["episode_reward"] > best[0]["episode_reward"]:
                 best = (metrics, candidate)
-        if job.task == "regen_blend":  # energy-plating curve of the constant blends (table.equal_energy_table)
-            extra["blend_curve"] = json.dumps(curve)
         metrics, rows = run_episode(best[1], env, seed=env_seed, trace=job.trace)
         extra["bound_choice"] = f"open-loop plugged={best[1].plugged_action} drive={best[1].drive_action}"
         if job.task in ("regen_blend", "all"):   # all: regen oracle on top of the best cabin schedule
@@ -94,6 +103,23 @@ def run_job(job: Job) -> tuple[dict[str, Any], pd.DataFrame | None]:
            **extra}
     trace = pd.DataFrame(rows)[[c for c in TRACE_COLUMNS if rows and c in rows[0]]] if rows else None
     return row, trace
+
+
+def _optimum_episode(job: Job, env, env_seed: int):
+    """The DP optimum (cached or solved) replayed through the env; regen_blend adds the constant-blend curve
+    (battery Wh, plating A s of the 11 constant shares) that `table.equal_energy_table` interpolates."""
+    from ev_gym.benchmark.optimum import Replay
+    from ev_gym.benchmark.optimum_cache import optimum_for
+    from ev_gym.benchmark.references import open_loop_candidates
+
+    result, source = optimum_for(env, task=job.task, cycle=job.cycle, ambient_c=job.ambient_temp_c, seed=job.seed,
+                                 env_seed=env_seed)
+    extra: dict[str, Any] = {"optimum_source": source, "optimum_predicted_reward": result.predicted_reward}
+    if job.task == "regen_blend":
+        curve = [run_episode(c, env, seed=env_seed)[0] for c in open_loop_candidates("regen_blend")]
+        extra["blend_curve"] = json.dumps([[m["battery_energy_wh"], m["plating_metric_as"]] for m in curve])
+    metrics, rows = run_episode(Replay(result.actions), env, seed=env_seed, trace=job.trace)
+    return metrics, rows, extra
 
 
 def warm_numba(tasks: list[str]) -> None:
@@ -149,7 +175,7 @@ def build_jobs(*, tasks: list[str], policies: list[str], cycles: list[str], temp
                     for seed in range(seeds):
                         trace = cycle == trace_cycle and temp == trace_temp and seed == 0
                         jobs.append(Job(task, policy, cycle, float(temp), seed, env_kwargs, tuned, trace,
-                                        catalog.provider(policy) if learned else None))
+                                        catalog.provider(policy) if learned else None, protocol.mpc))
     return jobs
 
 
@@ -187,7 +213,7 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
 
     Ctrl-C during the episodes: the finished episodes are tabulated and written, marked partial (run.json
     "partial": true, a PARTIAL line at the top of report.md, no plots); the result has `partial=True`."""
-    from ev_gym.benchmark import table
+    from ev_gym.benchmark import shares, table
     from ev_gym.benchmark.protocol import load as load_protocol
     from ev_gym.benchmark.references import load_tuned
     from ev_gym.envs.env import CABIN_TASKS, CYCLE_SPLITS
@@ -197,7 +223,7 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     temps = list(proto.temps_c if temps is None else temps)
     seeds = proto.seeds if seeds is None else seeds
     catalog = pol.Catalog.build(providers, str(agents_dir) if agents_dir else None)
-    policies = list(policies or [*pol.BUILTIN, *catalog.names])
+    policies = list(policies or [*pol.DEFAULT_BUILTIN, *catalog.names])
     if "baseline" not in policies:
         policies.insert(0, "baseline")
     learned = [p for p in policies if p not in pol.BUILTIN]
@@ -230,14 +256,16 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     empty = pd.DataFrame()
     summary = table.summary_table(rows) if len(rows) else empty
     diff = table.diff_table(rows) if len(rows) else empty
-    position = table.position_table(rows, learned=learned, heuristic=pol.HEURISTIC, bound=pol.BOUND) \
-        if len(rows) and pol.HEURISTIC in policies and pol.BOUND in policies and learned else empty
-    equal = table.equal_energy_table(rows) if len(rows) else empty
-    headroom = table.headroom_table(rows) if len(rows) and pol.HEURISTIC in policies and pol.BOUND in policies \
-        else empty
+    position = table.position_table(rows, learned=learned, heuristic=pol.HEURISTIC, bound=pol.OPTIMUM) \
+        if len(rows) and pol.HEURISTIC in policies and pol.OPTIMUM in policies and learned else empty
+    equal = table.equal_energy_table(rows, bound=pol.OPTIMUM) if len(rows) else empty
+    headroom = table.headroom_table(rows, bound=pol.OPTIMUM) \
+        if len(rows) and pol.HEURISTIC in policies and pol.OPTIMUM in policies else empty
+    reference = shares.reference_table(rows, baseline="baseline", heuristic=pol.HEURISTIC, optimum=pol.OPTIMUM) \
+        if len(rows) and pol.OPTIMUM in policies else empty
     wall = time.perf_counter() - start
     md = _report(summary, diff, position, equal, tasks=tasks, cycles=cycles, temps=temps, seeds=seeds, wall_s=wall,
-                 tuned=tuned, rows=rows, headroom=headroom,
+                 tuned=tuned, rows=rows, headroom=headroom, reference=reference,
                  sources=f"Protocol: {proto.source}. {catalog.describe()}") if len(rows) else \
         "# ev-gym benchmark\n\nNo episode."
     if partial:
@@ -246,7 +274,8 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     files: dict[str, Path] = {}
     if out is not None:
         files = _write(out, rows=rows, tables={"summary": summary, "diff": diff, "position": position,
-                                                "equal_energy": equal, "headroom": headroom}, markdown=md,
+                                                "equal_energy": equal, "headroom": headroom,
+                                                "reference": reference}, markdown=md,
                        status=_status(jobs, finished, wall, backend or Backend("local", workers=workers)),
                        plot=None if partial or not plots else lambda paths: _plots(
                            paths, rows, traces, tasks, f"{trace_cycle} at {trace_temp:g} degC, seed 0"))
@@ -302,7 +331,7 @@ def _cycle_duration(name: str) -> float:
 
 
 def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall_s, tuned, rows,
-            headroom=None, sources="") -> str:
+            headroom=None, sources="", reference=None) -> str:
     from ev_gym.benchmark import table
 
     parts = [f"# ev-gym benchmark\n\ntasks {', '.join(tasks)}; held-out cycles {', '.join(cycles)}; ambient "
@@ -320,10 +349,22 @@ def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall
                   "by seed: mean [95 % CI], verdict\n",
                   table.diff_markdown(table.diff_table(cabin_rows, metrics=table.CABIN_DIFF_METRICS),
                                       metrics=table.CABIN_DIFF_METRICS)]
+    if reference is not None and not reference.empty:
+        from ev_gym.benchmark import shares
+
+        parts += ["\n## Every policy against the DP optimum (paired by seed)\n",
+                  "Share = (policy - stock) / (optimum - stock); position = (policy - tuned heuristic) / (optimum - "
+                  "tuned heuristic); n/a where the optimum gains < 0.01 reward. Per task and policy over the cells:\n",
+                  _frame_md(shares.headline_table(reference).round(3)), "\nPer cell:\n",
+                  shares.reference_markdown(reference)]
+    if "mpc_ms_per_decision" in rows:
+        cost = rows[rows["policy"] == "mpc"].groupby("task")[["mpc_ms_per_decision", "mpc_decisions"]].mean()
+        parts += ["\n## MPC: cost per decision (wall time of one re-optimisation, this machine)\n",
+                  _frame_md(cost.round(2).reset_index())]
     if headroom is not None and not headroom.empty:
-        parts += ["\n## Headroom: open-loop bound minus tuned heuristic, per cell (paired by seed)\n",
-                  "Where it is large, a learning agent can gain over the simple rule; where it is ~0 or negative "
-                  "the rule already sits at (or above) the bound's search family.\n",
+        parts += ["\n## Headroom: DP optimum minus tuned heuristic, per cell (paired by seed)\n",
+                  "Where it is large, a learning agent can gain over the simple rule; where it is ~0 the rule is "
+                  "already at the optimum.\n",
                   table.headroom_markdown(headroom)]
     counts = table.significance_counts(diff)
     if not counts.empty:
@@ -338,10 +379,10 @@ def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall
     if not equal.empty:
         parts += ["\n## Regen blending: plating at equal battery energy\n",
                   "Each policy's plating minus the plating of the constant regen blend that uses the same battery "
-                  "energy on the same episode (interpolated on the bound's 11-blend curve), paired by seed.\n",
+                  "energy on the same episode (interpolated on the 11 constant blends' curve), paired by seed.\n",
                   table.equal_energy_markdown(equal)]
     if not position.empty:
-        parts += ["\n## Where the learned policies sit between the tuned heuristic and the open-loop bound\n",
+        parts += ["\n## Where the learned policies sit between the tuned heuristic and the DP optimum\n",
                   table.position_markdown(position)]
     return "\n".join(parts)
 
