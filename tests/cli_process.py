@@ -103,7 +103,7 @@ class CliRun:
 
 
 # a grid of ~40 episodes (~20-40 s on 2 cores): long enough to interrupt after a few have finished
-INTERRUPT_GRID = ["benchmark", "--policies", "baseline,open-loop-bound", "--tasks", "regen_blend", "--cycles",
+INTERRUPT_GRID = ["benchmark", "--policies", "baseline,schedule-search", "--tasks", "regen_blend", "--cycles",
                   "munich_urban", "--temps=-20,-10,0,10,25", "--seeds", "4", "--workers", "2", "--no-plots"]
 
 

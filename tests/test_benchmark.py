@@ -58,17 +58,17 @@ def test_verdicts():
 
 
 def test_position_between_heuristic_and_bound():
-    rows = _rows({"baseline": [0.0, 0.0], "tuned-heuristic": [1.0, 1.0], "open-loop-bound": [3.0, 3.0],
+    rows = _rows({"baseline": [0.0, 0.0], "tuned-heuristic": [1.0, 1.0], "dp-optimum": [3.0, 3.0],
                   "agent": [2.0, 2.0]})
-    pos = table.position_table(rows, learned=["agent"], heuristic="tuned-heuristic", bound="open-loop-bound")
+    pos = table.position_table(rows, learned=["agent"], heuristic="tuned-heuristic", bound="dp-optimum")
     assert pos.iloc[0]["position"] == pytest.approx(0.5)
 
 
 def test_position_is_undefined_when_the_heuristic_is_above_the_bound():
     # bound 1 below the heuristic: (learned - h) / (b - h) would call a worse-than-heuristic agent "4 bounds up"
-    rows = _rows({"baseline": [0.0, 0.0], "tuned-heuristic": [1.0, 1.0], "open-loop-bound": [0.0, 0.0],
+    rows = _rows({"baseline": [0.0, 0.0], "tuned-heuristic": [1.0, 1.0], "dp-optimum": [0.0, 0.0],
                   "agent": [-3.0, -3.0]})
-    pos = table.position_table(rows, learned=["agent"], heuristic="tuned-heuristic", bound="open-loop-bound")
+    pos = table.position_table(rows, learned=["agent"], heuristic="tuned-heuristic", bound="dp-optimum")
     assert math.isnan(pos.iloc[0]["position"]) and pos.iloc[0]["gap"] == pytest.approx(-1.0)
     assert "n/a: heuristic at or above the bound" in table.position_markdown(pos)
 
@@ -80,12 +80,14 @@ def test_open_loop_grid_contains_the_stock_controls():
     assert (1.0,) in regen                                     # full regen = stock
 
 
-def test_bound_is_at_least_the_baseline():
+def test_schedule_search_and_optimum_are_at_least_the_baseline():
     kw = task_env_kwargs("regen_blend")
     base, _ = run_job(Job("regen_blend", "baseline", "cadc_urban", -10.0, 0, kw))
-    bound, _ = run_job(Job("regen_blend", "open-loop-bound", "cadc_urban", -10.0, 0, kw))
-    assert bound["episode_reward"] >= base["episode_reward"] - 1e-9
-    assert "bound_choice" in bound
+    search, _ = run_job(Job("regen_blend", "schedule-search", "cadc_urban", -10.0, 0, kw))
+    best, _ = run_job(Job("regen_blend", "dp-optimum", "cadc_urban", -10.0, 0, kw))
+    assert search["episode_reward"] >= base["episode_reward"] - 1e-9 and "bound_choice" in search
+    assert best["episode_reward"] >= search["episode_reward"] - 1e-9
+    assert best["optimum_predicted_reward"] == pytest.approx(best["episode_reward"], abs=1e-9)
 
 
 def test_heuristics_and_schedules_run_through_the_loop():
@@ -99,13 +101,13 @@ def test_heuristics_and_schedules_run_through_the_loop():
 
 
 def test_tiny_grid_produces_every_column(tmp_path):
-    result = run_benchmark(policies=["baseline", "thermostat", "tuned-heuristic", "open-loop-bound"],
+    result = run_benchmark(policies=["baseline", "thermostat", "tuned-heuristic", "dp-optimum"],
                            tasks=["preheat"], cycles=["cadc_urban"], temps=[-20.0], seeds=2, out=tmp_path,
                            workers=2, progress=False)
     for metric in table.TABLE_METRICS:
         assert f"{metric}_mean" in result.summary and f"{metric}_std" in result.summary
         assert table.LABELS[metric] in result.markdown
-    assert set(result.summary["policy"]) == {"baseline", "thermostat", "tuned-heuristic", "open-loop-bound"}
+    assert set(result.summary["policy"]) == {"baseline", "thermostat", "tuned-heuristic", "dp-optimum"}
     for metric in table.DIFF_METRICS:
         for suffix in ("diff", "ci_lo", "ci_hi", "verdict"):
             assert f"{metric}_{suffix}" in result.diff
@@ -116,12 +118,12 @@ def test_tiny_grid_produces_every_column(tmp_path):
 
 
 def test_cli_parses_negative_temperature_lists(tmp_path, capsys):
-    rc = cli_main(["benchmark", "--policies", "baseline,open-loop-bound", "--tasks", "regen_blend", "--cycles",
+    rc = cli_main(["benchmark", "--policies", "baseline,dp-optimum", "--tasks", "regen_blend", "--cycles",
                    "cadc_urban", "--temps", "-20,-10", "--seeds", "1", "--workers", "1", "--out", str(tmp_path),
                    "--no-plots", "--no-progress"])
     assert rc == 0
     out = capsys.readouterr().out
-    assert "Policy minus baseline" in out and "open-loop-bound" in out
+    assert "Policy minus baseline" in out and "dp-optimum" in out
     summary = pd.read_csv(tmp_path / "summary.csv")
     assert sorted(summary["ambient_temp_c"].unique()) == [-20.0, -10.0]
     equal = pd.read_csv(tmp_path / "equal_energy.csv")  # stock = the blend-1 point of the curve: no difference

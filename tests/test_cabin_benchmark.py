@@ -17,7 +17,7 @@ from ev_gym.benchmark.run import run_benchmark, task_env_kwargs
 
 def test_headroom_is_the_paired_bound_minus_heuristic_per_cell():
     records = []
-    for policy, values in {"tuned-heuristic": [1.0, 2.0, 4.0], "open-loop-bound": [3.0, 3.5, 7.0]}.items():
+    for policy, values in {"tuned-heuristic": [1.0, 2.0, 4.0], "dp-optimum": [3.0, 3.5, 7.0]}.items():
         for seed, v in enumerate(values):
             records.append({"task": "cabin", "cycle": "us06", "ambient_temp_c": -10.0, "policy": policy, "seed": seed,
                             "episode_reward": v})
@@ -58,7 +58,7 @@ def test_tuned_heuristics_of_the_cabin_tasks_run_and_all_is_side_by_side():
 
 
 def test_tiny_cabin_grid_rows_headroom_and_plots(tmp_path):
-    policies = ["baseline", "thermostat", "precondition-20min", "tuned-heuristic", "open-loop-bound"]
+    policies = ["baseline", "thermostat", "precondition-20min", "tuned-heuristic", "dp-optimum"]
     result = run_benchmark(policies=policies, tasks=["cabin"], cycles=["cadc_urban"], temps=[-10.0], seeds=2,
                            out=tmp_path, workers=1, progress=False)
     rows = result.rows
@@ -67,7 +67,7 @@ def test_tiny_cabin_grid_rows_headroom_and_plots(tmp_path):
         assert rows[column].notna().all(), column
     headroom = pd.read_csv(tmp_path / "headroom.csv")
     means = rows.groupby("policy")["episode_reward"].mean()
-    assert headroom.iloc[0]["headroom"] == pytest.approx(means["open-loop-bound"] - means["tuned-heuristic"])
+    assert headroom.iloc[0]["headroom"] == pytest.approx(means["dp-optimum"] - means["tuned-heuristic"])
     assert "Headroom" in result.markdown and "Cabin tasks: policy minus baseline" in result.markdown
     assert "comfort K*s" in result.markdown
     pre = rows[rows["policy"] == "precondition-20min"]

@@ -31,7 +31,7 @@ from ev_gym.benchmark.run import run_benchmark  # noqa: E402
 from ev_gym.cli import main as cli_main  # noqa: E402
 from ev_gym.parallel import Backend, Executor, run_map, thread_env, use, worker_info  # noqa: E402
 
-GRID = {"policies": ["baseline", "open-loop-bound"], "tasks": ["regen_blend"], "cycles": ["cadc_urban"],
+GRID = {"policies": ["baseline", "schedule-search"], "tasks": ["regen_blend"], "cycles": ["cadc_urban"],
         "temps": [-20.0, 10.0], "seeds": 2, "plots": False, "progress": False}
 TINY_CONFIG = ('name = "tiny-ppo"\ntask = "regen_blend"\nalgo = "ppo"\n[train]\nn_envs = 1\neval_freq = 0\n'
                'n_eval_episodes = 1\nval_temps_c = [-10.0]\n[env]\ncycle = "hwfet"\n'
@@ -84,7 +84,7 @@ def test_calibration_replays_on_ray_equal_the_serial_replays(local_ray):
 
 def test_a_killed_ray_worker_is_retried_and_every_row_is_kept(tmp_path):
     """SIGKILL one Ray worker while it runs an episode: Ray re-runs the task, the rows equal the local rows."""
-    grid = ["--policies", "baseline,open-loop-bound", "--tasks", "regen_blend", "--cycles", "munich_urban",
+    grid = ["--policies", "baseline,schedule-search", "--tasks", "regen_blend", "--cycles", "munich_urban",
             "--temps=-20,0,25", "--seeds", "3", "--no-plots", "--no-progress"]
     run = CliRun(["benchmark", *grid, "--backend", "ray", "--workers", "2", "--out", str(tmp_path / "ray")])
     killed = None

@@ -12,7 +12,8 @@ step by the oracle on the model.
 
 State estimate: the model state is advanced with the applied action and then corrected with the measured
 values in each observation (speed, SOC, RC voltage, battery and cabin temperature); the unmeasured memories
-(driver PID, limiter) come from the model. `decision_ms` records the wall time of each re-optimisation.
+(driver PID, limiter) come from the model. `decision_ms` records the wall time of each re-optimisation,
+`max_correction` the largest correction (the model's one-step prediction error, float32 rounding of the obs).
 """
 
 from __future__ import annotations
@@ -106,6 +107,7 @@ class MPCPolicy:
         self._s = None
         self._row = self.rows[0]
         self.decision_ms = []
+        self.max_correction = 0.0   # largest |model - measured| of a measured state (SI units) this episode
 
     def _start(self, d: dict) -> None:
         r = self.r
@@ -120,6 +122,7 @@ class MPCPolicy:
         if self._s is None:
             self._start(d)
         for name, index in MEASURED:
+            self.max_correction = max(self.max_correction, abs(self._s[index] - d[name]))
             self._s[index] = d[name]
         ep, interval = self._ep, max(1, round(self.settings.interval_s / self.dt_s))
         k, n_pre = int(ep[env_obs.E.k]), int(ep[env_obs.E.n_pre])

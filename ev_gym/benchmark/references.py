@@ -5,8 +5,10 @@
   TRAINING cycles and temperatures (never the held-out ones, `ev_gym.benchmark.tune`); for regen_blend, a
   current-capped regen rule (regen share chosen so the estimated charge current stays at `cap_frac` x the
   plating-free current at the battery temperature) with `cap_frac` tuned the same way.
-* **Bound** (`open-loop-bound`): the best episode reward over a coarse grid of open-loop action schedules,
-  searched on the evaluated episode itself (hindsight: cycle, temperature and initial SOC known).
+* **Schedule search** (`schedule-search`, formerly `open-loop-bound`; not run by default, the DP optimum of
+  `optimum.py` is the benchmark's upper reference): the best episode reward over a coarse grid of open-loop
+  action schedules, searched on the evaluated episode itself (hindsight: cycle, temperature and initial SOC
+  known). It is no bound: closed-loop rules beat it in many cells.
   For preheat the schedule is (heater level while plugged, heater level while driving), 5 x 5 levels.
   For regen_blend the grid is one constant regen share per episode (0, 0.1, ..., 1; the battery temperature
   is constant in the isothermal study model, so a temperature-dependent blend is a constant per episode)

@@ -95,10 +95,11 @@ def position_table(rows: pd.DataFrame, *, learned: list[str], heuristic: str, bo
                    baseline: str = BASELINE, metric: str = "episode_reward") -> pd.DataFrame:
     """Where each learned policy sits: (learned - heuristic) / (bound - heuristic) of the seed-mean `metric`.
 
-    0 = as good as the tuned heuristic, 1 = reaches the open-loop bound, < 0 = worse than the heuristic.
-    `gap` = bound - heuristic; when gap < max(0.5 % of |heuristic|, 0.01) the position is undefined (nan):
-    the heuristic already is at the bound or above it (the bound only covers its search family), and a ratio
-    over a negative gap would rank a policy worse than the heuristic as "beyond the bound".
+    0 = as good as the tuned heuristic, 1 = reaches the bound (the benchmark passes the DP optimum), < 0 = worse
+    than the heuristic. `gap` = bound - heuristic; when gap < max(0.5 % of |heuristic|, 0.01) the position is
+    undefined (nan): the heuristic already is at the bound, and a ratio over a negative gap would rank a policy
+    worse than the heuristic as "beyond the bound". `shares.reference_table` gives every policy's position with a
+    paired CI.
     """
     means = rows.groupby(KEYS, sort=False)[metric].mean()
     records = []
@@ -119,7 +120,7 @@ def position_table(rows: pd.DataFrame, *, learned: list[str], heuristic: str, bo
     return pd.DataFrame.from_records(records)
 
 
-def equal_energy_table(rows: pd.DataFrame, *, bound: str = "open-loop-bound") -> pd.DataFrame:
+def equal_energy_table(rows: pd.DataFrame, *, bound: str = "dp-optimum") -> pd.DataFrame:
     """Regen: plating of each policy minus that of the constant blend with the same battery energy.
 
     The constant-blend curve (battery Wh, plating A s) of each episode comes from the bound rows
@@ -194,7 +195,7 @@ def diff_markdown(diff: pd.DataFrame, metrics=DIFF_METRICS) -> str:
 
 def position_markdown(position: pd.DataFrame, metric: str = "episode_reward") -> str:
     """Markdown of `position_table`."""
-    head = ["task", "cycle", "T (degC)", "policy", "baseline", "tuned heuristic", "learned", "open-loop bound",
+    head = ["task", "cycle", "T (degC)", "policy", "baseline", "tuned heuristic", "learned", "bound (DP optimum)",
             "position (0 = heuristic, 1 = bound)"]
     lines = [f"Seed-mean {LABELS.get(metric, metric)}.", "", "| " + " | ".join(head) + " |",
              "|" + "---|" * len(head)]
@@ -215,7 +216,7 @@ def significance_counts(diff: pd.DataFrame, metric: str = "episode_reward") -> p
     return counts.reindex(columns=sorted(counts.columns)).reset_index()
 
 
-def headroom_table(rows: pd.DataFrame, *, heuristic: str = "tuned-heuristic", bound: str = "open-loop-bound",
+def headroom_table(rows: pd.DataFrame, *, heuristic: str = "tuned-heuristic", bound: str = "dp-optimum",
                    metric: str = "episode_reward") -> pd.DataFrame:
     """Per (task, cycle, temperature): bound minus tuned heuristic of `metric`, paired by seed (mean [95 % CI]).
 
@@ -240,7 +241,7 @@ def headroom_table(rows: pd.DataFrame, *, heuristic: str = "tuned-heuristic", bo
 
 def headroom_markdown(headroom: pd.DataFrame, metric: str = "episode_reward") -> str:
     """Markdown of `headroom_table`."""
-    head = ["task", "cycle", "T (degC)", "n", "tuned heuristic", "open-loop bound", "headroom (bound - heuristic) "
+    head = ["task", "cycle", "T (degC)", "n", "tuned heuristic", "DP optimum", "headroom (optimum - heuristic) "
             "[95 % CI]"]
     lines = [f"Seed-mean {LABELS.get(metric, metric)}.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for _, r in headroom.iterrows():

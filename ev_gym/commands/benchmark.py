@@ -45,8 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?[\d.]+(,-?[\d.]+)+$")
     parser.add_argument("--policies", type=_csv, default=None,
                         help="comma-separated: baseline, thermostat, precondition-20min, tuned-heuristic, "
-                             "open-loop-bound and/or "
-                             "trained agent names (e.g. preheat-ppo); default: all built-ins + shipped agents")
+                             "dp-optimum, mpc, schedule-search and/or trained agent names (e.g. preheat-ppo); "
+                             "default: the built-ins except schedule-search + shipped agents")
     parser.add_argument("--tasks", type=_csv, default=None,
                         help="tasks to benchmark (default: those of the learned policies; --full adds cabin and all)")
     parser.add_argument("--cycles", type=_csv, default=None,

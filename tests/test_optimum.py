@@ -1,0 +1,129 @@
+"""The hindsight optimum (ev_gym.benchmark.optimum): its score is the env's replay, the oracle's shortcut is exact,
+its grids are fine enough (grid halving), a shipped cache cell recomputes exactly, and no policy of the quick
+grid scores above it beyond the stated tolerance."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ev_gym.benchmark import optimum as opt
+from ev_gym.benchmark import optimum_cache as oc
+from ev_gym.benchmark import stage as st
+from ev_gym.benchmark.loop import make_env, run_episode
+from ev_gym.benchmark.protocol import task_env_kwargs
+
+# The DP's stated tolerance (reward per episode; docs/benchmark.md): halving every grid moves the score by less,
+# and no benchmarked policy may score above the optimum by more on any episode of the quick grid.
+TOLERANCE_REWARD = 0.05
+COARSE = opt.DPGrid(battery_points=3, cabin_points=4, battery_heater_shares=(0.0, 1.0),
+                    cabin_heater_shares=(0.0, 0.5, 1.0))
+
+
+def _env(task: str, cycle: str = "us06", ambient_c: float = -20.0):
+    return make_env({**task_env_kwargs(task), "cycle": cycle, "ambient_temp_c": ambient_c})
+
+
+@pytest.mark.parametrize("task", ["regen_blend", "preheat", "cabin", "all"])
+def test_the_replay_through_the_unchanged_env_scores_what_the_dp_predicted(task):
+    env = _env(task)
+    result = opt.solve(env, 1000, COARSE)
+    metrics, _ = run_episode(opt.Replay(result.actions), env, seed=1000)
+    assert len(result.actions) == metrics["preconditioning_s"] + len(env.unwrapped.run.arrays.target_mps) - 1
+    assert metrics["episode_reward"] == pytest.approx(result.predicted_reward, abs=1e-9)
+    again = opt.replay_rows(env, 1000, result.stage_rows, result.stage_lambdas, COARSE)
+    assert np.array_equal(again.actions, result.actions)
+
+
+@pytest.mark.parametrize("task", ["regen_blend", "all"])
+def test_the_oracle_shortcut_picks_what_trying_every_candidate_at_every_step_picks(task):
+    """With no heat value (lam = 0) full regen at the held heaters is the step's argmax wherever it does not
+    charge above the plating-free current; the shortcut skips the search there. -20 degC: many risk steps."""
+    episode = opt.Episode(_env(task), 1001)
+    levels = np.array(opt.REGEN_ACTIONS, dtype=np.float32)
+    held = np.zeros(episode.n_cols, dtype=np.float32)   # heaters at half power
+    logs, totals = [], []
+    for brute in (False, True):
+        s, o, ep = episode.start()
+        log = np.empty((episode.n_pre + episode.n_drive, episode.n_cols), dtype=np.float32)
+        total, _ = st.run_stage(episode.r, s, o, np.empty_like(o), ep, np.zeros(8), held.copy(), len(log), levels,
+                                brute, 0.0, 0.0, log, 0)
+        logs.append(log)
+        totals.append(total)
+    risk = (logs[0] != held).any(axis=1).sum()
+    assert risk > 20                               # the search did act on this episode
+    assert np.array_equal(logs[0], logs[1]) and totals[0] == totals[1]
+
+
+@pytest.mark.parametrize(("task", "cycle", "ambient_c", "seed"), [
+    ("preheat", "us06", -20.0, 0), ("cabin", "munich_urban", 0.0, 1), ("regen_blend", "cadc_urban", -20.0, 2)])
+def test_halving_every_grid_moves_the_optimum_by_less_than_its_tolerance(task, cycle, ambient_c, seed):
+    env = _env(task, cycle, ambient_c)
+    scores = []
+    for grid in (opt.TASK_GRIDS[task], opt.TASK_GRIDS[task].halved()):
+        result = opt.solve(env, 1000 + seed, grid)
+        scores.append(run_episode(opt.Replay(result.actions), env, seed=1000 + seed)[0]["episode_reward"])
+    assert abs(scores[1] - scores[0]) < TOLERANCE_REWARD, scores
+
+
+@pytest.mark.slow
+def test_halving_the_all_grid_moves_the_optimum_by_less_than_its_tolerance():
+    """The three-control task on its shortest held-out cycle (the halved grid costs ~11x the protocol's)."""
+    env = _env("all")
+    scores = []
+    for grid in (opt.TASK_GRIDS["all"], opt.TASK_GRIDS["all"].halved()):
+        result = opt.solve(env, 1000, grid)
+        scores.append(run_episode(opt.Replay(result.actions), env, seed=1000)[0]["episode_reward"])
+    assert abs(scores[1] - scores[0]) < TOLERANCE_REWARD, scores
+
+
+def test_halved_grid_is_twice_as_fine_in_every_dimension():
+    grid = opt.DPGrid(stage_s=60.0, battery_points=5, cabin_points=3, battery_heater_shares=(0.0, 0.5, 1.0))
+    finer = grid.halved()
+    assert finer.stage_s == 30.0 and finer.battery_points == 9 and finer.cabin_points == 5
+    assert finer.battery_heater_shares == (0.0, 0.25, 0.5, 0.75, 1.0)
+    assert len(finer.cabin_heater_shares) == 2 * len(grid.cabin_heater_shares) - 1
+
+
+def test_a_shipped_cache_cell_recomputes_exactly():
+    data = oc.load()
+    name = oc.cell_name("cabin", "us06", -20.0, 0)
+    if name not in data["cells"]:
+        pytest.skip(f"{oc.CACHE_PATH} has no cell {name}: run python -m ev_gym.benchmark.optimum_cache")
+    entry = data["cells"][name]
+    got_name, got, _ = oc._solve_cell(("cabin", "us06", -20.0, 0, task_env_kwargs("cabin"), 1000))
+    assert got_name == name and got == entry
+    result, source = oc.optimum_for(_env("cabin"), task="cabin", cycle="us06", ambient_c=-20.0, seed=0, env_seed=1000)
+    assert source == "cache" and result.predicted_reward == entry["predicted_reward"]
+
+
+def test_a_cache_entry_for_another_model_is_not_used():
+    env = _env("regen_blend")
+    episode = opt.Episode(env, 1000)
+    key = oc.episode_key(episode, opt.TASK_GRIDS["regen_blend"])
+    other = make_env({**task_env_kwargs("regen_blend"), "cycle": "us06", "ambient_temp_c": -20.0,
+                      "config": "i3_stock"})
+    assert oc.episode_key(opt.Episode(other, 1000), opt.TASK_GRIDS["regen_blend"]) != key
+    assert oc.episode_key(episode, dataclasses.replace(opt.TASK_GRIDS["regen_blend"], stage_s=30.0)) != key
+    assert oc.episode_key(opt.Episode(env, 1001), opt.TASK_GRIDS["regen_blend"]) != key   # another initial SOC
+
+
+@pytest.mark.slow
+def test_no_policy_of_the_quick_grid_scores_above_the_optimum():
+    """Item 2 of issue 21: every policy `ev-gym benchmark` runs by default (stock, rules, tuned heuristics, the
+    shipped learned agents, MPC), every episode of the quick grid (ambient -20, 0, 25 degC x 3 seeds x the
+    held-out cycles x 4 tasks), at most TOLERANCE_REWARD above the DP optimum of the same episode."""
+    from ev_gym.benchmark.run import run_benchmark
+    from ev_gym.commands.benchmark import QUICK_GRID
+
+    result = run_benchmark(temps=QUICK_GRID[0], seeds=QUICK_GRID[1], plots=False, progress=False, workers=2)
+    rows = result.rows.set_index(["task", "cycle", "ambient_temp_c", "seed"])
+    best = rows[rows["policy"] == "dp-optimum"]["episode_reward"]
+    others = rows[rows["policy"] != "dp-optimum"]
+    assert set(result.rows["task"]) == {"preheat", "regen_blend", "cabin", "all"}
+    assert {"mpc", "tuned-heuristic", "baseline"} <= set(others["policy"])
+    above = others["episode_reward"] - best.reindex(others.index).to_numpy()
+    worst = others.assign(above=above.to_numpy()).sort_values("above").tail(5)
+    assert above.notna().all() and (above <= TOLERANCE_REWARD).all(), worst[["policy", "episode_reward", "above"]]
