@@ -18,7 +18,6 @@ values in each observation (speed, SOC, RC voltage, battery and cabin temperatur
 
 from __future__ import annotations
 
-import itertools
 import time
 from dataclasses import dataclass
 
@@ -26,9 +25,10 @@ import numpy as np
 from numba import njit
 
 from ev_gym.benchmark import stage as st
-from ev_gym.benchmark.optimum import REGEN_ACTIONS
-from ev_gym.envs import observation as env_obs
-from ev_gym.model.layout import N_OUT, N_STATE, S
+from ev_gym.benchmark.optimum import REGEN_ACTIONS, held_rows
+from ev_gym.envs.core import N_W, E, G, buffer_views, reset_episode
+from ev_gym.envs.observation import decode_observation
+from ev_gym.model.layout import N_INPUT, N_OUT, S
 
 MEASURED = (("speed_mps", S.speed_mps), ("soc", S.soc), ("v_rc_v", S.v_rc_v), ("battery_temp_c", S.battery_temp_c),
             ("cabin_temp_c", S.cabin_temp_c))
@@ -53,20 +53,17 @@ class MPCSettings:
 
 
 @njit(cache=True)
-def best_row(r, s, o, ep, rows, n_steps: int, levels) -> int:
-    """Index of the held row with the best simulated reward over the next `n_steps` from (s, o, ep)."""
-    s1, o1, ep1 = np.empty_like(s), np.empty_like(o), np.empty_like(ep)
-    probe, terms = np.empty_like(o), np.zeros(8)
+def best_row(r, w, rows, n_steps: int, levels) -> int:
+    """Index of the held row with the best simulated reward over the next `n_steps` from the buffer `w`."""
+    w1 = np.empty_like(w)
     action = np.empty(rows.shape[1], dtype=np.float32)
     no_log = np.empty((0, rows.shape[1]), dtype=np.float32)
     best, best_total = 0, -np.inf
     for a in range(rows.shape[0]):
-        st._copy(s1, s)
-        st._copy(o1, o)
-        st._copy(ep1, ep)
+        st._copy(w1, w)
         for j in range(action.size):
             action[j] = rows[a, j]
-        total, _ = st.run_stage(r, s1, o1, probe, ep1, terms, action, n_steps, levels, False, 0.0, 0.0, no_log, 0)
+        total, _ = st.run_stage(r, w1, action, n_steps, levels, False, 0.0, 0.0, no_log, 0)
         if total > best_total + 1e-12:
             best, best_total = a, total
     return best
@@ -86,54 +83,42 @@ class MPCPolicy:
 
         self.settings = settings or MPCSettings()
         self.run = Run.build(EnvOptions.from_kwargs(env_kwargs))
-        r = self.r = self.run.arrays
-        self.dt_s = float(r.g[env_obs.G.dt_s])
+        self.r = self.run.arrays
+        self.dt_s = float(self.r.g[G.dt_s])
         self.levels = np.array(REGEN_ACTIONS, dtype=np.float32)
-        heaters = self.settings.battery_heater_shares if r.heater_col >= 0 else (0.0,)
-        cabins = self.settings.cabin_heater_shares if r.cabin_col >= 0 else (0.0,)
-        rows = []
-        for h, c in itertools.product(heaters, cabins):
-            row = np.ones(self.run.n_actions, dtype=np.float32)
-            if r.heater_col >= 0:
-                row[r.heater_col] = 2.0 * h - 1.0
-            if r.cabin_col >= 0:
-                row[r.cabin_col] = 2.0 * c - 1.0
-            rows.append(row)
-        self.rows = np.array(rows, dtype=np.float32)
-        self.decision_ms: list[float] = []
+        self.rows = held_rows(self.r.g, self.run.n_actions, self.settings.battery_heater_shares,
+                              self.settings.cabin_heater_shares)
         self.reset()
 
     def reset(self) -> None:
-        self._s = None
+        self._w = None
         self._row = self.rows[0]
-        self.decision_ms = []
+        self.decision_ms: list[float] = []
         self.max_correction = 0.0   # largest |model - measured| of a measured state (SI units) this episode
 
     def _start(self, d: dict) -> None:
-        r = self.r
-        self._s, self._o, self._probe = np.zeros(N_STATE), np.zeros(N_OUT), np.zeros(N_OUT)
-        self._ep = np.zeros(env_obs.N_EP)
+        self._w = np.zeros(N_W)
+        self._e = buffer_views(self._w)
+        self._scratch = (np.empty(N_W), np.empty(N_INPUT), np.empty(N_OUT))
         n_pre = int(round(d["time_to_departure_s"] / self.dt_s))
-        env_obs.reset_episode(r.p, r.tab, self._s, self._o, self._ep, r.g, r.target_mps, 0, int(r.offsets[0]),
-                              int(r.n_drive[0]), n_pre, d["ambient_temp_c"], d["soc"], d["battery_temp_c"])
+        reset_episode(self.r, self._e, 0, n_pre, d["ambient_temp_c"], d["soc"], d["battery_temp_c"])
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        d = env_obs.decode_observation(observation)
-        if self._s is None:
+        d = decode_observation(observation)
+        if self._w is None:
             self._start(d)
+        s, ep = self._e.s, self._e.ep
         for name, index in MEASURED:
-            self.max_correction = max(self.max_correction, abs(self._s[index] - d[name]))
-            self._s[index] = d[name]
-        ep, interval = self._ep, max(1, round(self.settings.interval_s / self.dt_s))
-        k, n_pre = int(ep[env_obs.E.k]), int(ep[env_obs.E.n_pre])
-        if self.rows.shape[0] > 1 and k % interval == 0:
+            self.max_correction = max(self.max_correction, abs(s[index] - d[name]))
+            s[index] = d[name]
+        k, n_pre = int(ep[E.k]), int(ep[E.n_pre])
+        if self.rows.shape[0] > 1 and k % max(1, round(self.settings.interval_s / self.dt_s)) == 0:
             horizon = round(self.settings.horizon_s / self.dt_s) + max(0, n_pre - k)
-            horizon = min(horizon, n_pre + int(ep[env_obs.E.n_drive]) - k)
+            horizon = min(horizon, n_pre + int(ep[E.n_drive]) - k)
             start = time.perf_counter()
-            self._row = self.rows[best_row(self.r, self._s, self._o, self._ep, self.rows, horizon, self.levels)]
+            self._row = self.rows[best_row(self.r, self._w, self.rows, horizon, self.levels)]
             self.decision_ms.append(1e3 * (time.perf_counter() - start))
         action = np.empty_like(self._row)
-        sc_s, sc_o, sc_ep = np.empty_like(self._s), np.empty_like(self._o), np.empty_like(self._ep)
-        st.oracle_step(self.r, self._s, self._o, self._probe, self._ep, np.zeros(8), action, self.levels, False,
-                       0.0, 0.0, self._row, sc_s, sc_o, sc_ep)   # the step's choice; the model advanced with it
+        st.oracle_step(self.r, self._w, self._e, action, self.levels, False, 0.0, 0.0, self._row,
+                       *self._scratch)   # the step's choice; the model advanced with it
         return action, None

@@ -5,7 +5,7 @@ hindsight. Time is cut into stages of `stage_s` (the plugged window and the driv
 the departure). The DP state is the battery temperature (tasks with a battery heater) and the cabin temperature
 (tasks with a cabin heater), on a grid per stage boundary spanning what the episode can reach (between the
 heaters-off and heaters-full trajectories; the cabin capped `cabin_cap_k` above the comfort band). Each stage's
-transition and reward come from the env's own compiled step (`stage.run_stage` -> `observation.advance` ->
+transition and reward come from the env's own compiled step (`stage.run_stage` -> `core.advance` ->
 `kernel.step`) started from the heaters-off trajectory's full state at that time with the slow states set to the
 grid point; the battery- and cabin-heater shares are held over the stage, the regen share is chosen per step by
 the oracle inside (`stage.oracle_step`). Backward pass: V_k(x) = max_a [stage reward + V_{k+1}(x')] with V_{k+1}
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ev_gym.benchmark import stage as st
-from ev_gym.envs.observation import E, G
+from ev_gym.envs.core import E, G, buffer_views
 
 REGEN_ACTIONS = tuple(float(np.float32(2.0 * f - 1.0)) for f in np.round(np.linspace(1.0, 0.0, 11), 3))
 
@@ -48,7 +48,8 @@ class DPGrid:
     regen_actions: tuple[float, ...] = REGEN_ACTIONS        # oracle levels (env actions, descending)
 
     def halved(self) -> DPGrid:
-        """Every grid twice as fine: half the stage, twice the state intervals, twice the heater intervals."""
+        """Every grid twice as fine: half the stage, twice the state intervals, twice the heater and regen
+        intervals."""
         def finer(shares):
             return tuple(np.round(np.linspace(shares[0], shares[-1], 2 * len(shares) - 1), 4))
 
@@ -56,17 +57,18 @@ class DPGrid:
                                    cabin_points=2 * self.cabin_points - 1,
                                    min_spacing_k=self.min_spacing_k / 2,
                                    battery_heater_shares=finer(self.battery_heater_shares),
-                                   cabin_heater_shares=finer(self.cabin_heater_shares))
+                                   cabin_heater_shares=finer(self.cabin_heater_shares),
+                                   regen_actions=tuple(float(np.float32(a)) for a in finer(self.regen_actions)))
 
 
-# The protocol's grids per task (documented in docs/benchmark.md; `all` is coarser in the heater shares).
+# The protocol's grids per task (documented in docs/benchmark.md; `all` is coarser: its state grid is 2-D).
 TASK_GRIDS = {
     "regen_blend": DPGrid(),
     "preheat": DPGrid(),
     "both": DPGrid(),
     "cabin": DPGrid(),
-    "all": DPGrid(battery_points=9, cabin_points=15, battery_heater_shares=(0.0, 0.5, 1.0),
-                  cabin_heater_shares=(0.0, 0.2, 0.4, 0.6, 0.8, 1.0)),
+    "all": DPGrid(battery_points=7, cabin_points=11, battery_heater_shares=(0.0, 1.0),
+                  cabin_heater_shares=(0.0, 0.25, 0.5, 0.75, 1.0)),
 }
 
 
@@ -99,16 +101,37 @@ class Replay:
         return action.copy(), None
 
 
+def held_rows(g: np.ndarray, n_cols: int, battery_heater_shares, cabin_heater_shares) -> np.ndarray:
+    """Held action rows (float32 env actions, regen +1): every battery-heater x cabin-heater share, for the action
+    columns of the settings vector `g` (a column the task does not have: one row)."""
+    heater_col, cabin_col = int(g[G.battery_heater_col]), int(g[G.cabin_heater_col])
+    rows = []
+    for h, c in itertools.product(battery_heater_shares if heater_col >= 0 else (0.0,),
+                                  cabin_heater_shares if cabin_col >= 0 else (0.0,)):
+        row = np.ones(n_cols, dtype=np.float32)
+        if heater_col >= 0:
+            row[heater_col] = 2.0 * h - 1.0
+        if cabin_col >= 0:
+            row[cabin_col] = 2.0 * c - 1.0
+        rows.append(row)
+    return np.array(rows, dtype=np.float32)
+
+
 class Episode:
-    """The hindsight data of one reset env: run arrays and the initial full state."""
+    """The hindsight data of one reset env: run arrays and the initial sub-env buffer (`core.buffers` layout:
+    state, step record, episode vector, inputs)."""
 
     def __init__(self, env, seed: int):
         env.reset(seed=seed)
         base = env.unwrapped
         self.run, self.r = base.run, base.run.arrays
-        self.s0, self.o0, self.ep0 = base._s.copy(), base._o.copy(), base._ep.copy()
-        self.n_pre, self.n_drive = int(self.ep0[E.n_pre]), int(self.ep0[E.n_drive])
+        self.w0 = base._w.copy()
+        ep = buffer_views(self.w0).ep
+        self.n_pre, self.n_drive = int(ep[E.n_pre]), int(ep[E.n_drive])
         self.n_cols = base.run.n_actions
+        g = self.r.g
+        self.regen_col, self.heater_col = int(g[G.regen_col]), int(g[G.battery_heater_col])
+        self.cabin_col = int(g[G.cabin_heater_col])
 
     def stages(self, stage_s: float) -> list[int]:
         """Steps per stage: the plugged window and the drive each cut into stages of `stage_s`."""
@@ -118,32 +141,20 @@ class Episode:
             out += [n] * (length // n) + ([length % n] if length % n else [])
         return out
 
-    def start(self):
-        return self.s0.copy(), self.o0.copy(), self.ep0.copy()
+    def start(self) -> np.ndarray:
+        return self.w0.copy()
 
     def action_rows(self, grid: DPGrid) -> np.ndarray:
-        """Held action rows (float32 env actions): every battery-heater x cabin-heater share of the grid."""
-        r = self.r
-        heaters = grid.battery_heater_shares if r.heater_col >= 0 else (0.0,)
-        cabins = grid.cabin_heater_shares if r.cabin_col >= 0 else (0.0,)
-        rows = []
-        for h, c in itertools.product(heaters, cabins):
-            row = np.ones(self.n_cols, dtype=np.float32)
-            if r.heater_col >= 0:
-                row[r.heater_col] = 2.0 * h - 1.0
-            if r.cabin_col >= 0:
-                row[r.cabin_col] = 2.0 * c - 1.0
-            rows.append(row)
-        return np.array(rows, dtype=np.float32)
+        """Held action rows of the grid's heater shares (`held_rows`)."""
+        return held_rows(self.r.g, self.n_cols, grid.battery_heater_shares, grid.cabin_heater_shares)
 
-    def trajectory(self, row: np.ndarray, steps: list[int], levels: np.ndarray):
-        """States (s, o, ep) at every stage boundary under the held action `row` (regen by the oracle)."""
-        s, o, ep = self.start()
-        probe, terms, log = np.empty_like(o), np.zeros(8), np.empty((0, self.n_cols), dtype=np.float32)
-        out = [(s.copy(), o.copy(), ep.copy())]
+    def trajectory(self, row: np.ndarray, steps: list[int], levels: np.ndarray) -> list[np.ndarray]:
+        """Buffers at every stage boundary under the held action `row` (regen by the oracle)."""
+        w, log = self.start(), np.empty((0, self.n_cols), dtype=np.float32)
+        out = [w.copy()]
         for n in steps:
-            st.run_stage(self.r, s, o, probe, ep, terms, row.copy(), n, levels, False, 0.0, 0.0, log, 0)
-            out.append((s.copy(), o.copy(), ep.copy()))
+            st.run_stage(self.r, w, row.copy(), n, levels, False, 0.0, 0.0, log, 0)
+            out.append(w.copy())
         return out
 
 
@@ -155,20 +166,19 @@ def _grid(lo: float, hi: float, points: int, spacing: float) -> np.ndarray:
 def state_grids(episode: Episode, grid: DPGrid, off, on) -> list[tuple[np.ndarray, np.ndarray]]:
     """(battery grid, cabin grid) per stage boundary, spanning the heaters-off / heaters-full trajectories;
     [nan] for a state the task does not control (the nominal value is kept)."""
-    from ev_gym.model.layout import P, S
+    from ev_gym.model.layout import P
 
     r = episode.r
     cabin_top = r.p[P.cabin.setpoint_c] + r.g[G.comfort_band_k] + grid.cabin_cap_k
     out = []
-    for (s_off, _, _), (s_on, _, _) in zip(off, on, strict=True):
-        nan = np.array([np.nan])
-        gb = nan
-        if r.heater_col >= 0:
-            lo, hi = sorted((s_off[S.battery_temp_c], s_on[S.battery_temp_c]))
+    for w_off, w_on in zip(off, on, strict=True):
+        (b_off, c_off), (b_on, c_on) = st.slow_states(w_off), st.slow_states(w_on)
+        gb = gc = np.array([np.nan])
+        if episode.heater_col >= 0:
+            lo, hi = sorted((b_off, b_on))
             gb = _grid(lo, hi, grid.battery_points, grid.min_spacing_k)
-        gc = nan
-        if r.cabin_col >= 0:
-            lo, hi = sorted((s_off[S.cabin_temp_c], s_on[S.cabin_temp_c]))
+        if episode.cabin_col >= 0:
+            lo, hi = sorted((c_off, c_on))
             gc = _grid(lo, max(lo, min(hi, cabin_top)), grid.cabin_points, grid.min_spacing_k)
         out.append((gb, gc))
     return out
@@ -188,8 +198,7 @@ def solve(env, seed: int, grid: DPGrid | None = None) -> Optimum:
     for k in range(len(steps) - 1, -1, -1) if rows.shape[0] > 1 else ():  # one row: nothing to choose
         gb, gc = grids[k]
         q = np.empty((gb.size, gc.size, rows.shape[0]))
-        s, o, ep = off[k]
-        st.stage_values(episode.r, s, o, ep, steps[k], gb, gc, rows, levels, values[0], *grids[k + 1], q)
+        st.stage_values(episode.r, off[k], steps[k], gb, gc, rows, levels, values[0], *grids[k + 1], q)
         values.insert(0, q.max(axis=2))
     values = values if rows.shape[0] > 1 else None
     return forward(episode, steps, rows, levels, values, grids)
@@ -199,31 +208,24 @@ def forward(episode: Episode, steps: list[int], rows: np.ndarray, levels: np.nda
     """From the true initial state: per stage the held row maximising simulated stage reward + V_{k+1}
     (`values` None: a single row, nothing to choose)."""
     r = episode.r
-    s, o, ep = episode.start()
-    probe, terms = np.empty_like(o), np.zeros(8)
+    w = episode.start()
     none = np.empty((0, episode.n_cols), dtype=np.float32)
     chosen, lambdas = [], []
     for k, n in enumerate(steps):
         best, best_q = 0, -np.inf
-        lam = st.slopes(values[k + 1], *grids[k + 1], *_slow(s)) if values is not None else (0.0, 0.0)
+        lam = st.slopes(values[k + 1], *grids[k + 1], *st.slow_states(w)) if values is not None else (0.0, 0.0)
         for a in range(rows.shape[0]) if values is not None else ():
-            s1, o1, ep1 = s.copy(), o.copy(), ep.copy()
-            rew, done = st.run_stage(r, s1, o1, probe, ep1, terms, rows[a].copy(), n, levels, False, *lam, none, 0)
-            q = rew + (0.0 if done else st.interp2(values[k + 1], *grids[k + 1], *_slow(s1)))
+            w1 = w.copy()
+            rew, done = st.run_stage(r, w1, rows[a].copy(), n, levels, False, *lam, none, 0)
+            q = rew + (0.0 if done else st.interp2(values[k + 1], *grids[k + 1], *st.slow_states(w1)))
             if q > best_q + 1e-12:
                 best, best_q = a, q
-        _, done = st.run_stage(r, s, o, probe, ep, terms, rows[best].copy(), n, levels, False, *lam, none, 0)
+        _, done = st.run_stage(r, w, rows[best].copy(), n, levels, False, *lam, none, 0)
         chosen.append(best)
         lambdas.append((float(lam[0]), float(lam[1])))
         if done:
             break
     return _run_rows(episode, steps[:len(chosen)], rows, tuple(chosen), tuple(lambdas), levels)
-
-
-def _slow(s) -> tuple[float, float]:
-    from ev_gym.model.layout import S
-
-    return float(s[S.battery_temp_c]), float(s[S.cabin_temp_c])
 
 
 def replay_rows(env, seed: int, stage_rows, stage_lambdas, grid: DPGrid | None = None) -> Optimum:
@@ -239,13 +241,11 @@ def replay_rows(env, seed: int, stage_rows, stage_lambdas, grid: DPGrid | None =
 
 
 def _run_rows(episode: Episode, steps, rows: np.ndarray, chosen: tuple[int, ...], lambdas, levels) -> Optimum:
-    s, o, ep = episode.start()
-    probe, terms = np.empty_like(o), np.zeros(8)
+    w = episode.start()
     log = np.empty((sum(steps), episode.n_cols), dtype=np.float32)
     total, at = 0.0, 0
     for a, lam, n in zip(chosen, lambdas, steps, strict=True):
-        rew, _ = st.run_stage(episode.r, s, o, probe, ep, terms, rows[a].copy(), int(n), levels, False, *lam, log,
-                              at)
+        rew, _ = st.run_stage(episode.r, w, rows[a].copy(), int(n), levels, False, *lam, log, at)
         total += rew
         at += int(n)
     return Optimum(log[:at], chosen, tuple(steps), total, tuple(lambdas))

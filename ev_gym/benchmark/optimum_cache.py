@@ -28,7 +28,7 @@ import numpy as np
 from ev_gym.benchmark import optimum as opt
 
 CACHE_PATH = Path(__file__).resolve().parent / "optimum_cache.json"
-METHOD_VERSION = 2   # bump when the DP, the oracle or the stage step changes what an entry means
+METHOD_VERSION = 3   # bump when the DP, the oracle or the stage step changes what an entry means
 
 
 def cell_name(task: str, cycle: str, ambient_c: float, seed: int) -> str:
@@ -38,11 +38,10 @@ def cell_name(task: str, cycle: str, ambient_c: float, seed: int) -> str:
 def episode_key(episode: opt.Episode, grid: opt.DPGrid) -> str:
     """sha256 of everything the optimum of this episode depends on (module docstring)."""
     r = episode.r
-    digest = hashlib.sha256(f"v{METHOD_VERSION} {grid!r} cols {r.regen_col} {r.heater_col} {r.cabin_col} "
-                            f"{r.heater_max_w!r} {r.cabin_heater_max_w!r}".encode())
-    for array in (r.p, r.tab, r.g, r.plating_temp_c, r.plating_c_rate, episode.s0, episode.ep0):
+    digest = hashlib.sha256(f"v{METHOD_VERSION} {grid!r}".encode())
+    for array in (r.p, r.tab, r.g, r.plating_temp_c, r.plating_c_rate, episode.w0):   # g: weights, columns, ...
         digest.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
-    lo, n = int(episode.ep0[opt.E.offset]), episode.n_drive + 1
+    lo, n = int(opt.buffer_views(episode.w0).ep[opt.E.offset]), episode.n_drive + 1
     digest.update(np.ascontiguousarray(r.target_mps[lo:lo + n]).tobytes())
     digest.update(np.ascontiguousarray(r.grade_rad[lo:lo + n]).tobytes())
     return digest.hexdigest()
@@ -98,7 +97,8 @@ def build(cells: list[tuple[str, str, float, int]], *, workers: int = 2, path: P
     jobs = [(t, c, a, s, task_env_kwargs(t), SEED_BASE + s) for t, c, a, s in cells]
     start = time.perf_counter()
     results = run_map(_solve_cell, jobs, backend=Backend("local", workers=workers),
-                      warmup=lambda: (warm_numba(tasks), _solve_cell(jobs[0])), desc="DP optima", progress=True)
+                      warmup=lambda: (warm_numba(tasks), _solve_cell(min(jobs, key=_cost))), desc="DP optima",
+                      progress=True)
     wall = time.perf_counter() - start
     data = json.loads(Path(path).read_text()) if Path(path).is_file() else {"provenance": {}, "cells": {}}
     data["cells"].update({name: entry for name, entry, _ in results})
@@ -111,6 +111,11 @@ def build(cells: list[tuple[str, str, float, int]], *, workers: int = 2, path: P
     data["provenance"]["grids"] = {t: repr(g) for t, g in opt.TASK_GRIDS.items()}
     Path(path).write_text(json.dumps(data, indent=0, separators=(",", ":")) + "\n")
     return data
+
+
+def _cost(job: tuple) -> int:
+    """Rough solve cost order for the warm-up (compile on the cheapest cell)."""
+    return {"regen_blend": 0, "preheat": 1, "cabin": 2}.get(job[0], 3)
 
 
 def _stats(values: list[float]) -> dict:

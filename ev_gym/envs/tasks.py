@@ -37,8 +37,9 @@ CONTROLS: dict[str, Control] = {c.name: c for c in (
             at_high="cabin_heater_power_max_w (5.5 kW)", uncontrolled="the stock climate controller"),
 )}
 HEATERS = ("battery_heater", "cabin_heater")
-# Built-in baselines of the benchmark that apply to any task (ev_gym.benchmark.policies.BUILTIN).
-COMMON_BASELINES = ("baseline", "tuned-heuristic", "open-loop-bound")
+# Built-in baselines and references of the benchmark that apply to any task (ev_gym.benchmark.policies.BUILTIN;
+# schedule-search runs only when asked for, policies.DEFAULT_BUILTIN).
+COMMON_BASELINES = ("baseline", "tuned-heuristic", "dp-optimum", "mpc", "schedule-search")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
