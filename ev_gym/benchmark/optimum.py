@@ -72,6 +72,11 @@ TASK_GRIDS = {
 }
 
 
+def grid_for(task: str) -> DPGrid:
+    """The protocol's DP grid of a task (the defaults for a task declared elsewhere, e.g. a contributor's)."""
+    return TASK_GRIDS.get(task, DPGrid())
+
+
 @dataclass(frozen=True, slots=True)
 class Optimum:
     """A solved episode: per-step env actions (float32, steps x action columns), the held row chosen per stage
@@ -187,7 +192,7 @@ def state_grids(episode: Episode, grid: DPGrid, off, on) -> list[tuple[np.ndarra
 def solve(env, seed: int, grid: DPGrid | None = None) -> Optimum:
     """The DP optimum of the episode `env.reset(seed=seed)` (module docstring)."""
     episode = Episode(env, seed)
-    grid = grid or TASK_GRIDS[episode.run.options.task]
+    grid = grid or grid_for(episode.run.options.task)
     levels = np.array(grid.regen_actions, dtype=np.float32)
     steps = episode.stages(grid.stage_s)
     rows = episode.action_rows(grid)
@@ -233,7 +238,7 @@ def replay_rows(env, seed: int, stage_rows, stage_lambdas, grid: DPGrid | None =
     stage) with the oracle's heat values `stage_lambdas`, the oracle recomputed: how a cached optimum is
     replayed."""
     episode = Episode(env, seed)
-    grid = grid or TASK_GRIDS[episode.run.options.task]
+    grid = grid or grid_for(episode.run.options.task)
     steps = episode.stages(grid.stage_s)[:len(stage_rows)]
     return _run_rows(episode, steps, episode.action_rows(grid), tuple(int(i) for i in stage_rows),
                      tuple((float(a), float(b)) for a, b in stage_lambdas),

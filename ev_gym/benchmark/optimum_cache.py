@@ -63,7 +63,7 @@ def load(path: Path = CACHE_PATH) -> dict:
 def optimum_for(env, *, task: str, cycle: str, ambient_c: float, seed: int, env_seed: int,
                 path: Path = CACHE_PATH) -> tuple[opt.Optimum, str]:
     """(optimum, "cache" | "computed") of the episode `env.reset(seed=env_seed)`."""
-    grid = opt.TASK_GRIDS[task]
+    grid = opt.grid_for(task)
     entry = load(path)["cells"].get(cell_name(task, cycle, ambient_c, seed))
     if entry is not None and entry["key"] == episode_key(opt.Episode(env, env_seed), grid):
         return opt.replay_rows(env, env_seed, entry["rows"], entry["lambdas"], grid), "cache"
@@ -76,7 +76,7 @@ def _solve_cell(job: tuple) -> tuple[str, dict, float]:
     task, cycle, ambient_c, seed, env_kwargs, env_seed = job
     env = make_env({**env_kwargs, "cycle": cycle, "ambient_temp_c": float(ambient_c)})
     start = time.perf_counter()
-    grid = opt.TASK_GRIDS[task]
+    grid = opt.grid_for(task)
     result = opt.solve(env, env_seed, grid)
     wall = time.perf_counter() - start
     key = episode_key(opt.Episode(env, env_seed), grid)
