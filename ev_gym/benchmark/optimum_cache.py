@@ -36,15 +36,42 @@ def cell_name(task: str, cycle: str, ambient_c: float, seed: int) -> str:
 
 
 def episode_key(episode: opt.Episode, grid: opt.DPGrid) -> str:
-    """sha256 of everything the optimum of this episode depends on (module docstring)."""
+    """sha256 of everything the optimum of this episode depends on (module docstring), by name where the kernel
+    has names (parameters P, run settings G, state S), so that a reordered layout keeps the key."""
+    from ev_gym.model.layout import PARAM, S
+
     r = episode.r
-    digest = hashlib.sha256(f"v{METHOD_VERSION} {grid!r}".encode())
-    for array in (r.p, r.tab, r.g, r.plating_temp_c, r.plating_c_rate, episode.w0):   # g: weights, columns, ...
+    named = {f"p.{name}": float(r.p[i]) for name, i in PARAM.items()}
+    named.update({f"g.{name}": float(r.g[i]) for name, i in opt.G._asdict().items()})
+    state = opt.buffer_views(episode.w0)
+    named.update({f"s.{name}": float(state.s[i]) for name, i in S._asdict().items()})
+    named.update({f"ep.{name}": float(state.ep[getattr(opt.E, name)]) for name in ("n_pre", "n_drive")})
+    digest = hashlib.sha256(f"v{METHOD_VERSION} {grid!r} {sorted(named.items())!r}".encode())
+    for array in (r.tab, r.plating_temp_c, r.plating_c_rate):
         digest.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
-    lo, n = int(opt.buffer_views(episode.w0).ep[opt.E.offset]), episode.n_drive + 1
+    lo, n = int(state.ep[opt.E.offset]), episode.n_drive + 1
     digest.update(np.ascontiguousarray(r.target_mps[lo:lo + n]).tobytes())
     digest.update(np.ascontiguousarray(r.grade_rad[lo:lo + n]).tobytes())
     return digest.hexdigest()
+
+
+def rekey(path: Path = CACHE_PATH) -> int:
+    """Recompute every entry's key with `episode_key` (the rows stay): after a change of the key's definition,
+    never of the model. Returns how many keys changed."""
+    from ev_gym.benchmark.loop import make_env
+    from ev_gym.benchmark.protocol import task_env_kwargs
+    from ev_gym.benchmark.run import SEED_BASE
+
+    data = json.loads(Path(path).read_text())
+    changed = 0
+    for name, entry in data["cells"].items():
+        task, cycle, ambient, seed = name.split("|")
+        env = make_env({**task_env_kwargs(task), "cycle": cycle, "ambient_temp_c": float(ambient)})
+        key = episode_key(opt.Episode(env, SEED_BASE + int(seed)), opt.grid_for(task))
+        changed += key != entry["key"]
+        entry["key"] = key
+    Path(path).write_text(json.dumps(data, indent=0, separators=(",", ":")) + "\n")
+    return changed
 
 
 @lru_cache(maxsize=4)
