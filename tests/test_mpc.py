@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from ev_gym.benchmark.loop import make_env, run_episode
+from ev_gym.benchmark.episodes import make_env, run_episode
 from ev_gym.benchmark.mpc import MPCPolicy, MPCSettings
 from ev_gym.benchmark.protocol import load as load_protocol
 from ev_gym.benchmark.protocol import protocol_from_dict, task_env_kwargs

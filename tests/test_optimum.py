@@ -12,7 +12,7 @@ import pytest
 from ev_gym.benchmark import optimum as opt
 from ev_gym.benchmark import optimum_cache as oc
 from ev_gym.benchmark import stage as st
-from ev_gym.benchmark.loop import make_env, run_episode
+from ev_gym.benchmark.episodes import make_env, run_episode
 from ev_gym.benchmark.protocol import task_env_kwargs
 
 # The DP's stated tolerance (reward per episode; docs/benchmark.md): halving every grid moves the score by less,

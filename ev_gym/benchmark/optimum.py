@@ -11,7 +11,7 @@ grid point; the battery- and cabin-heater shares are held over the stage, the re
 the oracle inside (`stage.oracle_step`). Backward pass: V_k(x) = max_a [stage reward + V_{k+1}(x')] with V_{k+1}
 interpolated bilinearly (edge values held). Forward pass: from the TRUE episode state, each stage's action maximises
 the simulated stage reward + V_{k+1}; the resulting per-step actions are replayed through the unchanged env
-(`loop.run_episode`), and that replay is the reference's score.
+(`episodes.run_episode`), and that replay is the reference's score.
 
 What the reduction neglects: the fast states at a grid point (speed, RC voltage, PID and limiter memory) and the
 SOC come from the heaters-off trajectory (SOC differs by the heating energy drawn from the battery, a few %), and

@@ -58,7 +58,7 @@ def episode_key(episode: opt.Episode, grid: opt.DPGrid) -> str:
 def rekey(path: Path = CACHE_PATH) -> int:
     """Recompute every entry's key with `episode_key` (the rows stay): after a change of the key's definition,
     never of the model. Returns how many keys changed."""
-    from ev_gym.benchmark.loop import make_env
+    from ev_gym.benchmark.episodes import make_env
     from ev_gym.benchmark.protocol import task_env_kwargs
     from ev_gym.benchmark.run import SEED_BASE
 
@@ -98,7 +98,7 @@ def optimum_for(env, *, task: str, cycle: str, ambient_c: float, seed: int, env_
 
 
 def _solve_cell(job: tuple) -> tuple[str, dict, float]:
-    from ev_gym.benchmark.loop import make_env
+    from ev_gym.benchmark.episodes import make_env
 
     task, cycle, ambient_c, seed, env_kwargs, env_seed = job
     env = make_env({**env_kwargs, "cycle": cycle, "ambient_temp_c": float(ambient_c)})

@@ -19,7 +19,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from ev_gym.benchmark.table import t_critical
+from ev_gym.benchmark.table import paired_interval, t_critical
 
 MIN_GAIN = 0.01   # reward per episode: below it the optimum's gain is not worth a ratio
 CELL = ["task", "cycle", "ambient_temp_c"]
@@ -39,14 +39,6 @@ def ratio_ci(a, b, *, min_den: float = MIN_GAIN) -> tuple[float, float, float]:
     return ratio, ratio - half, ratio + half
 
 
-def mean_ci(d) -> tuple[float, float, float]:
-    """(mean, CI low, CI high): Student-t 95 % interval of paired differences (CI nan for n < 2)."""
-    d = np.asarray(d, float)
-    mean = float(d.mean())
-    half = t_critical(d.size) * float(d.std(ddof=1)) / math.sqrt(d.size) if d.size > 1 else float("nan")
-    return mean, mean - half, mean + half
-
-
 def reference_table(rows: pd.DataFrame, *, baseline: str, heuristic: str, optimum: str,
                     metric: str = "episode_reward") -> pd.DataFrame:
     """Share, position and optimum-minus-policy per cell and policy (module docstring); one row per policy
@@ -64,7 +56,7 @@ def reference_table(rows: pd.DataFrame, *, baseline: str, heuristic: str, optimu
             v = by[policy]
             share = ratio_ci(v - b, o - b)
             position = ratio_ci(v - h, o - h) if h is not None else (float("nan"),) * 3
-            gap = mean_ci(o - v)
+            gap = paired_interval(o - v)
             records.append({"task": task, "cycle": cycle, "ambient_temp_c": temp, "policy": policy,
                             "n_seeds": int(v.size), f"policy_{metric}": float(v.mean()),
                             f"optimum_{metric}": float(o.mean()), "share": share[0], "share_ci_lo": share[1],
