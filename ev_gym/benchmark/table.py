@@ -113,10 +113,11 @@ def position_table(rows: pd.DataFrame, *, learned: list[str], heuristic: str, bo
                    baseline: str = BASELINE, metric: str = "episode_reward") -> pd.DataFrame:
     """Where each learned policy sits: (learned - heuristic) / (bound - heuristic) of the seed-mean `metric`.
 
-    0 = as good as the tuned heuristic, 1 = reaches the open-loop bound, < 0 = worse than the heuristic.
-    `gap` = bound - heuristic; when gap < max(0.5 % of |heuristic|, 0.01) the position is undefined (nan):
-    the heuristic already is at the bound or above it (the bound only covers its search family), and a ratio
-    over a negative gap would rank a policy worse than the heuristic as "beyond the bound".
+    0 = as good as the tuned heuristic, 1 = reaches the bound (the benchmark passes the DP optimum), < 0 = worse
+    than the heuristic. `gap` = bound - heuristic; when gap < max(0.5 % of |heuristic|, 0.01) the position is
+    undefined (nan): the heuristic already is at the bound, and a ratio over a negative gap would rank a policy
+    worse than the heuristic as "beyond the bound". `shares.reference_table` gives every policy's position with a
+    paired CI.
     """
     means = rows.groupby(KEYS, sort=False)[metric].mean()
     records = []
@@ -137,7 +138,7 @@ def position_table(rows: pd.DataFrame, *, learned: list[str], heuristic: str, bo
     return pd.DataFrame.from_records(records)
 
 
-def equal_energy_table(rows: pd.DataFrame, *, bound: str = "open-loop-bound") -> pd.DataFrame:
+def equal_energy_table(rows: pd.DataFrame, *, bound: str = "dp-optimum") -> pd.DataFrame:
     """Regen: plating of each policy minus that of the constant blend with the same battery energy.
 
     The constant-blend curve (battery Wh, plating A s) of each episode comes from the bound rows
@@ -203,7 +204,7 @@ def diff_markdown(diff: pd.DataFrame, metrics=DIFF_METRICS) -> str:
 
 def position_markdown(position: pd.DataFrame, metric: str = "episode_reward") -> str:
     """Markdown of `position_table`."""
-    head = ["task", "cycle", "T (degC)", "policy", "baseline", "tuned heuristic", "learned", "open-loop bound",
+    head = ["task", "cycle", "T (degC)", "policy", "baseline", "tuned heuristic", "learned", "bound (DP optimum)",
             "position (0 = heuristic, 1 = bound)"]
     return markdown(head, [[*_cell_keys(r), _fmt(r[f"baseline_{metric}"]), _fmt(r[f"heuristic_{metric}"]),
                             _fmt(r[f"learned_{metric}"]), _fmt(r[f"bound_{metric}"]),
@@ -221,7 +222,7 @@ def significance_counts(diff: pd.DataFrame, metric: str = "episode_reward") -> p
     return counts.reindex(columns=sorted(counts.columns)).reset_index()
 
 
-def headroom_table(rows: pd.DataFrame, *, heuristic: str = "tuned-heuristic", bound: str = "open-loop-bound",
+def headroom_table(rows: pd.DataFrame, *, heuristic: str = "tuned-heuristic", bound: str = "dp-optimum",
                    metric: str = "episode_reward") -> pd.DataFrame:
     """Per (task, cycle, temperature): bound minus tuned heuristic of `metric`, paired by seed (mean [95 % CI]).
 
@@ -243,7 +244,7 @@ def headroom_table(rows: pd.DataFrame, *, heuristic: str = "tuned-heuristic", bo
 
 def headroom_markdown(headroom: pd.DataFrame, metric: str = "episode_reward") -> str:
     """Markdown of `headroom_table`."""
-    head = ["task", "cycle", "T (degC)", "n", "tuned heuristic", "open-loop bound", "headroom (bound - heuristic) "
+    head = ["task", "cycle", "T (degC)", "n", "tuned heuristic", "DP optimum", "headroom (optimum - heuristic) "
             "[95 % CI]"]
     return markdown(head, [[r["task"], r["cycle"], f"{r['ambient_temp_c']:g}", str(int(r["n_seeds"])),
                             _fmt(r[f"heuristic_{metric}"]), _fmt(r[f"bound_{metric}"]),

@@ -1,0 +1,256 @@
+"""The hindsight optimum of one benchmark episode: dynamic programming over the slow states, replayed through the env.
+
+Method (docs/benchmark.md, "References"): the episode (cycle, ambient, initial SOC, plugged window) is known in
+hindsight. Time is cut into stages of `stage_s` (the plugged window and the drive separately, so no stage straddles
+the departure). The DP state is the battery temperature (tasks with a battery heater) and the cabin temperature
+(tasks with a cabin heater), on a grid per stage boundary spanning what the episode can reach (between the
+heaters-off and heaters-full trajectories; the cabin capped `cabin_cap_k` above the comfort band). Each stage's
+transition and reward come from the env's own compiled step (`stage.run_stage` -> `core.advance` ->
+`kernel.step`) started from the heaters-off trajectory's full state at that time with the slow states set to the
+grid point; the battery- and cabin-heater shares are held over the stage, the regen share is chosen per step by
+the oracle inside (`stage.oracle_step`). Backward pass: V_k(x) = max_a [stage reward + V_{k+1}(x')] with V_{k+1}
+interpolated bilinearly (edge values held). Forward pass: from the TRUE episode state, each stage's action maximises
+the simulated stage reward + V_{k+1}; the resulting per-step actions are replayed through the unchanged env
+(`episodes.run_episode`), and that replay is the reference's score.
+
+What the reduction neglects: the fast states at a grid point (speed, RC voltage, PID and limiter memory) and the
+SOC come from the heaters-off trajectory (SOC differs by the heating energy drawn from the battery, a few %), and
+the heater shares are held per stage on a level grid. The forward pass uses the true state, so these errors only
+mis-rank actions; they never inflate the score. The grid-halving check measures their effect
+(tests/test_optimum.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from ev_gym.benchmark import stage as st
+from ev_gym.envs.core import E, G, buffer_views
+
+REGEN_ACTIONS = tuple(float(np.float32(2.0 * f - 1.0)) for f in np.round(np.linspace(1.0, 0.0, 11), 3))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class DPGrid:
+    """Discretisation of the DP (shares are fractions 0..1 of the heater ratings; temperatures in K)."""
+
+    stage_s: float = 60.0                                   # stage length (s)
+    battery_points: int = 13                                # max battery-temperature grid points per stage
+    cabin_points: int = 17                                  # max cabin-temperature grid points per stage
+    min_spacing_k: float = 0.25                             # fewer points where the reachable band is narrow
+    cabin_cap_k: float = 4.0                                # cabin grid top: set-point + comfort band + this
+    battery_heater_shares: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
+    cabin_heater_shares: tuple[float, ...] = tuple(np.round(np.linspace(0.0, 1.0, 11), 3))
+    regen_actions: tuple[float, ...] = REGEN_ACTIONS        # oracle levels (env actions, descending)
+
+    def halved(self) -> DPGrid:
+        """Every grid twice as fine: half the stage, twice the state intervals, twice the heater and regen
+        intervals."""
+        def finer(shares):
+            return tuple(np.round(np.linspace(shares[0], shares[-1], 2 * len(shares) - 1), 4))
+
+        return dataclasses.replace(self, stage_s=self.stage_s / 2, battery_points=2 * self.battery_points - 1,
+                                   cabin_points=2 * self.cabin_points - 1,
+                                   min_spacing_k=self.min_spacing_k / 2,
+                                   battery_heater_shares=finer(self.battery_heater_shares),
+                                   cabin_heater_shares=finer(self.cabin_heater_shares),
+                                   regen_actions=tuple(float(np.float32(a)) for a in finer(self.regen_actions)))
+
+
+# The protocol's grids per task (documented in docs/benchmark.md; `all` is coarser: its state grid is 2-D).
+TASK_GRIDS = {
+    "regen_blend": DPGrid(),
+    "preheat": DPGrid(),
+    "both": DPGrid(),
+    "cabin": DPGrid(),
+    "all": DPGrid(battery_points=7, cabin_points=11, battery_heater_shares=(0.0, 1.0),
+                  cabin_heater_shares=(0.0, 0.25, 0.5, 0.75, 1.0)),
+}
+
+
+def grid_for(task: str) -> DPGrid:
+    """The protocol's DP grid of a task (the defaults for a task declared elsewhere, e.g. a contributor's)."""
+    return TASK_GRIDS.get(task, DPGrid())
+
+
+@dataclass(frozen=True, slots=True)
+class Optimum:
+    """A solved episode: per-step env actions (float32, steps x action columns), the held row chosen per stage
+    (index into `Episode.action_rows`), and the reward the forward pass predicted (the replay through the env
+    must give the same)."""
+
+    actions: np.ndarray
+    stage_rows: tuple[int, ...]
+    stage_steps: tuple[int, ...]
+    predicted_reward: float
+    stage_lambdas: tuple[tuple[float, float], ...] = ()   # the oracle's heat values per stage (1/K)
+
+
+@dataclass
+class Replay:
+    """Policy replaying a fixed action sequence (SB3-style `predict`; `reset` rewinds)."""
+
+    actions: np.ndarray
+    _at: int = 0
+
+    def reset(self) -> None:
+        self._at = 0
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        action = self.actions[min(self._at, len(self.actions) - 1)]
+        self._at += 1
+        return action.copy(), None
+
+
+def held_rows(g: np.ndarray, n_cols: int, battery_heater_shares, cabin_heater_shares) -> np.ndarray:
+    """Held action rows (float32 env actions, regen +1): every battery-heater x cabin-heater share, for the action
+    columns of the settings vector `g` (a column the task does not have: one row)."""
+    heater_col, cabin_col = int(g[G.battery_heater_col]), int(g[G.cabin_heater_col])
+    rows = []
+    for h, c in itertools.product(battery_heater_shares if heater_col >= 0 else (0.0,),
+                                  cabin_heater_shares if cabin_col >= 0 else (0.0,)):
+        row = np.ones(n_cols, dtype=np.float32)
+        if heater_col >= 0:
+            row[heater_col] = 2.0 * h - 1.0
+        if cabin_col >= 0:
+            row[cabin_col] = 2.0 * c - 1.0
+        rows.append(row)
+    return np.array(rows, dtype=np.float32)
+
+
+class Episode:
+    """The hindsight data of one reset env: run arrays and the initial sub-env buffer (`core.buffers` layout:
+    state, step record, episode vector, inputs)."""
+
+    def __init__(self, env, seed: int):
+        env.reset(seed=seed)
+        base = env.unwrapped
+        self.run, self.r = base.run, base.run.arrays
+        self.w0 = base._w.copy()
+        ep = buffer_views(self.w0).ep
+        self.n_pre, self.n_drive = int(ep[E.n_pre]), int(ep[E.n_drive])
+        self.n_cols = base.run.n_actions
+        g = self.r.g
+        self.regen_col, self.heater_col = int(g[G.regen_col]), int(g[G.battery_heater_col])
+        self.cabin_col = int(g[G.cabin_heater_col])
+
+    def stages(self, stage_s: float) -> list[int]:
+        """Steps per stage: the plugged window and the drive each cut into stages of `stage_s`."""
+        n = max(1, round(stage_s / float(self.r.g[G.dt_s])))
+        out = []
+        for length in (self.n_pre, self.n_drive):
+            out += [n] * (length // n) + ([length % n] if length % n else [])
+        return out
+
+    def start(self) -> np.ndarray:
+        return self.w0.copy()
+
+    def action_rows(self, grid: DPGrid) -> np.ndarray:
+        """Held action rows of the grid's heater shares (`held_rows`)."""
+        return held_rows(self.r.g, self.n_cols, grid.battery_heater_shares, grid.cabin_heater_shares)
+
+    def trajectory(self, row: np.ndarray, steps: list[int], levels: np.ndarray) -> list[np.ndarray]:
+        """Buffers at every stage boundary under the held action `row` (regen by the oracle)."""
+        w, log = self.start(), np.empty((0, self.n_cols), dtype=np.float32)
+        out = [w.copy()]
+        for n in steps:
+            st.run_stage(self.r, w, row.copy(), n, levels, False, 0.0, 0.0, log, 0)
+            out.append(w.copy())
+        return out
+
+
+def _grid(lo: float, hi: float, points: int, spacing: float) -> np.ndarray:
+    n = int(min(points, max(1, 1 + np.ceil((hi - lo) / spacing - 1e-9))))
+    return np.linspace(lo, hi, n) if n > 1 else np.array([0.5 * (lo + hi)])
+
+
+def state_grids(episode: Episode, grid: DPGrid, off, on) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(battery grid, cabin grid) per stage boundary, spanning the heaters-off / heaters-full trajectories;
+    [nan] for a state the task does not control (the nominal value is kept)."""
+    from ev_gym.model.layout import P
+
+    r = episode.r
+    cabin_top = r.p[P.cabin.setpoint_c] + r.g[G.comfort_band_k] + grid.cabin_cap_k
+    out = []
+    for w_off, w_on in zip(off, on, strict=True):
+        (b_off, c_off), (b_on, c_on) = st.slow_states(w_off), st.slow_states(w_on)
+        gb = gc = np.array([np.nan])
+        if episode.heater_col >= 0:
+            lo, hi = sorted((b_off, b_on))
+            gb = _grid(lo, hi, grid.battery_points, grid.min_spacing_k)
+        if episode.cabin_col >= 0:
+            lo, hi = sorted((c_off, c_on))
+            gc = _grid(lo, max(lo, min(hi, cabin_top)), grid.cabin_points, grid.min_spacing_k)
+        out.append((gb, gc))
+    return out
+
+
+def solve(env, seed: int, grid: DPGrid | None = None) -> Optimum:
+    """The DP optimum of the episode `env.reset(seed=seed)` (module docstring)."""
+    episode = Episode(env, seed)
+    grid = grid or grid_for(episode.run.options.task)
+    levels = np.array(grid.regen_actions, dtype=np.float32)
+    steps = episode.stages(grid.stage_s)
+    rows = episode.action_rows(grid)
+    off = episode.trajectory(-np.ones(episode.n_cols, dtype=np.float32), steps, levels)
+    on = episode.trajectory(np.ones(episode.n_cols, dtype=np.float32), steps, levels)
+    grids = state_grids(episode, grid, off, on)
+    values = [np.zeros((grids[-1][0].size, grids[-1][1].size))]
+    for k in range(len(steps) - 1, -1, -1) if rows.shape[0] > 1 else ():  # one row: nothing to choose
+        gb, gc = grids[k]
+        q = np.empty((gb.size, gc.size, rows.shape[0]))
+        st.stage_values(episode.r, off[k], steps[k], gb, gc, rows, levels, values[0], *grids[k + 1], q)
+        values.insert(0, q.max(axis=2))
+    values = values if rows.shape[0] > 1 else None
+    return forward(episode, steps, rows, levels, values, grids)
+
+
+def forward(episode: Episode, steps: list[int], rows: np.ndarray, levels: np.ndarray, values, grids) -> Optimum:
+    """From the true initial state: per stage the held row maximising simulated stage reward + V_{k+1}
+    (`values` None: a single row, nothing to choose)."""
+    r = episode.r
+    w = episode.start()
+    none = np.empty((0, episode.n_cols), dtype=np.float32)
+    chosen, lambdas = [], []
+    for k, n in enumerate(steps):
+        best, best_q = 0, -np.inf
+        lam = st.slopes(values[k + 1], *grids[k + 1], *st.slow_states(w)) if values is not None else (0.0, 0.0)
+        for a in range(rows.shape[0]) if values is not None else ():
+            w1 = w.copy()
+            rew, done = st.run_stage(r, w1, rows[a].copy(), n, levels, False, *lam, none, 0)
+            q = rew + (0.0 if done else st.interp2(values[k + 1], *grids[k + 1], *st.slow_states(w1)))
+            if q > best_q + 1e-12:
+                best, best_q = a, q
+        _, done = st.run_stage(r, w, rows[best].copy(), n, levels, False, *lam, none, 0)
+        chosen.append(best)
+        lambdas.append((float(lam[0]), float(lam[1])))
+        if done:
+            break
+    return _run_rows(episode, steps[:len(chosen)], rows, tuple(chosen), tuple(lambdas), levels)
+
+
+def replay_rows(env, seed: int, stage_rows, stage_lambdas, grid: DPGrid | None = None) -> Optimum:
+    """The per-step actions of the held rows `stage_rows` (indices into `Episode.action_rows(grid)`, one per
+    stage) with the oracle's heat values `stage_lambdas`, the oracle recomputed: how a cached optimum is
+    replayed."""
+    episode = Episode(env, seed)
+    grid = grid or grid_for(episode.run.options.task)
+    steps = episode.stages(grid.stage_s)[:len(stage_rows)]
+    return _run_rows(episode, steps, episode.action_rows(grid), tuple(int(i) for i in stage_rows),
+                     tuple((float(a), float(b)) for a, b in stage_lambdas),
+                     np.array(grid.regen_actions, dtype=np.float32))
+
+
+def _run_rows(episode: Episode, steps, rows: np.ndarray, chosen: tuple[int, ...], lambdas, levels) -> Optimum:
+    w = episode.start()
+    log = np.empty((sum(steps), episode.n_cols), dtype=np.float32)
+    total, at = 0.0, 0
+    for a, lam, n in zip(chosen, lambdas, steps, strict=True):
+        rew, _ = st.run_stage(episode.r, w, rows[a].copy(), int(n), levels, False, *lam, log, at)
+        total += rew
+        at += int(n)
+    return Optimum(log[:at], chosen, tuple(steps), total, tuple(lambdas))
