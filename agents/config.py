@@ -46,6 +46,7 @@ from ev_gym.config import resolve_toml
 from ev_gym.envs import tasks
 from ev_gym.errors import ConfigError
 from ev_gym.resources import agent_configs_dir
+from ev_gym.strict_tables import check_known_keys, dataclass_from_table
 
 CONFIG_DIR = agent_configs_dir()
 ALGOS = ("ppo", "sac")
@@ -154,9 +155,7 @@ def config_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> AgentCo
     if "eval_env" in data:
         raise ConfigError(f"{origin}: [eval_env]: the held-out evaluation env is the benchmark protocol "
                           f"({PROTOCOL_PATH}, [tasks.<task>]), shared with ev-gym benchmark; remove the table")
-    for key in data:
-        if key not in TOP_LEVEL:
-            raise ConfigError(f"{origin}: unknown top-level key {key!r}; allowed: {list(TOP_LEVEL)}")
+    check_known_keys(data, TOP_LEVEL, origin=origin, label="")
     for key in ("name", "task", "algo"):
         if key not in data:
             raise ConfigError(f"{origin}: missing top-level key {key!r}")
@@ -168,11 +167,7 @@ def config_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> AgentCo
     other = [a for a in ALGOS if a != algo and a in data]
     if other:
         raise ConfigError(f"{origin}: table [{other[0]}] given but algo = {algo!r}")
-    train_data = data.get("train", {})
-    names = [f.name for f in dataclasses.fields(TrainParams)]
-    for key in train_data:
-        if key not in names:
-            raise ConfigError(f"{origin}: unknown key [train].{key}; allowed: {names}")
+    train = dataclass_from_table(TrainParams, data.get("train", {}), origin=origin, label="[train]")
     algo_kwargs = _none_mapped(dict(data.get(algo, {})))
     _check_algo_kwargs(algo, algo_kwargs, origin)
     if "task" in data.get("env", {}):
@@ -180,7 +175,7 @@ def config_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> AgentCo
     protocol = load_protocol()
     env = {k: v for k, v in protocol.env_kwargs(task).items() if k != "task"}
     eval_env = {k: v for k, v in protocol.held_out_env_kwargs(task).items() if k != "task"}
-    return AgentConfig(name=str(data["name"]), task=task, algo=algo, train=TrainParams(**train_data),
+    return AgentConfig(name=str(data["name"]), task=task, algo=algo, train=train,
                        env={**env, **data.get("env", {})}, eval_env=eval_env, algo_kwargs=algo_kwargs,
                        source=origin, protocol_source=protocol.source)
 

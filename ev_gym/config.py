@@ -11,7 +11,6 @@ repository's top-level `configs/` directory, installed as package data (`ev_gym.
 from __future__ import annotations
 
 import dataclasses
-import numbers
 import tomllib
 from functools import lru_cache
 from pathlib import Path
@@ -19,6 +18,7 @@ from pathlib import Path
 from ev_gym.errors import ConfigError
 from ev_gym.model.params import SECTION_CLASSES, ModelConfig
 from ev_gym.resources import configs_dir
+from ev_gym.strict_tables import check_known_keys, dataclass_from_table
 
 CONFIG_DIR = configs_dir()
 # Sections a config file may leave out: their defaults are the neutral component ([bms]: no charge envelope).
@@ -68,35 +68,12 @@ def _resolve(name_or_path: str | Path) -> Path:
     return resolve_toml(name_or_path, CONFIG_DIR)
 
 
-def _check_type(origin: str, section: str, field: dataclasses.Field, value) -> None:
-    """A value of the field's declared type: float fields take real numbers, int fields integers (96.5
-    and true are rejected: bool is an int in Python), str fields strings, bool fields true/false."""
-    kind = field.type if isinstance(field.type, str) else getattr(field.type, "__name__", "")
-    if isinstance(value, bool) and kind in ("float", "int"):
-        ok = False
-    elif kind == "float":
-        ok = isinstance(value, numbers.Real)
-    elif kind == "int":
-        ok = isinstance(value, int)
-    elif kind == "str":
-        ok = isinstance(value, str)
-    elif kind == "bool":
-        ok = isinstance(value, bool)
-    else:
-        ok = True
-    if not ok:
-        want = {"float": "a number", "int": "an integer", "str": "a string", "bool": "true or false"}[kind]
-        raise ConfigError(f"{origin}: {section}.{field.name} = {value!r}: must be {want}")
-
-
 def config_from_dict(data: dict, *, origin: str = "<dict>") -> ModelConfig:
     """Build a `ModelConfig` from nested dicts with exactly the dataclasses' keys (and their types)."""
     if not isinstance(data, dict):
         raise ConfigError(f"{origin}: expected a table of sections, got {type(data).__name__}")
     allowed = {"name", "provenance", *SECTION_CLASSES}
-    for key in data:
-        if key not in allowed:
-            raise ConfigError(f"{origin}: unknown top-level key {key!r}; allowed: {sorted(allowed)}")
+    check_known_keys(data, sorted(allowed), origin=origin, label="")
     sections = {}
     for section, cls in SECTION_CLASSES.items():
         if section not in data and section in OPTIONAL_SECTIONS:
@@ -104,26 +81,8 @@ def config_from_dict(data: dict, *, origin: str = "<dict>") -> ModelConfig:
             continue
         if section not in data:
             raise ConfigError(f"{origin}: missing section [{section}]")
-        values = data[section]
-        if not isinstance(values, dict):
-            raise ConfigError(f"{origin}: [{section}] must be a table, got {values!r}")
-        names = [f.name for f in dataclasses.fields(cls)]
-        for key in values:
-            if key not in names:
-                renamed = RENAMED_KEYS.get(f"{section}.{key}")
-                hint = f" (renamed: {section}.{key} is now {renamed})" if renamed else ""
-                raise ConfigError(f"{origin}: unknown key {section}.{key}{hint}; allowed: {names}")
-        for key in names:
-            if key not in values:
-                raise ConfigError(f"{origin}: missing key {section}.{key}")
-        for fld in dataclasses.fields(cls):
-            _check_type(origin, section, fld, values[fld.name])
-        try:
-            sections[section] = cls(**values)
-        except ConfigError as err:
-            raise ConfigError(f"{origin}: {err}") from None
-        except TypeError as err:
-            raise ConfigError(f"{origin}: [{section}] {err}") from None
+        sections[section] = dataclass_from_table(cls, data[section], origin=origin, label=section,
+                                                 require_all=True, renamed=RENAMED_KEYS)
     return ModelConfig(name=str(data.get("name", Path(origin).stem)), **sections)
 
 

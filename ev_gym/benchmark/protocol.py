@@ -25,6 +25,7 @@ from typing import Any
 
 from ev_gym.config import CONFIG_DIR
 from ev_gym.errors import ConfigError
+from ev_gym.strict_tables import dataclass_from_table
 
 PROTOCOL_PATH = CONFIG_DIR / "benchmark.toml"
 TOP_LEVEL = ("held_out_cycles", "temps_c", "seeds", "tasks")
@@ -140,15 +141,6 @@ def protocol_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> Proto
 
 def _mpc_settings(table: Any, origin: str):
     """[mpc] -> MPCSettings; unknown keys and bad values are a ConfigError naming the key."""
-    import dataclasses
-
     from ev_gym.benchmark.mpc import MPCSettings
 
-    allowed = [f.name for f in dataclasses.fields(MPCSettings)]
-    if not isinstance(table, dict) or any(k not in allowed for k in table):
-        raise ConfigError(f"{origin}: [mpc] = {table!r}: expected a table with keys among {allowed}")
-    values = {k: tuple(v) if isinstance(v, list) else v for k, v in table.items()}
-    try:
-        return MPCSettings(**values)
-    except ConfigError as err:
-        raise ConfigError(f"{origin}: [mpc]: {err}") from None
+    return dataclass_from_table(MPCSettings, table, origin=origin, label="[mpc]")
