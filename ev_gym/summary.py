@@ -5,7 +5,8 @@ cells (OCV x current: what SOC accounts for); consumption figures (Wh/km, kWh/10
 internal losses count as consumption, as in the study. The balance checked by the tests is
 battery_energy = aero + rolling + grade + inertia + friction braking + drivetrain (differential) loss
 + motor loss + battery loss + aux + battery heater + cabin heater and A/C (`cabin_hvac`), less what the grid
-supplies while plugged in.
+supplies while plugged in. `<stem>_kwh` for every stem of `ev_gym.model.integrals.POWER_INTEGRALS` (battery,
+grid, battery heater, cabin heater energy) is the env's episode metric `<stem>_wh` / 1000 (one declared list).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ev_gym.model.integrals import POWER_INTEGRALS
 from ev_gym.model.layout import OUT, O, namespace
 from ev_gym.model.units import J_PER_KWH, mps_to_kmh
 
@@ -26,9 +28,11 @@ BREAKDOWN = {
 }
 
 
-# Integrals of step-record power columns (W) the summary reports, then the other one-pass statistics: the names of
-# the compiled reduction's result vector (`trace_statistics`).
-INTEGRATED = (*BREAKDOWN.values(), "power_grid_w", "unmet_power_w", "battery_chem_power_w", "battery_power_w")
+# Integrals of step-record power columns (W) the summary uses: the shared POWER_INTEGRALS (reported as
+# `<stem>_kwh`, as the env's episode metrics report them in Wh), the breakdown, unmet demand and terminal power;
+# then the other one-pass statistics: the names of the compiled reduction's result vector (`trace_statistics`).
+INTEGRATED = tuple(dict.fromkeys((*(column for _, column in POWER_INTEGRALS), *BREAKDOWN.values(), "unmet_power_w",
+                                  "battery_power_w")))
 STATISTICS = ("regen_w_sum", "traction_w_sum", "r_int_ohm_sum", "r0_ohm_sum", "battery_power_max_w",
               "battery_power_min_w", "limiter_discharge_steps", "limiter_charge_steps", "speed_error_sq_sum",
               "speed_error_abs_max", "speed_error_abs_sum", "missed_trace_steps", "target_abs_sum", "speed_mean_sum")
@@ -81,6 +85,7 @@ def summarise(matrix: np.ndarray, time_s: np.ndarray, cycle, config, *, initial_
                                                   float(config.driver.missed_trace_tolerance_mps))
     kwh = {c: float(st[i]) * dt_s / J_PER_KWH for i, c in enumerate(INTEGRATED)}
     spent = {key: kwh[col] for key, col in BREAKDOWN.items()}
+    integrals_kwh = {f"{stem}_kwh": kwh[column] for stem, column in POWER_INTEGRALS}
     battery_kwh, grid_kwh, unmet_kwh = kwh["battery_chem_power_w"], kwh["power_grid_w"], kwh["unmet_power_w"]
     rhs = sum(spent.values()) - grid_kwh - unmet_kwh
     distance_km = float(st[ST.speed_mean_sum]) * dt_s / 1000.0
@@ -92,7 +97,7 @@ def summarise(matrix: np.ndarray, time_s: np.ndarray, cycle, config, *, initial_
         "cycle": cycle.name, "config": config.name, "ambient_temp_c": float(ambient_temp_c),
         "pack": f"{config.battery.n_series}s{config.battery.n_parallel}p",
         "duration_s": float(time_s[-1] - cycle.time_s[0]), "distance_km": distance_km,
-        "battery_energy_kwh": battery_kwh, "battery_terminal_energy_kwh": terminal_kwh,
+        **integrals_kwh, "battery_terminal_energy_kwh": terminal_kwh,
         "wh_per_km": battery_kwh * per_km, "kwh_per_100km": battery_kwh * per_km / 10.0,
         "terminal_wh_per_km": terminal_kwh * per_km,
         "initial_soc": float(initial_soc), "final_soc": float(matrix[-1, OUT["soc"]]),

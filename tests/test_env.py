@@ -13,6 +13,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import ev_gym  # noqa: F401  (registers EVColdCycle-v0)
 from ev_gym.envs.env import CYCLE_SPLITS, EVColdCycleEnv, decode_observation
 from ev_gym.errors import ConfigError
+from ev_gym.model.integrals import POWER_INTEGRALS
 from ev_gym.simulate import simulate
 
 TASKS = ("regen_blend", "preheat", "both")
@@ -56,7 +57,10 @@ def test_stock_actions_give_simulate_battery_energy(cycle, temp):
     _, _, info = _run(env, lambda obs: np.array([1.0, -1.0], dtype=np.float32))
     m = info["episode_metrics"]
     ref = simulate(cycle, ambient_temp_c=temp, initial_soc=0.8, trace=False).summary
-    assert m["battery_energy_wh"] == pytest.approx(ref["battery_energy_kwh"] * 1000.0, rel=1e-12)
+    for stem, _ in POWER_INTEGRALS:   # the energies both declare from one list: same names, Wh vs kWh
+        assert m[f"{stem}_wh"] == pytest.approx(ref[f"{stem}_kwh"] * 1000.0, rel=1e-12), stem
+    assert m["regen_recovered_wh"] == pytest.approx(ref["regen_recovered_kwh"] * 1000.0, rel=1e-12)  # two loops
+    assert ref["cabin_heater_energy_kwh"] > 0.0 or temp > 0.0   # the stock climate heats at -7 and -20 degC
     assert m["final_soc"] == pytest.approx(ref["final_soc"], rel=1e-12)
     assert m["distance_km"] == pytest.approx(ref["distance_km"], rel=1e-12)
     assert m["missed_trace_steps"] == ref["missed_trace_steps"]

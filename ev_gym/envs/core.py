@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from ev_gym.model.cabin import STOCK_CLIMATE_W
+from ev_gym.model.integrals import POWER_INTEGRALS
 from ev_gym.model.jit import NO_ALLOC
 from ev_gym.model.kernel import solve_step
 from ev_gym.model.kernel import step as kernel_step
@@ -41,12 +42,10 @@ RT = namespace("RT", REWARD_TERMS)
 
 # The episode vector, declared once: name (unit in it), how it is accumulated per step, its episode metric
 # (None: bookkeeping only) and the divisor from the vector's unit to the metric's. Rows "integral of <step-record
-# column>" need no code: one generated loop accumulates them (`INTEGRATED_EP`, `INTEGRATED_COLUMNS`).
+# column>" need no code: one generated loop accumulates them (`INTEGRATED_EP`, `INTEGRATED_COLUMNS`). The energies
+# the `simulate` summary reports too come from the shared `POWER_INTEGRALS` (ev_gym.model.integrals).
 EPISODE_TABLE: tuple[tuple[str, str, str | None, float], ...] = (
-    ("battery_energy_j", "integral of battery_chem_power_w", "battery_energy_wh", J_PER_WH),
-    ("grid_energy_j", "integral of power_grid_w", "grid_energy_wh", J_PER_WH),
-    ("battery_heater_energy_j", "integral of battery_heater_power_w", "battery_heater_energy_wh", J_PER_WH),
-    ("cabin_heater_energy_j", "integral of cabin_heater_power_w", "cabin_heater_energy_wh", J_PER_WH),
+    *((f"{stem}_j", f"integral of {column}", f"{stem}_wh", J_PER_WH) for stem, column in POWER_INTEGRALS),
     ("regen_recovered_j", "integral of max(0, -power_motor_elec_w)", "regen_recovered_wh", J_PER_WH),
     ("plating_metric_as", "integral of the charge current above the derating table", "plating_metric_as", 1.0),
     ("missed_trace_steps", "driving steps with |speed error| > tolerance", "missed_trace_steps", 1.0),
