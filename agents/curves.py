@@ -51,7 +51,7 @@ class HeldOut:
 
     @property
     def env_seed(self) -> int:
-        from ev_gym.benchmark.run import SEED_BASE
+        from ev_gym.benchmark.episodes import SEED_BASE
 
         return SEED_BASE + self.seed_index
 

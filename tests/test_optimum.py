@@ -117,8 +117,8 @@ def test_no_policy_of_the_quick_grid_scores_above_the_optimum():
     """Item 2 of issue 21: every policy `ev-gym benchmark` runs by default (stock, rules, tuned heuristics, the
     shipped learned agents, MPC), every episode of the quick grid (ambient -20, 0, 25 degC x 3 seeds x the
     held-out cycles x 4 tasks), at most TOLERANCE_REWARD above the DP optimum of the same episode."""
+    from ev_gym.benchmark.protocol import QUICK_GRID
     from ev_gym.benchmark.run import run_benchmark
-    from ev_gym.commands.benchmark import QUICK_GRID
 
     result = run_benchmark(temps=QUICK_GRID[0], seeds=QUICK_GRID[1], plots=False, progress=False, workers=2)
     rows = result.rows.set_index(["task", "cycle", "ambient_temp_c", "seed"])

@@ -6,6 +6,9 @@ from typing import Any
 
 import numpy as np
 
+# the env seed of benchmark seed i is SEED_BASE + i (it draws the initial SOC), the same for every policy
+SEED_BASE = 1000
+
 ENV_ID = "EVColdCycle-v0"
 # The episode metrics the benchmark reports (from info["episode_metrics"]) plus the episode reward.
 METRICS = ("battery_wh_per_km", "grid_energy_wh", "total_energy_wh", "plating_metric_as", "final_soc",
@@ -63,3 +66,15 @@ def _decoded(values) -> dict[str, float]:
 def _action_columns(action) -> dict[str, float]:
     flat = np.asarray(action, dtype=float).ravel()
     return {f"action_{i}": float(v) for i, v in enumerate(flat)}
+
+
+def warm_numba(tasks: list[str]) -> None:
+    """Compile (or load from numba's on-disk cache) the kernel in this process before fan-out: one short
+    stock-control episode per task, so workers load the cache instead of each compiling it."""
+    from ev_gym.benchmark.protocol import task_env_kwargs
+    from ev_gym.envs.policies import StockPolicy
+
+    for task in tasks:
+        env = make_env({**task_env_kwargs(task), "cycle": "us06", "ambient_temp_c": -10.0})
+        run_episode(StockPolicy(task), env, seed=SEED_BASE)
+        env.close()

@@ -58,9 +58,8 @@ def episode_key(episode: opt.Episode, grid: opt.DPGrid) -> str:
 def rekey(path: Path = CACHE_PATH) -> int:
     """Recompute every entry's key with `episode_key` (the rows stay): after a change of the key's definition,
     never of the model. Returns how many keys changed."""
-    from ev_gym.benchmark.episodes import make_env
+    from ev_gym.benchmark.episodes import SEED_BASE, make_env
     from ev_gym.benchmark.protocol import task_env_kwargs
-    from ev_gym.benchmark.run import SEED_BASE
 
     data = json.loads(Path(path).read_text())
     changed = 0
@@ -116,8 +115,8 @@ def _solve_cell(job: tuple) -> tuple[str, dict, float]:
 def build(cells: list[tuple[str, str, float, int]], *, workers: int = 2, path: Path = CACHE_PATH,
           command: str = "") -> dict:
     """Solve `cells` (task, cycle, ambient, seed), merge them into the cache file with provenance."""
+    from ev_gym.benchmark.episodes import SEED_BASE, warm_numba
     from ev_gym.benchmark.protocol import task_env_kwargs
-    from ev_gym.benchmark.run import SEED_BASE, warm_numba
     from ev_gym.parallel import Backend, run_map
 
     tasks = sorted({c[0] for c in cells})
@@ -159,8 +158,8 @@ def _git_commit() -> str:
 
 def grid_cells(tasks: list[str], *, full: bool) -> list[tuple[str, str, float, int]]:
     """The benchmark grid's cells: the quick default (ambient -20, 0, 25 degC, 3 seeds) or the protocol's."""
+    from ev_gym.benchmark.protocol import QUICK_GRID
     from ev_gym.benchmark.protocol import load as load_protocol
-    from ev_gym.commands.benchmark import QUICK_GRID
     from ev_gym.envs.env import CYCLE_SPLITS
 
     proto = load_protocol()

@@ -27,6 +27,9 @@ from ev_gym.config import CONFIG_DIR
 from ev_gym.errors import ConfigError
 from ev_gym.strict_tables import dataclass_from_table
 
+# `ev-gym benchmark` without --full: (ambient temperatures in degC, number of seeds) on the protocol's cycles
+QUICK_GRID = ([-20.0, 0.0, 25.0], 3)
+
 PROTOCOL_PATH = CONFIG_DIR / "benchmark.toml"
 TOP_LEVEL = ("held_out_cycles", "temps_c", "seeds", "tasks")
 OPTIONAL = ("mpc",)   # [mpc]: the MPC reference's horizon_s and interval_s (ev_gym.benchmark.mpc.MPCSettings)

@@ -21,13 +21,11 @@ import numpy as np
 import pandas as pd
 
 from ev_gym.benchmark import policy_catalog as pol
-from ev_gym.benchmark.episodes import make_env, run_episode
-from ev_gym.benchmark.protocol import task_env_kwargs
+from ev_gym.benchmark.episodes import SEED_BASE, make_env, run_episode, warm_numba
 from ev_gym.errors import ConfigError
 from ev_gym.outputs import OutputSet, check_dir
 from ev_gym.parallel import Backend, Interrupted, run_map
 
-SEED_BASE = 1000
 # trace column -> panel label; which panels a task plots is declared by its Task (ev_gym.envs.tasks.trace_panels)
 PANEL_LABELS = {"soc": "SOC", "battery_temp_c": "battery temp (degC)", "battery_heater_command_w": "battery heater (W)",
                 "regen_frac": "regen share", "battery_current_a": "battery current (A)", "speed_mps": "speed (m/s)",
@@ -121,17 +119,6 @@ def _optimum_episode(job: Job, env, env_seed: int):
         extra["blend_curve"] = json.dumps([[m["battery_energy_wh"], m["plating_metric_as"]] for m in curve])
     metrics, rows = run_episode(Replay(result.actions), env, seed=env_seed, trace=job.trace)
     return metrics, rows, extra
-
-
-def warm_numba(tasks: list[str]) -> None:
-    """Compile (or load from numba's on-disk cache) the kernel in this process before fan-out: one short
-    stock-control episode per task, so workers load the cache instead of each compiling it."""
-    from ev_gym.envs.policies import StockPolicy
-
-    for task in tasks:
-        env = make_env({**task_env_kwargs(task), "cycle": "us06", "ambient_temp_c": -10.0})
-        run_episode(StockPolicy(task), env, seed=SEED_BASE)
-        env.close()
 
 
 def run_jobs(jobs: list[Job], *, workers: int = 0, progress: bool = True,

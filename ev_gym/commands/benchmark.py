@@ -20,12 +20,12 @@ import re
 import sys
 from pathlib import Path
 
+from ev_gym.benchmark.protocol import QUICK_GRID
 from ev_gym.errors import ConfigError
 from ev_gym.parallel import BACKENDS
 
 INTERRUPTED_EXIT = 130  # 128 + SIGINT, the shell's convention
 # (temperatures degC, seeds) of the default quick grid; --full takes the protocol's (configs/benchmark.toml)
-QUICK_GRID = ([-20.0, 0.0, 25.0], 3)
 
 
 def _csv(text: str) -> list[str]:
