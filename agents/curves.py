@@ -1,6 +1,6 @@
 """Learning curves: held-out score against env steps, mean and spread over training seeds, as CSV + plot.
 
-    python -m agents.curves --task preheat [--seeds 0-2] [--scale 10] [--points 10]
+    python -m ev_gym_agents.curves --task preheat [--seeds 0-2] [--scale 10] [--points 10]
                             [--temps -20,0,25] [--cycles test] [--yardstick bound|heuristic] [--out docs/curves]
 
 One run per seed trains the task's agent config (configs/agents/<task>_ppo.toml, the new vector-env path) for
@@ -197,7 +197,7 @@ def _floats(text: str) -> list[float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m agents.curves", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m ev_gym_agents.curves", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", choices=tasks.names(), required=True)
     parser.add_argument("--config", default=None, help="agent config (default <task>_ppo)")

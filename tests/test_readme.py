@@ -6,9 +6,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
-COPIED = re.compile(r"<!-- copied: reward vs baseline \(docs/benchmark_report\.md\) -->\n(.*?)<!-- end copied -->",
+COPIED = re.compile(r"<!-- copied: shares of the optimum \(docs/benchmark_quick_report\.md\) -->\n(.*?)<!-- end copied -->",
                     re.S)
-REPORT_SECTION = "## Reward vs baseline: number of (cycle, temperature) cells\n\n"
+REPORT_SECTION = "## Every policy against the DP optimum (paired by seed)\n\n"
 
 
 def test_readme_is_a_front_door_of_150_to_200_lines():
@@ -19,10 +19,11 @@ def test_readme_is_a_front_door_of_150_to_200_lines():
 
 
 def test_readme_headline_table_is_the_shipped_reports():
-    report = (ROOT / "docs" / "benchmark_report.md").read_text()
-    table = report.split(REPORT_SECTION, 1)[1].split("\n\n", 1)[0] + "\n"
+    report = (ROOT / "docs" / "benchmark_quick_report.md").read_text()
+    section = report.split(REPORT_SECTION, 1)[1]
+    table = section[section.index("| task |"):].split("\n\n", 1)[0] + "\n"
     (copied,) = COPIED.findall(README)
-    assert copied == table, "README headline table differs from docs/benchmark_report.md: copy it again"
+    assert copied == table, "README headline table differs from docs/benchmark_quick_report.md: copy it again"
 
 
 def test_readme_commands_use_the_installed_names():
