@@ -6,8 +6,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
-COPIED = re.compile(r"<!-- copied: shares of the optimum \(docs/benchmark_quick_report\.md\) -->\n(.*?)<!-- end copied -->",
-                    re.S)
+COPIED = re.compile(r"<!-- copied: shares of the optimum \(docs/benchmark_quick_report\.md\) -->\n"
+                    r"(.*?)<!-- end copied -->", re.S)
 REPORT_SECTION = "## Every policy against the DP optimum (paired by seed)\n\n"
 
 
