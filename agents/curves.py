@@ -1,7 +1,7 @@
 """Learning curves: held-out score against env steps, mean and spread over training seeds, as CSV + plot.
 
     python -m ev_gym_agents.curves --task preheat [--seeds 0-2] [--scale 10] [--points 10]
-                            [--temps -20,0,25] [--cycles test] [--yardstick bound|heuristic] [--out docs/curves]
+                            [--temps -20,0,25] [--cycles test] [--yardstick optimum|heuristic] [--out docs/curves]
 
 One run per seed trains the task's agent config (configs/agents/<task>_ppo.toml, the new vector-env path) for
 `scale` x its shipped budget (`[train].total_timesteps` decisions) and scores the current policy every
@@ -11,8 +11,8 @@ range are constant in the shipped configs, so the curve up to 1x is the shipped 
 Score: the mean episode reward on fixed held-out episodes (the protocol's held-out cycles x `--temps`, env seed
 `SEED_BASE` of the benchmark, stepped every second through `ev_gym.benchmark.episodes.run_episode` like the
 benchmark), as a share of the yardstick's gain over stock: (agent - stock) / (yardstick - stock). 0 = stock,
-1 = the yardstick. The yardstick is today's open-loop bound (`--yardstick bound`, the benchmark's schedule
-search; the hindsight optimum replaces it when it lands) or the tuned heuristic (`heuristic`, cheap). The
+1 = the yardstick. The yardstick is the benchmark's DP hindsight optimum (`--yardstick optimum`, read from the
+shipped cache for the quick grid's cells, solved on the spot otherwise) or the tuned heuristic (`heuristic`). The
 references (stock, tuned heuristic, yardstick) are scored once on the same episodes and written beside.
 
 Writes `<out>/curves_<task>.csv` (one row per seed x evaluation), `<out>/curves_<task>_summary.csv` (mean, std,
@@ -39,7 +39,7 @@ from .config import AgentConfig, load
 from .train import build_model, parse_seeds, training_env
 
 DOCS_CURVES = Path(__file__).resolve().parent.parent / "docs" / "curves"
-YARDSTICKS = ("bound", "heuristic")
+YARDSTICKS = ("optimum", "heuristic")
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,15 +77,15 @@ class HeldOut:
 
 
 def reference_rewards(task: str, held_out: HeldOut, yardstick: str) -> dict[str, float]:
-    """Mean held-out reward of stock, the tuned heuristic and the yardstick (bound: the benchmark's own job)."""
+    """Mean held-out reward of stock, the tuned heuristic and the yardstick (optimum: the benchmark's DP optimum job, cached or solved)."""
     from ev_gym.benchmark import policy_catalog as pol
 
     out = {"stock": held_out.mean_reward(pol.builtin_policy("baseline", task)),
            "tuned_heuristic": held_out.mean_reward(pol.builtin_policy(pol.HEURISTIC, task))}
-    if yardstick == "bound":
+    if yardstick == "optimum":
         from ev_gym.benchmark.run import Job, run_job
 
-        rewards = [run_job(Job(task, pol.BOUND, kw["cycle"], kw["ambient_temp_c"], held_out.seed_index,
+        rewards = [run_job(Job(task, pol.OPTIMUM, kw["cycle"], kw["ambient_temp_c"], held_out.seed_index,
                                {k: v for k, v in kw.items() if k not in ("cycle", "ambient_temp_c")}))[0]
                    ["episode_reward"] for kw in held_out.episodes]
         out["yardstick"] = float(np.mean(rewards))
@@ -154,7 +154,7 @@ def plot(summary: pd.DataFrame, refs: dict[str, float], cfg: AgentConfig, path: 
     ax.axvline(cfg.train.total_timesteps * cfg.train.action_repeat, color="grey", ls=":", label="shipped budget")
     ax.set_xscale("log")
     ax.set_xlabel("env steps (1 s each)")
-    ax.set_ylabel(f"share of the {'open-loop bound' if yardstick == 'bound' else 'tuned heuristic'}'s gain over stock")
+    ax.set_ylabel(f"share of the {'DP optimum' if yardstick == 'optimum' else 'tuned heuristic'}'s gain over stock")
     ax.set_title(f"{cfg.task}: held-out learning curve")
     ax.legend(fontsize=7)
     fig.tight_layout()
@@ -208,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-envs", type=int, default=None, help="override [train].n_envs")
     parser.add_argument("--temps", default="-20,0,25", help="held-out ambient temperatures, degC")
     parser.add_argument("--cycles", default=None, help="held-out cycles (default: the protocol's split)")
-    parser.add_argument("--yardstick", default="bound", choices=YARDSTICKS)
+    parser.add_argument("--yardstick", default="optimum", choices=YARDSTICKS)
     parser.add_argument("--out", type=Path, default=DOCS_CURVES)
     args = parser.parse_args(argv)
     try:

@@ -43,6 +43,6 @@ def test_curve_command_on_a_tiny_budget(tmp_path):
     means = rows.groupby("decisions")["share_of_gain"].mean().to_numpy()
     np.testing.assert_allclose(summary["share_mean"], means, rtol=1e-12)
     assert (summary["share_count"] == 2).all()
-    # the open-loop search includes "heater off" (= stock for preheat): the yardstick is not below stock
+    # the DP's action set includes "heater off" (= stock for preheat): the yardstick is not below stock
     assert (rows["yardstick_reward"] >= rows["stock_reward"] - 1e-9).all()
     assert curves.main(["--task", "preheat", "--scale", "0.5", "--out", str(tmp_path)]) == 2
