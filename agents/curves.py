@@ -77,7 +77,7 @@ class HeldOut:
 
 
 def reference_rewards(task: str, held_out: HeldOut, yardstick: str) -> dict[str, float]:
-    """Mean held-out reward of stock, the tuned heuristic and the yardstick (optimum: the benchmark's DP optimum job, cached or solved)."""
+    """Mean held-out reward of stock, the tuned heuristic and the yardstick (optimum: the DP job, cached or solved)."""
     from ev_gym.benchmark import policy_catalog as pol
 
     out = {"stock": held_out.mean_reward(pol.builtin_policy("baseline", task)),

@@ -69,7 +69,7 @@ def test_halving_every_grid_moves_the_optimum_by_less_than_its_tolerance(task, c
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured floor (CI run of 2026-12-18): on us06 -20 degC seed 1000 the halved "
                    "'all' grid scores -42.321 against -42.384 for the shipped grid, 0.063 reward apart, above the 0.05 "
-                   "tolerance; the 'all' grid (7 battery x 11 cabin temperatures) is not converged (docs/benchmark.md). "
+                   "tolerance; the 'all' grid (7 battery x 11 cabin temperatures) is not converged (docs/benchmark.md) "
                    "What would move it: a finer cabin-temperature grid for 'all' (~3x the DP cost) and a rebuilt cache")
 def test_halving_the_all_grid_moves_the_optimum_by_less_than_its_tolerance():
     """The three-control task on its shortest held-out cycle (the halved grid costs ~11x the protocol's)."""
