@@ -23,7 +23,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 CASE = r'''
 import json, os, sys, time
-from ev_gym.benchmark.run import Job, run_job, task_env_kwargs, warm_numba
+from ev_gym.benchmark.episodes import warm_numba
+from ev_gym.benchmark.protocol import task_env_kwargs
+from ev_gym.benchmark.run import Job, run_job
 from ev_gym.parallel import Backend, Executor
 
 def timed(job):

@@ -27,7 +27,7 @@ class InformedCap:
 def score(args):
     c, cycle, temp, seed = args
     from ev_gym.benchmark.episodes import make_env, run_episode
-    from ev_gym.benchmark.run import task_env_kwargs
+    from ev_gym.benchmark.protocol import task_env_kwargs
     env = make_env({**task_env_kwargs("regen_blend"), "cycle": cycle, "ambient_temp_c": temp})
     m, _ = run_episode(InformedCap(c), env, seed=seed)
     return {"c": c, "cycle": cycle, "ambient_temp_c": temp, "seed": seed, "episode_reward": m["episode_reward"],

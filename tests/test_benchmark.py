@@ -14,8 +14,9 @@ import pytest
 
 from ev_gym.benchmark import table
 from ev_gym.benchmark.episodes import METRICS, make_env, run_episode
+from ev_gym.benchmark.protocol import task_env_kwargs
 from ev_gym.benchmark.references import OpenLoopSchedule, open_loop_candidates, tuned_heuristic
-from ev_gym.benchmark.run import Job, run_benchmark, run_job, task_env_kwargs
+from ev_gym.benchmark.run import Job, run_benchmark, run_job
 from ev_gym.cli import main as cli_main
 from ev_gym.errors import ConfigError
 

@@ -11,8 +11,9 @@ import pytest
 
 from ev_gym.benchmark import table
 from ev_gym.benchmark.episodes import make_env, run_episode
+from ev_gym.benchmark.protocol import task_env_kwargs
 from ev_gym.benchmark.references import CabinSchedule, open_loop_candidates, tuned_heuristic
-from ev_gym.benchmark.run import run_benchmark, task_env_kwargs
+from ev_gym.benchmark.run import run_benchmark
 
 
 def test_headroom_is_the_paired_bound_minus_heuristic_per_cell():

@@ -74,8 +74,7 @@ def test_a_declared_toy_task_runs_in_a_one_cell_benchmark(toy_task):
     assert list(rows["task"]) == [TOY] and list(rows["policy"]) == ["baseline"]
     # the stock controls on the toy task are the stock controls on "both" with the same settings
     env = gym.make("EVColdCycle-v0", task="both", **{**TOY_ENV, "ambient_temp_c": -10.0})
-    from ev_gym.benchmark.episodes import run_episode
-    from ev_gym.benchmark.run import SEED_BASE
+    from ev_gym.benchmark.episodes import SEED_BASE, run_episode
     from ev_gym.envs.policies import StockPolicy
 
     metrics, _ = run_episode(StockPolicy("both"), env, seed=SEED_BASE)

@@ -35,7 +35,8 @@ def _score(args: tuple) -> dict:
 
 def tune(tasks: list[str], *, seeds: int = 2, workers: int = 0, temps=TUNING_TEMPS_C) -> tuple[dict, pd.DataFrame]:
     """Best parameters per task and the full score table."""
-    from ev_gym.benchmark.run import task_env_kwargs, warm_numba
+    from ev_gym.benchmark.episodes import warm_numba
+    from ev_gym.benchmark.protocol import task_env_kwargs
     from ev_gym.envs.env import CYCLE_SPLITS
     from ev_gym.parallel import Backend, run_map
 
