@@ -1,7 +1,7 @@
 """Learning curves: held-out score against env steps, mean and spread over training seeds, as CSV + plot.
 
     python -m ev_gym_agents.curves --task preheat [--seeds 0-2] [--scale 10] [--points 10]
-                            [--temps -20,0,25] [--cycles test] [--yardstick optimum|heuristic] [--out docs/curves]
+                            [--temps -20,0,25] [--cycles test] [--yardstick optimum|heuristic] [--out out/curves]
 
 One run per seed trains the task's agent config (configs/agents/<task>_ppo.toml, the new vector-env path) for
 `scale` x its shipped budget (`[train].total_timesteps` decisions) and scores the current policy every
@@ -34,11 +34,12 @@ import pandas as pd
 
 from ev_gym.envs import tasks
 from ev_gym.errors import ConfigError, EvGymError
+from ev_gym.outputs import check_dir, default_dir
 
 from .config import AgentConfig, load
 from .train import build_model, parse_seeds, training_env
 
-DOCS_CURVES = Path(__file__).resolve().parent.parent / "docs" / "curves"
+DEFAULT_OUT = "out/curves"   # under the current directory, created with its parents; the shipped docs/curves/ by --out
 YARDSTICKS = ("optimum", "heuristic")
 
 
@@ -180,7 +181,7 @@ def run(cfg: AgentConfig, *, seeds: list[int], scale: float, points: int, temps_
         frame[f"{name}_reward"] = value
     frame["yardstick"] = yardstick
     summary = summarise(frame)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir.mkdir(exist_ok=True)
     paths = {"rows": out_dir / f"curves_{cfg.task}.csv", "summary": out_dir / f"curves_{cfg.task}_summary.csv",
              "plot": out_dir / f"curves_{cfg.task}.png"}
     frame.to_csv(paths["rows"], index=False)
@@ -209,15 +210,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--temps", default="-20,0,25", help="held-out ambient temperatures, degC")
     parser.add_argument("--cycles", default=None, help="held-out cycles (default: the protocol's split)")
     parser.add_argument("--yardstick", default="optimum", choices=YARDSTICKS)
-    parser.add_argument("--out", type=Path, default=DOCS_CURVES)
+    parser.add_argument("--out", type=Path, default=None,
+                        help=f"output folder (default {DEFAULT_OUT} under the current directory, created with its "
+                             "parents; a given folder is created, its parent must exist)")
     args = parser.parse_args(argv)
     try:
         cfg = load(args.config or f"{args.task}_ppo")
         overrides = {k: v for k, v in (("total_timesteps", args.timesteps), ("n_envs", args.n_envs)) if v is not None}
         cfg = replace(cfg, train=replace(cfg.train, **overrides))
+        out_dir = check_dir("--out", args.out) if args.out is not None else default_dir(DEFAULT_OUT)
         paths = run(cfg, seeds=parse_seeds(args.seeds), scale=args.scale, points=args.points,
                     temps_c=_floats(args.temps), cycles=args.cycles.split(",") if args.cycles else None,
-                    yardstick=args.yardstick, out_dir=args.out)
+                    yardstick=args.yardstick, out_dir=out_dir)
     except EvGymError as err:
         print(f"agents.curves: error: {err}", file=sys.stderr)
         return 2

@@ -2,7 +2,7 @@
 
     python -m ev_gym_agents.train --task preheat --algo ppo [--timesteps N] [--seed S]     # from the repository root
     python -m ev_gym_agents.train ...                                                # the same, from anywhere
-                           [--config configs/agents/preheat_ppo.toml] [--out agents/trained]
+                           [--config configs/agents/preheat_ppo.toml] [--out DIR (default out/agents)]
                            [--tensorboard DIR] [--no-progress]
     python -m ev_gym_agents.train --task preheat --algo ppo --seeds 0-4 [--backend local|ray] [--address ADDR]
                            [--workers N] [--cpus-per-seed C] [--out STORAGE]
@@ -35,12 +35,16 @@ from typing import Any
 
 from ev_gym.envs import tasks
 from ev_gym.errors import ConfigError, EvGymError
+from ev_gym.outputs import check_dir, default_dir
 from ev_gym.resources import portable_source
 
 from .config import AgentConfig, algo_class, default_config_name, load
 from .envs import make_env
 
-TRAINED_DIR = Path(__file__).resolve().parent / "trained"
+# Where `--out` defaults to: a folder under the current directory, created with its parents (the project's output
+# policy, ev_gym/outputs.py). The shipped agents stay in the package (ev_gym_agents.trained.TRAINED_DIR); copy a
+# retrained agent there by hand. A given --out must have an existing parent.
+DEFAULT_OUT = "out/agents"
 
 
 def validation_episodes(cfg: AgentConfig) -> list[dict[str, Any]]:
@@ -127,15 +131,16 @@ def training_env(cfg: AgentConfig):
     return env, vec_kind
 
 
-def train(cfg: AgentConfig, *, out_dir: Path = TRAINED_DIR, tensorboard_log: str | None = None,
+def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None,
           progress_bar: bool = True, verbose: int = 0, command: str | None = None) -> tuple[Any, dict]:
-    """Train `cfg`; save the final model and its metadata in `out_dir`; return (model, metadata)."""
+    """Train `cfg`; save the final model and its metadata in `out_dir` (created; its parent must exist); return
+    (model, metadata)."""
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.vec_env import VecNormalize
 
     tp = cfg.train
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir.mkdir(exist_ok=True)
     stem = f"{cfg.name}_s{tp.seed}"
     env, vec_kind = training_env(cfg)
     # held-out evaluation at every env step, exactly as the benchmark runs the agent
@@ -239,7 +244,7 @@ def _train_one(job: tuple) -> dict:
     return meta
 
 
-def train_seeds(cfg: AgentConfig, seeds: list[int], *, backend, out_dir: Path = TRAINED_DIR,
+def train_seeds(cfg: AgentConfig, seeds: list[int], *, backend, out_dir: Path,
                 tensorboard_log: str | None = None, command: str | None = None) -> list[dict]:
     """Train `cfg` once per seed on `backend` (ev_gym.parallel.Backend); returns the metadata per seed.
 
@@ -247,7 +252,7 @@ def train_seeds(cfg: AgentConfig, seeds: list[int], *, backend, out_dir: Path = 
     from ev_gym.parallel import run_map
 
     out_dir = Path(out_dir).resolve()
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir.mkdir(exist_ok=True)
     jobs = [(replace(cfg, train=replace(cfg.train, seed=seed)), str(out_dir), tensorboard_log, command)
             for seed in seeds]
     metas = run_map(_train_one, jobs, backend=backend, desc="training seeds", progress=True)
@@ -274,7 +279,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--timesteps", type=int, default=None, help="override [train].total_timesteps")
     parser.add_argument("--seed", type=int, default=None, help="override [train].seed")
     parser.add_argument("--n-envs", type=int, default=None, help="override [train].n_envs")
-    parser.add_argument("--out", type=Path, default=TRAINED_DIR, help="where the zip + json go")
+    parser.add_argument("--out", type=Path, default=None,
+                        help=f"folder for the zip + json (default {DEFAULT_OUT} under the current directory, created "
+                             "with its parents; a given folder is created, its parent must exist)")
     parser.add_argument("--tensorboard", default=None, metavar="DIR", help="TensorBoard log directory")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--verbose", type=int, default=0)
@@ -299,6 +306,7 @@ def main(argv: list[str] | None = None) -> int:
         overrides = {k: v for k, v in (("total_timesteps", args.timesteps), ("seed", args.seed),
                                        ("n_envs", args.n_envs)) if v is not None}
         cfg = replace(cfg, train=replace(cfg.train, **overrides))
+        args.out = check_dir("--out", args.out) if args.out is not None else default_dir(DEFAULT_OUT)
         command = "python -m ev_gym_agents.train " + " ".join(sys.argv[1:] if argv is None else argv)
         if args.seeds is not None:
             return _main_seeds(args, cfg, command)

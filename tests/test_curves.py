@@ -28,10 +28,13 @@ def test_evaluation_points_cover_the_budget_then_ten_times_it_in_whole_rollouts(
     assert curves.evaluation_points(1000, 1.0, 2, rollout=64) == [512, 1024]
 
 
-def test_curve_command_on_a_tiny_budget(tmp_path):
+def test_curve_command_on_a_tiny_budget_writes_into_its_default_folder_under_the_current_directory(tmp_path,
+                                                                                                   monkeypatch):
+    monkeypatch.chdir(tmp_path)
     rc = curves.main(["--task", "preheat", "--seeds", "0-1", "--timesteps", "128", "--n-envs", "8", "--scale", "2",
-                      "--points", "2", "--temps", "-10", "--cycles", "us06", "--out", str(tmp_path)])
+                      "--points", "2", "--temps", "-10", "--cycles", "us06"])
     assert rc == 0
+    tmp_path = tmp_path / "out" / "curves"          # curves.DEFAULT_OUT, created with its parent
     rows = pd.read_csv(tmp_path / "curves_preheat.csv")
     summary = pd.read_csv(tmp_path / "curves_preheat_summary.csv")
     assert (tmp_path / "curves_preheat.png").stat().st_size > 0
@@ -46,3 +49,11 @@ def test_curve_command_on_a_tiny_budget(tmp_path):
     # the DP's action set includes "heater off" (= stock for preheat): the yardstick is not below stock
     assert (rows["yardstick_reward"] >= rows["stock_reward"] - 1e-9).all()
     assert curves.main(["--task", "preheat", "--scale", "0.5", "--out", str(tmp_path)]) == 2
+
+
+def test_a_missing_parent_of_the_given_curves_folder_is_an_error_before_any_training(tmp_path, capsys):
+    missing = tmp_path / "no_such_parent" / "curves"
+    assert curves.main(["--task", "preheat", "--out", str(missing)]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "does not exist" in err and "no_such_parent" in err
+    assert not (tmp_path / "no_such_parent").exists()
