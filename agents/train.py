@@ -17,9 +17,10 @@ Trains on the cycles/temperatures of the config's [env] table, evaluates every `
 held-out env of the benchmark protocol, configs/benchmark.toml (EvalCallback, logged only: never used to
 pick a model; `ev-gym benchmark` scores the same objective), checkpoints every
 `checkpoint_freq` steps, and writes `<out>/<name>_s<seed>.zip` + `<name>_s<seed>.json` (config, versions,
-seed, timesteps, wall time, final held-out evaluation). With `[train].val_freq` > 0 a second EvalCallback
-scores fixed validation episodes drawn from the TRAINING cycles (`validation_episodes`) and the better of
-the best checkpoint and the final model is saved (`validation_selection` in the json).
+seed, timesteps, wall time, final held-out evaluation). With `[train].val_freq` > 0 a validation callback
+scores fixed validation episodes drawn from the TRAINING cycles, all at once in one vector env
+(agents/validation.py), and the better of the best checkpoint and the final model is saved
+(`validation_selection` in the json).
 """
 
 from __future__ import annotations
@@ -40,43 +41,12 @@ from ev_gym.resources import portable_source
 
 from .config import AgentConfig, algo_class, default_config_name, load
 from .envs import make_env
+from .validation import ValidationCallback, VectorValidation
 
 # Where `--out` defaults to: a folder under the current directory, created with its parents (the project's output
 # policy, ev_gym/outputs.py). The shipped agents stay in the package (ev_gym_agents.trained.TRAINED_DIR); copy a
 # retrained agent there by hand. A given --out must have an existing parent.
 DEFAULT_OUT = "out/agents"
-
-
-def validation_episodes(cfg: AgentConfig) -> list[dict[str, Any]]:
-    """gym.make kwargs of the fixed validation episodes: every TRAINING cycle x `val_temps_c`, initial SOC
-    `val_initial_soc`, the rest of the training [env] table (reward weights, ...). Never the held-out split."""
-    from ev_gym.envs.env import CYCLE_SPLITS
-
-    train_kwargs = cfg.env_kwargs()
-    cycle = train_kwargs.get("cycle", "train")
-    names = list(cycle) if isinstance(cycle, list | tuple) else list(CYCLE_SPLITS.get(cycle, (cycle,)))
-    held_out = set(CYCLE_SPLITS["test"])
-    if held_out & set(names):
-        raise ConfigError(f"{cfg.source}: validation (best-checkpoint selection) would use held-out cycles "
-                          f"{sorted(held_out & set(names))}; train on the 'train' split")
-    return [{**train_kwargs, "cycle": name, "ambient_temp_c": temp, "initial_soc": cfg.train.val_initial_soc}
-            for name in names for temp in cfg.train.val_temps_c]
-
-
-def make_validation_env(cfg: AgentConfig):
-    """One DummyVecEnv sub-env per validation episode (each fully determined by its cycle/temperature/SOC),
-    stepped at every env step like the benchmark."""
-    import gymnasium as gym
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    from .envs import ENV_ID, _register
-
-    _register()
-
-    episodes = validation_episodes(cfg)
-    fns = [lambda kw=kw: Monitor(gym.make(ENV_ID, render_mode=None, **kw)) for kw in episodes]
-    return DummyVecEnv(fns), len(episodes)
 
 
 def model_config_record(env_kwargs: dict) -> dict[str, str]:
@@ -152,12 +122,8 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     work = out_dir / f"{stem}_work"
     val_cb = None
     if tp.val_freq:
-        val_env, n_val = make_validation_env(cfg)
-        if tp.normalize_reward:
-            val_env = VecNormalize(val_env, norm_obs=False, norm_reward=False, training=False)
-        val_cb = EvalCallback(val_env, n_eval_episodes=n_val, eval_freq=max(tp.val_freq // tp.n_envs, 1),
-                              log_path=str(work / "validation"), best_model_save_path=str(work / "validation"),
-                              deterministic=True, verbose=verbose)
+        val_cb = ValidationCallback(VectorValidation(cfg), every_calls=max(tp.val_freq // tp.n_envs, 1),
+                                    log_dir=work / "validation")
         callbacks.append(val_cb)
     if tp.eval_freq:
         callbacks.append(EvalCallback(eval_env, n_eval_episodes=tp.n_eval_episodes,
@@ -174,28 +140,24 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     model_path = out_dir / f"{stem}.zip"
     selection = None
     if val_cb is not None:
-        import numpy as np
-
-        # the final model is a candidate too: evaluate it on the same validation episodes
-        final_r, _ = evaluate_policy(model, val_cb.eval_env, n_eval_episodes=val_cb.n_eval_episodes,
-                                     deterministic=True)
-        log_path = work / "validation" / "evaluations.npz"
+        # the final model is a candidate too: scored on the same validation episodes
+        final_r = float(val_cb.validation.rewards(model).mean())
         # a run shorter than val_freq has no validation evaluation: the final model is the only candidate
-        log = np.load(log_path) if log_path.exists() else None
-        means = log["results"].mean(axis=1) if log is not None else np.empty(0)
-        best_i = int(np.argmax(means)) if means.size else -1
+        means = [float(r.mean()) for r in val_cb.results]
+        best_i = max(range(len(means)), key=means.__getitem__) if means else -1
         selection = {"rule": "best mean reward on the validation episodes (training cycles x val_temps_c, "
-                             "initial SOC val_initial_soc); the held-out split is never used",
-                     "n_episodes": val_cb.n_eval_episodes, "evaluations": int(means.size),
-                     "final_timesteps": int(model.num_timesteps), "final_val_mean_reward": float(final_r)}
-        if means.size and means[best_i] > final_r:
+                             "initial SOC val_initial_soc, env seed VAL_SEED_BASE + episode index; all stepped at "
+                             "once in one vector env); the held-out split is never used",
+                     "n_episodes": val_cb.validation.n_episodes, "evaluations": len(means),
+                     "final_timesteps": int(model.num_timesteps), "final_val_mean_reward": final_r}
+        if means and means[best_i] > final_r:
             model = algo_class(cfg.algo).load(work / "validation" / "best_model.zip", device="cpu")
-            selection.update(selected="best checkpoint", selected_timesteps=int(log["timesteps"][best_i]),
-                             selected_val_mean_reward=float(means[best_i]))
+            selection.update(selected="best checkpoint", selected_timesteps=val_cb.timesteps[best_i],
+                             selected_val_mean_reward=means[best_i])
         else:
             selection.update(selected="final model", selected_timesteps=int(model.num_timesteps),
-                             selected_val_mean_reward=float(final_r))
-        val_cb.eval_env.close()
+                             selected_val_mean_reward=final_r)
+        val_cb.validation.close()
     model.save(model_path)
     mean_r, std_r = evaluate_policy(model, eval_env, n_eval_episodes=tp.n_eval_episodes, deterministic=True)
     env.close()

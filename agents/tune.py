@@ -5,7 +5,7 @@
 
 Search space: the keys of the config's [ppo]/[sac] table that `SPACE` knows (RL-Zoo-style ranges), or the
 `--keys` subset of them. Each trial trains the config with the sampled values for `--timesteps` steps and is
-scored on the VALIDATION episodes from the training cycles only (agents.train `validation_episodes`: every
+scored on the VALIDATION episodes from the training cycles only (agents.validation `validation_episodes`: every
 training cycle x val_temps_c at val_initial_soc; the better of the best checkpoint and the final model); the
 held-out split is never used to choose. The best trial's values are written as a full agent config
 (default configs/agents/<task>_<algo>_tuned.toml) that `python -m ev_gym_agents.train --config` takes as it is.

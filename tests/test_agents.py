@@ -198,10 +198,10 @@ def test_reward_normalisation_is_training_only(tmp_path):
 
 
 def test_best_checkpoint_selection_on_training_cycles_only(tmp_path):
-    """val_freq: EvalCallback on fixed validation episodes from the TRAINING cycles; the shipped zip is the
+    """val_freq: the validation callback on fixed validation episodes from the TRAINING cycles; the shipped zip is the
     candidate (checkpoints + final model) with the best validation reward, and scores that reward again."""
     from ev_gym.benchmark.episodes import make_env, run_episode
-    from ev_gym_agents.train import validation_episodes
+    from ev_gym_agents.validation import VAL_SEED_BASE, validation_episodes
 
     cfg = tiny("preheat", "ppo")
     env = {**cfg.env, "cycle": "udds"}
@@ -215,7 +215,7 @@ def test_best_checkpoint_selection_on_training_cycles_only(tmp_path):
     assert sel["evaluations"] == 2 and sel["n_episodes"] == 1
     assert sel["selected_val_mean_reward"] == pytest.approx(max(log["results"].max(), sel["final_val_mean_reward"]))
     shipped = agent_config.algo_class("ppo").load(tmp_path / "preheat-ppo_s0.zip", device="cpu")
-    metrics, _ = run_episode(shipped, make_env(episodes[0]), seed=0)
+    metrics, _ = run_episode(shipped, make_env(episodes[0]), seed=VAL_SEED_BASE)
     assert metrics["episode_reward"] == pytest.approx(sel["selected_val_mean_reward"], rel=1e-5)
     held_out = replace(cfg, env={**cfg.env, "cycle": "train"}, train=replace(cfg.train, val_temps_c=(0.0,)))
     assert {e["cycle"] for e in validation_episodes(held_out)} == {"udds", "hwfet", "wltc3b", "nedc"}

@@ -153,6 +153,14 @@ def _reset_all(r, b, u) -> None:
         encode(r, buffers(b.w[i]), b.obs[i])
 
 
+@njit(**NO_ALLOC)
+def _reset_all_to(r, b, cycle_index, n_pre, ambient_c, initial_soc, battery_temp_c) -> None:
+    """Every sub-env i reset to the given start (row i of each array), as the single env's reset."""
+    for i in range(b.w.shape[0]):
+        reset_episode(r, buffers(b.w[i]), cycle_index[i], n_pre[i], ambient_c[i], initial_soc[i], battery_temp_c[i])
+        encode(r, buffers(b.w[i]), b.obs[i])
+
+
 class EVColdCycleVectorEnv(VectorEnv):
     """`num_envs` copies of EVColdCycle-v0 stepped together (see module docstring).
 
@@ -210,6 +218,36 @@ class EVColdCycleVectorEnv(VectorEnv):
         for i in range(self.num_envs if self.options.step_info else 0):
             info = self._add_info(info, self.run.start_info(self._e.ep[i]), i)
         return self._b.obs.copy(), info
+
+    def reset_to(self, starts: list[dict]):
+        """Reset sub-env i to the explicit start `starts[i]` instead of a drawn one (e.g. fixed validation episodes,
+        all stepped at once); later resets draw as usual. A start has the keys of the single env's reset info:
+        `cycle` (one of this env's cycles), `ambient_temp_c`, `initial_soc`, `preconditioning_s` (each within this
+        env's range), `initial_battery_temp_c`. Returns (observations, {}).
+
+        Raises:
+            ConfigError: not one start per sub-env, or a start outside this env's cycles or ranges (named).
+        """
+        if len(starts) != self.num_envs:
+            raise ConfigError(f"reset_to: {len(starts)} starts for {self.num_envs} sub-envs")
+        res, dt_s = self.run.resolved, float(self.options.dt_s)
+        ranges = {"ambient_temp_c": res.ambient_range_c, "initial_soc": res.soc_range,
+                  "preconditioning_s": res.preconditioning_range_s}
+        for i, start in enumerate(starts):
+            if start["cycle"] not in self.run.cycle_names:
+                raise ConfigError(f"reset_to: starts[{i}] cycle {start['cycle']!r} is not one of this env's cycles "
+                                  f"{list(self.run.cycle_names)}")
+            for key, (lo, hi) in ranges.items():
+                if not lo <= float(start[key]) <= hi:
+                    raise ConfigError(f"reset_to: starts[{i}] {key} = {start[key]!r} is outside this env's range "
+                                      f"[{lo}, {hi}]")
+        column = {key: np.array([float(st[key]) for st in starts]) for key in
+                  ("ambient_temp_c", "initial_soc", "initial_battery_temp_c")}
+        _reset_all_to(self._r, self._b, np.array([self.run.cycle_names.index(st["cycle"]) for st in starts]),
+                      np.array([int(round(float(st["preconditioning_s"]) / dt_s)) for st in starts]),
+                      column["ambient_temp_c"], column["initial_soc"], column["initial_battery_temp_c"])
+        self._needs_reset = False
+        return self._b.obs.copy(), {}
 
     def step(self, actions):
         if self._needs_reset:

@@ -1,0 +1,111 @@
+"""Validation episodes for best-checkpoint selection, scored all at once in one vector env.
+
+The validation set is drawn from the TRAINING cycles only (never the held-out split): every training cycle x
+`[train].val_temps_c` at `val_initial_soc`, the rest of the training [env] table unchanged. Episode j is reset
+with env seed `VAL_SEED_BASE + j`, which fixes what the env still draws (the plugged window when
+`preconditioning_s` is a range), so every evaluation scores the same episodes.
+
+`VectorValidation` runs them as the sub-envs of one `ev_gym.make_vec` (action repeat 1: stepped every second like
+the benchmark), each reset to its episode's start (`EVColdCycleVectorEnv.reset_to`), with one deterministic policy
+call per second for all of them. `per_episode_rewards` is the same score one episode at a time through
+`gym.make` and the benchmark's `run_episode`; tests/test_validation.py checks that they agree.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from ev_gym.errors import ConfigError
+
+from .config import AgentConfig
+
+VAL_SEED_BASE = 20_000   # env seed of validation episode j: VAL_SEED_BASE + j
+
+
+def validation_episodes(cfg: AgentConfig) -> list[dict[str, Any]]:
+    """gym.make kwargs of the fixed validation episodes: every TRAINING cycle x `val_temps_c`, initial SOC
+    `val_initial_soc`, the rest of the training [env] table (reward weights, ...). Never the held-out split."""
+    from ev_gym.envs.env import CYCLE_SPLITS
+
+    train_kwargs = cfg.env_kwargs()
+    cycle = train_kwargs.get("cycle", "train")
+    names = list(cycle) if isinstance(cycle, list | tuple) else list(CYCLE_SPLITS.get(cycle, (cycle,)))
+    held_out = set(CYCLE_SPLITS["test"])
+    if held_out & set(names):
+        raise ConfigError(f"{cfg.source}: validation (best-checkpoint selection) would use held-out cycles "
+                          f"{sorted(held_out & set(names))}; train on the 'train' split")
+    return [{**train_kwargs, "cycle": name, "ambient_temp_c": temp, "initial_soc": cfg.train.val_initial_soc}
+            for name in names for temp in cfg.train.val_temps_c]
+
+
+def per_episode_rewards(policy, cfg: AgentConfig) -> np.ndarray:
+    """Episode rewards of `policy` (SB3-style `predict`, deterministic) on the validation episodes, one at a time
+    through gym.make, as the benchmark runs an episode."""
+    from ev_gym.benchmark.episodes import make_env, run_episode
+
+    return np.array([run_episode(policy, make_env(kw), seed=VAL_SEED_BASE + j)[0]["episode_reward"]
+                     for j, kw in enumerate(validation_episodes(cfg))])
+
+
+class VectorValidation:
+    """The validation episodes as the sub-envs of one vector env; `rewards(policy)` scores them all at once."""
+
+    def __init__(self, cfg: AgentConfig):
+        from ev_gym import make_vec
+        from ev_gym.benchmark.episodes import make_env
+
+        episodes = validation_episodes(cfg)
+        # each episode's start as the single env draws it (its reset info: cycle, ambient, SOC, window, ...)
+        self.starts = [make_env(kw).reset(seed=VAL_SEED_BASE + j)[1] for j, kw in enumerate(episodes)]
+        temps = [kw["ambient_temp_c"] for kw in episodes]
+        batch_kwargs = {**episodes[0], "cycle": list(dict.fromkeys(kw["cycle"] for kw in episodes)),
+                        "ambient_temp_c": [min(temps), max(temps)]}
+        self.venv = make_vec(len(episodes), **batch_kwargs)
+
+    @property
+    def n_episodes(self) -> int:
+        return len(self.starts)
+
+    def rewards(self, policy) -> np.ndarray:
+        """Episode reward of each validation episode under `policy.predict(obs, deterministic=True)` (one call
+        per env step for all episodes; a sub-env's steps after its episode ended are not counted)."""
+        obs, _ = self.venv.reset_to(self.starts)
+        total = np.zeros(self.n_episodes)
+        running = np.ones(self.n_episodes, dtype=bool)
+        while running.any():
+            actions, _ = policy.predict(obs, deterministic=True)
+            obs, reward, terminated, truncated, _ = self.venv.step(actions)
+            total[running] += reward[running]
+            running &= ~(terminated | truncated)
+        return total
+
+    def close(self) -> None:
+        self.venv.close()
+
+
+class ValidationCallback(BaseCallback):
+    """Every `every_calls` training env steps: score the model on `validation`, save the best one as
+    `<log_dir>/best_model.zip` and the log as `<log_dir>/evaluations.npz` (timesteps, results: one row of episode
+    rewards per evaluation; EvalCallback's layout)."""
+
+    def __init__(self, validation: VectorValidation, *, every_calls: int, log_dir: Path):
+        super().__init__()
+        self.validation, self.every_calls, self.log_dir = validation, every_calls, log_dir
+        self.timesteps: list[int] = []
+        self.results: list[np.ndarray] = []
+        log_dir.mkdir(parents=True, exist_ok=True)
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.every_calls:
+            return True
+        rewards = self.validation.rewards(self.model)
+        if not self.results or rewards.mean() > max(r.mean() for r in self.results):
+            self.model.save(self.log_dir / "best_model.zip")
+        self.timesteps.append(int(self.num_timesteps))
+        self.results.append(rewards)
+        np.savez(self.log_dir / "evaluations.npz", timesteps=np.array(self.timesteps), results=np.array(self.results))
+        return True
