@@ -1,14 +1,20 @@
-"""Training throughput: SB3 PPO on the shipped agent config beside the configuration the agents were trained with
-before the vector env had action repeat, same task, same network, same action repeat, in one run.
+"""Training throughput: SB3 PPO on the shipped agent config beside the configurations trained with before, same
+task, same network, same action repeat, in one run, and the floor (what the env alone costs per decision).
 
     python benchmarks/bench_train.py [--task all] [--decisions-before 4096] [--decisions-after 131072]
 
 "before": `vec_env = "sb3"` (SB3 DummyVecEnv over 8 `gym.make` envs, each in Monitor and the
 `agents.wrappers.ActionRepeat` wrapper), n_steps 256, batch 256, 10 epochs (agents/trained/<task>-ppo_s0.json
-records it). "after": configs/agents/<task>_ppo.toml as shipped (the project vector env with action repeat in its
-compiled step, over agents/sb3_vec_env.py). Both: one torch thread, reward normalisation as configured, no
-evaluation callbacks (training cycles only: rollout + update). A decision is one agent action (SB3's timestep);
-env steps = decisions x action_repeat. Not a test: the figures depend on the machine and its load (printed).
+records it). "today": the project vector env with the schedule of the previous round (512 envs x n_steps 16,
+batch 1024, 2 epochs). "after": configs/agents/<task>_ppo.toml as shipped (the project vector env with action
+repeat in its compiled step, over agents/sb3_vec_env.py). All: one torch thread, reward normalisation as
+configured, no evaluation callbacks (training cycles only: rollout + update). A decision is one agent action
+(SB3's timestep); env steps = decisions x action_repeat.
+
+Per configuration the time of PPO's update (`model.train`) is measured separately; the rest is the rollout (env,
+policy forward, SB3's buffer and bookkeeping). "env alone" steps the same vector env (same n_envs, action repeat)
+with fixed actions and no trainer: its decisions/s over "before" is the ratio no trainer can exceed on this
+machine. Not a test: the figures depend on the machine and its load (printed).
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ import platform
 import time
 from dataclasses import replace
 
+import numpy as np
+
 from ev_gym_agents.config import AgentConfig, load
 from ev_gym_agents.train import build_model, training_env
 
@@ -26,26 +34,55 @@ from ev_gym_agents.train import build_model, training_env
 # (network, gamma, learning rate, action repeat, env) is the shipped config's.
 BEFORE_TRAIN = {"vec_env": "sb3", "n_envs": 8}
 BEFORE_PPO = {"n_steps": 256, "batch_size": 256, "n_epochs": 10}
+# The previous round's schedule on the project vector env (commit 11f56ec's configs).
+TODAY_TRAIN = {"vec_env": "project", "n_envs": 512}
+TODAY_PPO = {"n_steps": 16, "batch_size": 1024, "n_epochs": 2}
 
 
-def before_config(cfg: AgentConfig) -> AgentConfig:
-    """The shipped config with the schedule of the agents trained before (BEFORE_TRAIN, BEFORE_PPO)."""
-    return replace(cfg, train=replace(cfg.train, **BEFORE_TRAIN), algo_kwargs={**cfg.algo_kwargs, **BEFORE_PPO})
+def with_schedule(cfg: AgentConfig, train: dict, ppo: dict) -> AgentConfig:
+    """The shipped config with another vector env / rollout / minibatch schedule."""
+    return replace(cfg, train=replace(cfg.train, **train), algo_kwargs={**cfg.algo_kwargs, **ppo})
 
 
-def decisions_per_s(cfg: AgentConfig, decisions: int) -> float:
-    """Decisions per wall second of `model.learn(decisions)` after a one-rollout warm-up (numba, torch)."""
+def measure(cfg: AgentConfig, decisions: int) -> tuple[float, float]:
+    """(decisions per wall second, share of the time in PPO's update) of `model.learn(decisions)` after a
+    one-rollout warm-up (numba, torch)."""
     tp = cfg.train
     env, _ = training_env(cfg)
     model = build_model(cfg, env, seed=tp.seed)
     rollout = tp.n_envs * int(cfg.algo_kwargs["n_steps"])
     model.learn(total_timesteps=rollout)
+    update_s = [0.0]
+    update = model.train
+
+    def timed_update() -> None:
+        t0 = time.perf_counter()
+        update()
+        update_s[0] += time.perf_counter() - t0
+
+    model.train = timed_update
     start = time.perf_counter()
     model.learn(total_timesteps=max(decisions, rollout), reset_num_timesteps=False)
     wall_s = time.perf_counter() - start
     done = model.num_timesteps - rollout
     env.close()
-    return done / wall_s
+    return done / wall_s, update_s[0] / wall_s
+
+
+def env_alone(cfg: AgentConfig, decisions: int) -> float:
+    """Decisions per wall second of the training vector env stepped alone (fixed actions, no trainer)."""
+    from ev_gym import make_vec
+
+    tp = cfg.train
+    venv = make_vec(tp.n_envs, action_repeat=tp.action_repeat, **cfg.env_kwargs())
+    venv.reset(seed=tp.seed)
+    actions = np.zeros((tp.n_envs, venv.single_action_space.shape[0]), dtype=np.float32)
+    venv.step(actions)
+    calls = max(decisions // tp.n_envs, 1)
+    start = time.perf_counter()
+    for _ in range(calls):
+        venv.step(actions)
+    return calls * tp.n_envs / (time.perf_counter() - start)
 
 
 def schedule(cfg: AgentConfig) -> str:
@@ -61,19 +98,27 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--decisions-after", type=int, default=131072)
     args = parser.parse_args(argv)
     after = load(f"{args.task}_ppo")
-    before = before_config(after)
+    before = with_schedule(after, BEFORE_TRAIN, BEFORE_PPO)
+    today = with_schedule(after, TODAY_TRAIN, TODAY_PPO)
+    repeat = after.train.action_repeat
     print(f"task {args.task}, net {after.algo_kwargs.get('policy_kwargs', {}).get('net_arch')}, action repeat "
-          f"{after.train.action_repeat}, torch threads {after.train.torch_threads}; {os.cpu_count()} CPUs, load "
+          f"{repeat}, torch threads {after.train.torch_threads}; {os.cpu_count()} CPUs, load "
           f"{os.getloadavg()[0]:.2f} (1 min) before the run, {platform.processor() or platform.machine()}")
-    rows = []
-    for label, cfg, n in (("before", before, args.decisions_before), ("after", after, args.decisions_after)):
-        rate = decisions_per_s(cfg, n)
-        rows.append((label, cfg, rate))
-        print(f"{label:>6}: {rate:10,.0f} decisions/s  {rate * cfg.train.action_repeat:12,.0f} env steps/s   "
-              f"({schedule(cfg)})", flush=True)
-    ratio = rows[1][2] / rows[0][2]
-    print(f" ratio: {ratio:10.1f}x decisions/s (after / before; env steps/s the same ratio at equal action repeat); "
-          f"load {os.getloadavg()[0]:.2f} (1 min) after the run")
+    rates = {}
+    for label, cfg, n in (("before", before, args.decisions_before), ("today", today, args.decisions_after),
+                          ("after", after, args.decisions_after)):
+        rate, update_frac = measure(cfg, n)
+        rates[label] = rate
+        print(f"{label:>10}: {rate:10,.0f} decisions/s  {rate * repeat:12,.0f} env steps/s  {1e6 / rate:7.1f} us per "
+              f"decision, {update_frac:4.0%} in PPO's update   ({schedule(cfg)})", flush=True)
+    floor = env_alone(after, args.decisions_after)
+    print(f"{'env alone':>10}: {floor:10,.0f} decisions/s  {floor * repeat:12,.0f} env steps/s  {1e6 / floor:7.1f} us per "
+          f"decision (vector env, {after.train.n_envs} envs, no trainer)")
+    print(f"     ratio: after / before {rates['after'] / rates['before']:.1f}x, today / before "
+          f"{rates['today'] / rates['before']:.1f}x decisions/s (env steps/s the same ratio at equal action repeat); "
+          f"env alone / before {floor / rates['before']:.1f}x (no trainer exceeds it); "
+          f"SB3 + torch per decision (after): {1e6 / rates['after'] - 1e6 / floor:.1f} us; load "
+          f"{os.getloadavg()[0]:.2f} (1 min) after the run")
 
 
 if __name__ == "__main__":
