@@ -112,8 +112,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{label:>10}: {rate:10,.0f} decisions/s  {rate * repeat:12,.0f} env steps/s  {1e6 / rate:7.1f} us per "
               f"decision, {update_frac:4.0%} in PPO's update   ({schedule(cfg)})", flush=True)
     floor = env_alone(after, args.decisions_after)
-    print(f"{'env alone':>10}: {floor:10,.0f} decisions/s  {floor * repeat:12,.0f} env steps/s  {1e6 / floor:7.1f} us per "
-          f"decision (vector env, {after.train.n_envs} envs, no trainer)")
+    print(f"{'env alone':>10}: {floor:10,.0f} decisions/s  {floor * repeat:12,.0f} env steps/s  {1e6 / floor:7.1f} us "
+          f"per decision (vector env, {after.train.n_envs} envs, no trainer)")
     print(f"     ratio: after / before {rates['after'] / rates['before']:.1f}x, today / before "
           f"{rates['today'] / rates['before']:.1f}x decisions/s (env steps/s the same ratio at equal action repeat); "
           f"env alone / before {floor / rates['before']:.1f}x (no trainer exceeds it); "
