@@ -1,15 +1,15 @@
-"""Training throughput: SB3 PPO on the shipped agent config beside the configurations trained with before, same
-task, same network, same action repeat, in one run, and the floor (what the env alone costs per decision).
+"""Training throughput: SB3 PPO on the shipped agent config beside the configuration trained with before and a
+faster schedule, same task, same network, same action repeat, in one run, and the floor (the env alone).
 
     python benchmarks/bench_train.py [--task all] [--decisions-before 4096] [--decisions-after 131072]
 
 "before": `vec_env = "sb3"` (SB3 DummyVecEnv over 8 `gym.make` envs, each in Monitor and the
 `agents.wrappers.ActionRepeat` wrapper), n_steps 256, batch 256, 10 epochs (agents/trained/<task>-ppo_s0.json
-records it). "today": the project vector env with the schedule of the previous round (512 envs x n_steps 16,
-batch 1024, 2 epochs). "after": configs/agents/<task>_ppo.toml as shipped (the project vector env with action
-repeat in its compiled step, over agents/sb3_vec_env.py). All: one torch thread, reward normalisation as
-configured, no evaluation callbacks (training cycles only: rollout + update). A decision is one agent action
-(SB3's timestep); env steps = decisions x action_repeat.
+records it). "after": configs/agents/<task>_ppo.toml as shipped (the project vector env with action repeat in
+its compiled step, over agents/sb3_vec_env.py). "1 epoch": the shipped config with one epoch of minibatches of
+4096 (the fastest schedule tried: faster, but it learns less; docs/training.md "Schedule check"). All: one torch
+thread, reward normalisation as configured, no evaluation callbacks (training cycles only: rollout + update). A
+decision is one agent action (SB3's timestep); env steps = decisions x action_repeat.
 
 Per configuration the time of PPO's update (`model.train`) is measured separately; the rest is the rollout (env,
 policy forward, SB3's buffer and bookkeeping). "env alone" steps the same vector env (same n_envs, action repeat)
@@ -34,9 +34,8 @@ from ev_gym_agents.train import build_model, training_env
 # (network, gamma, learning rate, action repeat, env) is the shipped config's.
 BEFORE_TRAIN = {"vec_env": "sb3", "n_envs": 8}
 BEFORE_PPO = {"n_steps": 256, "batch_size": 256, "n_epochs": 10}
-# The previous round's schedule on the project vector env (commit 11f56ec's configs).
-TODAY_TRAIN = {"vec_env": "project", "n_envs": 512}
-TODAY_PPO = {"n_steps": 16, "batch_size": 1024, "n_epochs": 2}
+# The schedule lever at its fastest: one pass over the rollout in large minibatches.
+ONE_EPOCH_PPO = {"batch_size": 4096, "n_epochs": 1}
 
 
 def with_schedule(cfg: AgentConfig, train: dict, ppo: dict) -> AgentConfig:
@@ -99,14 +98,14 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     after = load(f"{args.task}_ppo")
     before = with_schedule(after, BEFORE_TRAIN, BEFORE_PPO)
-    today = with_schedule(after, TODAY_TRAIN, TODAY_PPO)
+    one_epoch = with_schedule(after, {}, ONE_EPOCH_PPO)
     repeat = after.train.action_repeat
     print(f"task {args.task}, net {after.algo_kwargs.get('policy_kwargs', {}).get('net_arch')}, action repeat "
           f"{repeat}, torch threads {after.train.torch_threads}; {os.cpu_count()} CPUs, load "
           f"{os.getloadavg()[0]:.2f} (1 min) before the run, {platform.processor() or platform.machine()}")
     rates = {}
-    for label, cfg, n in (("before", before, args.decisions_before), ("today", today, args.decisions_after),
-                          ("after", after, args.decisions_after)):
+    for label, cfg, n in (("before", before, args.decisions_before), ("after", after, args.decisions_after),
+                          ("1 epoch", one_epoch, args.decisions_after)):
         rate, update_frac = measure(cfg, n)
         rates[label] = rate
         print(f"{label:>10}: {rate:10,.0f} decisions/s  {rate * repeat:12,.0f} env steps/s  {1e6 / rate:7.1f} us per "
@@ -114,8 +113,8 @@ def main(argv: list[str] | None = None) -> None:
     floor = env_alone(after, args.decisions_after)
     print(f"{'env alone':>10}: {floor:10,.0f} decisions/s  {floor * repeat:12,.0f} env steps/s  {1e6 / floor:7.1f} us "
           f"per decision (vector env, {after.train.n_envs} envs, no trainer)")
-    print(f"     ratio: after / before {rates['after'] / rates['before']:.1f}x, today / before "
-          f"{rates['today'] / rates['before']:.1f}x decisions/s (env steps/s the same ratio at equal action repeat); "
+    print(f"     ratio: after / before {rates['after'] / rates['before']:.1f}x, 1 epoch / before "
+          f"{rates['1 epoch'] / rates['before']:.1f}x decisions/s (env steps/s the same ratio at equal action repeat); "
           f"env alone / before {floor / rates['before']:.1f}x (no trainer exceeds it); "
           f"SB3 + torch per decision (after): {1e6 / rates['after'] - 1e6 / floor:.1f} us; load "
           f"{os.getloadavg()[0]:.2f} (1 min) after the run")
