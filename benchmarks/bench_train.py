@@ -2,6 +2,7 @@
 faster schedule, same task, same network, same action repeat, in one run, and the floor (the env alone).
 
     python benchmarks/bench_train.py [--task all] [--decisions-before 4096] [--decisions-after 131072]
+    python benchmarks/bench_train.py --validation [--task all]     # one validation evaluation, before vs after
 
 "before": `vec_env = "sb3"` (SB3 DummyVecEnv over 8 `gym.make` envs, each in Monitor and the
 `agents.wrappers.ActionRepeat` wrapper), n_steps 256, batch 256, 10 epochs (agents/trained/<task>-ppo_s0.json
@@ -14,7 +15,10 @@ decision is one agent action (SB3's timestep); env steps = decisions x action_re
 Per configuration the time of PPO's update (`model.train`) is measured separately; the rest is the rollout (env,
 policy forward, SB3's buffer and bookkeeping). "env alone" steps the same vector env (same n_envs, action repeat)
 with fixed actions and no trainer: its decisions/s over "before" is the ratio no trainer can exceed on this
-machine. Not a test: the figures depend on the machine and its load (printed).
+machine. `--validation` instead times one best-checkpoint validation evaluation of the shipped agent
+(<task>-ppo_s0) on the config's validation episodes: before, SB3's `evaluate_policy` over a DummyVecEnv of one
+`gym.make` env per episode (the previous EvalCallback); after, `agents.validation.VectorValidation` (one vector
+env). Not a test: the figures depend on the machine and its load (printed).
 """
 
 from __future__ import annotations
@@ -84,6 +88,31 @@ def env_alone(cfg: AgentConfig, decisions: int) -> float:
     return calls * tp.n_envs / (time.perf_counter() - start)
 
 
+def validation_seconds(cfg: AgentConfig) -> tuple[float, float, int]:
+    """(before s, after s, episodes) of one validation evaluation of the shipped <task>-ppo_s0 agent."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from ev_gym_agents.envs import ENV_ID
+    from ev_gym_agents.trained import TRAINED_DIR
+    from ev_gym_agents.validation import VectorValidation, validation_episodes
+
+    model = PPO.load(TRAINED_DIR / f"{cfg.task}-ppo_s0.zip", device="cpu")
+    episodes = validation_episodes(cfg)
+    dummy = DummyVecEnv([lambda kw=kw: Monitor(gym.make(ENV_ID, **kw)) for kw in episodes])
+    start = time.perf_counter()
+    evaluate_policy(model, dummy, n_eval_episodes=len(episodes), deterministic=True)
+    before_s = time.perf_counter() - start
+    validation = VectorValidation(cfg)
+    validation.rewards(model)   # compile the reset_to loop
+    start = time.perf_counter()
+    validation.rewards(model)
+    return before_s, time.perf_counter() - start, len(episodes)
+
+
 def schedule(cfg: AgentConfig) -> str:
     a = cfg.algo_kwargs
     return (f"{cfg.train.vec_env}, {cfg.train.n_envs} envs x n_steps {a['n_steps']}, batch {a['batch_size']}, "
@@ -95,8 +124,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--task", default="all", help="agent config <task>_ppo (default all)")
     parser.add_argument("--decisions-before", type=int, default=4096)
     parser.add_argument("--decisions-after", type=int, default=131072)
+    parser.add_argument("--validation", action="store_true", help="time one validation evaluation instead")
     args = parser.parse_args(argv)
     after = load(f"{args.task}_ppo")
+    if args.validation:
+        before_s, after_s, n = validation_seconds(after)
+        print(f"validation, {n} episodes of {args.task}, load {os.getloadavg()[0]:.2f}: before (DummyVecEnv of "
+              f"gym.make envs) {before_s:.1f} s, after (one vector env) {after_s:.1f} s, {before_s / after_s:.1f}x")
+        return
     before = with_schedule(after, BEFORE_TRAIN, BEFORE_PPO)
     one_epoch = with_schedule(after, {}, ONE_EPOCH_PPO)
     repeat = after.train.action_repeat
