@@ -91,6 +91,7 @@ def env_alone(cfg: AgentConfig, decisions: int) -> float:
 def validation_seconds(cfg: AgentConfig) -> tuple[float, float, int]:
     """(before s, after s, episodes) of one validation evaluation of the shipped <task>-ppo_s0 agent."""
     import gymnasium as gym
+    import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.monitor import Monitor
@@ -100,6 +101,7 @@ def validation_seconds(cfg: AgentConfig) -> tuple[float, float, int]:
     from ev_gym_agents.trained import TRAINED_DIR
     from ev_gym_agents.validation import VectorValidation, validation_episodes
 
+    torch.set_num_threads(cfg.train.torch_threads)   # as in training (more threads only contend on a busy machine)
     model = PPO.load(TRAINED_DIR / f"{cfg.task}-ppo_s0.zip", device="cpu")
     episodes = validation_episodes(cfg)
     dummy = DummyVecEnv([lambda kw=kw: Monitor(gym.make(ENV_ID, **kw)) for kw in episodes])
