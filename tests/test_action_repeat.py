@@ -9,6 +9,7 @@ import pytest
 
 import ev_gym
 from ev_gym.envs.env import RewardWeights
+from ev_gym.envs.vector_env import INFO_REWARD_KEYS
 from ev_gym.errors import ConfigError
 
 
@@ -45,7 +46,7 @@ def test_repeated_vector_step_equals_k_single_steps(parallel):
             assert (term, trunc) == (bool(vterm[i]), bool(vtrunc[i]))
             assert rew == vrew[i]
             for name, value in terms.items():
-                assert vinfo["reward_terms"][name][i] == value
+                assert vinfo[f"reward_{name}"][i] == value
             if term or trunc:
                 ends += 1
                 assert t == 78
@@ -66,7 +67,7 @@ def test_repeated_reward_is_the_weighted_sum_of_the_summed_terms():
     rng = np.random.default_rng(0)
     for _ in range(20):
         _, rew, _, _, info = venv.step(rng.uniform(-1, 1, (4, 1)).astype(np.float32))
-        terms = np.stack([info["reward_terms"][name] for name in info["reward_terms"]], axis=1)
+        terms = np.stack([info[key] for key in INFO_REWARD_KEYS], axis=1)
         np.testing.assert_allclose(rew, terms @ weights, rtol=1e-12, atol=1e-12)
         assert ((terms[:, 0] != 0.0) | (terms[:, 1] != 0.0)).all()   # energy from the battery or the grid
 

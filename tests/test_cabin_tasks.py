@@ -186,7 +186,7 @@ def test_vector_env_sub_envs_follow_the_single_env(task, n):
         vobs, vrew, vterm, vtrunc, vinfo = venv.step(actions)
         for i, env in enumerate(envs):
             obs, rew, term, trunc, info = env.step(actions[i])
-            assert rew == vrew[i] and vinfo["reward_terms"]["comfort"][i] == info["reward_terms"]["comfort"]
+            assert rew == vrew[i] and vinfo["reward_comfort"][i] == info["reward_terms"]["comfort"]
             if term or trunc:
                 assert vinfo["episode_metrics"][i] == info["episode_metrics"]
                 obs, _ = env.reset()

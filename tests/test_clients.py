@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 import ev_gym
+from ev_gym.envs.env import START_INFO
 from ev_gym.envs.observation import N_OBS
-from ev_gym.envs.vector_env import EVColdCycleVectorEnv
+from ev_gym.envs.vector_env import INFO_REWARD_KEYS, EVColdCycleVectorEnv
 from ev_gym.errors import ConfigError, UnsupportedRenderModeError
 
 ENV_ID = "EVColdCycle-v0"
@@ -252,21 +253,29 @@ def test_an_unknown_keyword_is_a_type_error_with_pythons_wording():
         assert isinstance(caught.value, ConfigError) and "allowed arguments" in str(caught.value)
 
 
-def test_native_vector_env_reset_info_is_the_single_envs_batched_and_it_has_autoreset_mode():
-    single_keys = set(_single().reset(seed=0)[1])
+def test_native_vector_env_info_is_flat_numbers_with_the_same_keys_at_reset_and_every_step():
+    """The single env's reset info batched (the cycle as `cycle_index`: numbers only), plus the reward terms
+    (0 at reset), Gymnasium's masks `_key`; at an episode end `final_info` holds the ended episode's values."""
+    single_start = _single().reset(seed=0)[1]
     venv = ev_gym.make_vec(3, **{**SHORT, "ambient_temp_c": (-20.0, 10.0), "initial_soc": (0.5, 0.9)})
     assert venv.autoreset_mode == venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
     _, info = venv.reset(seed=7)
-    assert {k for k in info if not k.startswith("_")} == single_keys
-    assert all(info[f"_{k}"].tolist() == [True] * 3 for k in single_keys)
+    keys = {k for k in info if not k.startswith("_")}
+    assert keys == (set(single_start) - {"cycle"}) | {"cycle_index"} | set(INFO_REWARD_KEYS)
+    assert keys == {row[0] for row in START_INFO} | set(INFO_REWARD_KEYS)  # the generated docs table's rows
+    assert all(info[f"_{k}"].tolist() == [True] * 3 for k in keys)
+    assert all(info[k].shape == (3,) and info[k].dtype.kind in "fi" for k in keys)
+    assert all(info[k].tolist() == [0.0] * 3 for k in INFO_REWARD_KEYS)
     assert len(set(info["ambient_temp_c"].tolist())) == 3  # one draw per sub-env
     for _ in range(US06_STEPS):
         _, _, _, truncated, step = venv.step(np.zeros((3, 1), dtype=np.float32))
-    assert truncated.all()
+        assert {k for k in step if not k.startswith("_")} - {"final_info", "final_obs", "episode_metrics"} == keys
+    assert truncated.all() and step["_final_info"].all()
     for i, metrics in enumerate(step["episode_metrics"]):  # the episode that just ended started as reset() said
-        assert venv.run.cycle_names[metrics["cycle_index"]] == info["cycle"][i]
-        for key in single_keys - {"cycle"}:
-            assert metrics[key] == info[key][i], key
+        assert metrics["cycle_index"] == info["cycle_index"][i] == step["final_info"]["cycle_index"][i]
+        for key in set(single_start) - {"cycle"}:
+            assert metrics[key] == info[key][i] == step["final_info"][key][i], key
+    assert not np.array_equal(step["initial_soc"], info["initial_soc"])  # the next episodes' own draws
     assert ev_gym.make_vec(2, step_info=False, **SHORT).reset(seed=0)[1] == {}
 
 
@@ -282,29 +291,33 @@ def test_torchrl_gym_env_by_id_runs_an_episode():
     assert np.isfinite(td["next", "reward"].numpy()).all()
 
 
-def test_torchrl_gym_wrapper_on_the_native_vector_env_autoresets():
+@pytest.mark.parametrize("step_info", [True, False])
+def test_torchrl_gym_wrapper_on_the_native_vector_env_autoresets(step_info):
+    """TorchRL's documented `GymWrapper(vector_env)` on the default info and on the lean one: its info reader
+    takes the flat keys, and at each episode end its swap writes the ended episode's `final_info` values."""
     pytest.importorskip("torchrl", reason="torchrl not installed (pip install 'ev_gym[clients]')")
     from torchrl.envs import GymWrapper
     from torchrl.envs.utils import check_env_specs
 
-    env = GymWrapper(ev_gym.make_vec(8, step_info=False, **SHORT))
+    venv = ev_gym.make_vec(8, step_info=step_info, **{**SHORT, "initial_soc": (0.5, 0.9)})
+    env = GymWrapper(venv)
     check_env_specs(env)
     td = env.rollout(US06_STEPS + 50, break_when_any_done=False)
     assert td.shape == (8, US06_STEPS + 50)
     done = td["next", "done"].squeeze(-1)
     assert done.sum().item() == 8 and done[:, US06_STEPS - 1].all()  # each sub-env's episode ends at step 600
-    assert np.isfinite(td["next", "reward"].numpy()).all()
-
-
-@pytest.mark.xfail(strict=True, raises=(AttributeError, RuntimeError),
-                   reason="TorchRL's batched info reader needs the same flat numeric info keys at reset and every "
-                          "step; the vector env's default info has the nested info['reward_terms'] per step (and "
-                          "the reset info at reset only): use step_info=False with GymWrapper")
-def test_torchrl_gym_wrapper_on_the_native_vector_env_with_the_step_info():
-    pytest.importorskip("torchrl", reason="torchrl not installed (pip install 'ev_gym[clients]')")
-    from torchrl.envs import GymWrapper
-
-    GymWrapper(ev_gym.make_vec(8, **SHORT)).rollout(20, break_when_any_done=False)
+    reward = td["next", "reward"].squeeze(-1).numpy()
+    assert np.isfinite(reward).all()
+    if not step_info:
+        assert not set(INFO_REWARD_KEYS) & set(td["next"].keys())
+        return
+    terms = np.stack([td["next", key].numpy() for key in INFO_REWARD_KEYS], axis=-1)
+    np.testing.assert_allclose(reward, terms @ venv.run.weights.as_array(), rtol=1e-6, atol=1e-6)  # incl. step 600
+    assert (terms[:, US06_STEPS - 1, 0] != 0.0).all()  # the ended step's battery energy, not a zero filler
+    soc = td["next", "initial_soc"].numpy()
+    assert (soc[:, :US06_STEPS] == soc[:, :1]).all() and (soc[:, US06_STEPS:] == soc[:, US06_STEPS:][:, :1]).all()
+    assert (soc[:, 0] != soc[:, US06_STEPS]).all()  # the ended episode's start until its end, then the next one's
+    assert (td["initial_soc"][:, US06_STEPS].numpy() == soc[:, US06_STEPS]).all()  # the next episode's root
 
 
 def test_tianshou_ppo_trains_on_its_vector_env_through_episode_ends():

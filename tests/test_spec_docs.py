@@ -16,7 +16,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_env_md_tables_are_the_generated_ones():
     text = (ROOT / "docs" / "env.md").read_text()
     found = spec_docs.blocks(text)
-    assert set(found) == {"action table", "observation table", "reward table"}, "docs/env.md lost a generated block"
+    assert set(found) == {"action table", "observation table", "reward table", "vector info table"}, \
+        "docs/env.md lost a generated block"
     for name, table in spec_docs.tables().items():
         assert found[name] == table, f"docs/env.md {name} is stale: run python -m ev_gym.envs.spec_docs"
 

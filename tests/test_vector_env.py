@@ -9,6 +9,7 @@ import pytest
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 import ev_gym
+from ev_gym.envs.vector_env import INFO_REWARD_KEYS
 from ev_gym.errors import ConfigError
 from ev_gym.simulate import simulate
 
@@ -32,11 +33,16 @@ def test_sub_envs_follow_the_single_env_exactly(parallel):
             assert (term, trunc) == (bool(vterm[i]), bool(vtrunc[i]))
             assert rew == vrew[i]
             for name, value in info["reward_terms"].items():
-                assert vinfo["reward_terms"][name][i] == value
+                assert vinfo[f"reward_{name}"][i] == value
             if term or trunc:
                 np.testing.assert_array_equal(vinfo["final_obs"][i], obs)
                 assert vinfo["episode_metrics"][i] == info["episode_metrics"]
-                obs, _ = env.reset()  # the vector env has already reset this sub-env
+                for name, value in info["reward_terms"].items():  # the ending step's info (Gymnasium's final_info)
+                    assert vinfo["final_info"][f"reward_{name}"][i] == value
+                obs, start = env.reset()  # the vector env has already reset this sub-env
+                for key, value in start.items():  # its info now holds the next episode's start conditions
+                    got = venv.run.cycle_names[vinfo["cycle_index"][i]] if key == "cycle" else vinfo[key][i]
+                    assert got == value, key
                 assert t == 629
             np.testing.assert_array_equal(vobs[i], obs)
 
@@ -85,8 +91,8 @@ def test_random_action_fuzz_100k_steps_finite_and_inside_space():
                 obs, rew, term, trunc, info = venv.step(actions)
                 assert np.isfinite(obs).all() and np.isfinite(rew).all()
                 assert venv.observation_space.contains(obs)
-                for values in info["reward_terms"].values():
-                    assert np.isfinite(values).all()
+                for key in INFO_REWARD_KEYS:
+                    assert np.isfinite(info[key]).all()
                 total += venv.num_envs
     assert total >= 100_000
 
@@ -99,7 +105,7 @@ def test_episode_end_infos_and_soc_termination():
         if term.any():
             break
     assert term.all() and "final_obs" in info and info["_episode_metrics"].all()
-    assert info["episode_metrics"][0]["terminated"] and info["reward_terms"]["soc_floor"][0] == -1.0
+    assert info["episode_metrics"][0]["terminated"] and info["reward_soc_floor"][0] == -1.0
     assert (venv.episode_steps() == 0).all()
 
 

@@ -203,6 +203,19 @@ def _resolve_cycles(cycle, dt_s: float) -> list[Cycle]:
     return out
 
 
+_START_COLUMNS = [EP["ambient_temp_c"], EP["initial_soc"], EP["initial_battery_temp_c"]]  # Run.start_arrays
+
+# The start conditions in the reset info (`Run.start_arrays`, `Run.start_info`): key, unit, meaning.
+START_INFO: tuple[tuple[str, str, str], ...] = (
+    ("cycle_index", "-", "the episode's cycle, an index into `venv.run.cycle_names` (the single env's reset info: "
+     "its name, `cycle`)"),
+    ("ambient_temp_c", "degC", "the episode's ambient temperature"),
+    ("initial_soc", "-", "SOC at the episode start"),
+    ("initial_battery_temp_c", "degC", "battery temperature at the episode start"),
+    ("preconditioning_s", "s", "the episode's plugged pre-conditioning window"),
+)
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Run:
     """Everything the compiled step needs, built once from EnvOptions (shared with the vector env)."""
@@ -277,10 +290,16 @@ class Run:
     def start_info(self, ep: np.ndarray) -> dict:
         """The reset info of an episode from its episode vector: cycle name, ambient (degC), initial SOC,
         initial battery temperature (degC), plugged pre-conditioning window (s)."""
-        return {"cycle": self.episode_cycle(ep), "ambient_temp_c": float(ep[EP["ambient_temp_c"]]),
-                "initial_soc": float(ep[EP["initial_soc"]]),
-                "initial_battery_temp_c": float(ep[EP["initial_battery_temp_c"]]),
-                "preconditioning_s": float(ep[EP["n_pre"]]) * self.options.dt_s}
+        numbers = {key: float(v[0]) for key, v in self.start_arrays(ep[None, :]).items() if key != "cycle_index"}
+        return {"cycle": self.episode_cycle(ep), **numbers}
+
+    def start_arrays(self, eps: np.ndarray) -> dict[str, np.ndarray]:
+        """The start conditions of a batch of episodes (episode vectors as rows), numbers only, one array each
+        (`START_INFO`): cycle_index (int64, into `cycle_names`) and the float64 keys of `start_info`."""
+        ambient, soc, battery = eps[:, _START_COLUMNS].T.copy()  # one copy, a row each
+        return {"cycle_index": eps[:, EP["cycle_index"]].astype(np.int64), "ambient_temp_c": ambient,
+                "initial_soc": soc, "initial_battery_temp_c": battery,
+                "preconditioning_s": eps[:, EP["n_pre"]] * self.options.dt_s}
 
     def episode_metrics(self, ep: np.ndarray, s: np.ndarray, terminated: bool) -> dict[str, float | int | bool]:
         """The `info["episode_metrics"]` dict of a finished episode, numbers only: the episode vector's declared

@@ -29,10 +29,11 @@ END = "<!-- end generated -->"
 def tables() -> dict[str, str]:
     """Block name -> generated markdown."""
     from ev_gym.envs.env import RewardWeights
+    from ev_gym.envs.vector_env import info_table_md
 
     defaults = {f.name: f.default for f in dataclasses.fields(RewardWeights)}
     return {"action table": action_table_md(), "observation table": observation_table_md(),
-            "reward table": reward_table_md(defaults)}
+            "reward table": reward_table_md(defaults), "vector info table": info_table_md()}
 
 
 def _pattern(name: str) -> re.Pattern:

@@ -3,16 +3,20 @@
 `EVColdCycleVectorEnv` is a `gymnasium.vector.VectorEnv` (autoreset mode SAME_STEP, also its `autoreset_mode`
 attribute: when a sub-env's episode ends, the returned observation is already the first of its next episode;
 the last one is in `info["final_obs"]`, the episode's metrics in `info["episode_metrics"]`, masks
-`info["_final_obs"]`, `info["_episode_metrics"]`). `reset()` returns the single env's reset info batched the
-Gymnasium way (one array per key, masks `_key`); with `step_info=False` the info is empty except at an episode's
-end (the lean form TorchRL's `GymWrapper` reads: it needs the same flat numeric keys at reset and every step).
+`info["_final_obs"]`, `info["_episode_metrics"]`). The rest of the info is flat, numbers only, with the same
+keys at reset and every step (`INFO_REWARD_KEYS` and `env.START_INFO`, batched the Gymnasium way: one array per
+key, masks `_key`; TorchRL's `GymWrapper` reads it as it is): the step's reward terms (0 at reset) and the start
+conditions of each sub-env's current episode (the single env's reset info, the cycle as `cycle_index`). At an
+episode end `info["final_info"]` (mask `_final_info`, Gymnasium's SAME_STEP key) holds the ended episode's values
+of these keys; the top level then has the ended step's terms and the next episode's start. With
+`step_info=False` the info is empty except at an episode's end.
 Per-sub-env state lives in 2-D arrays (one row per sub-env) and the same compiled functions as the single env
 (`ev_gym.envs.core`, `ev_gym.envs.observation`) do the step, the observation, the reward and the reset, so a
 sub-env follows exactly the trajectory of `EVColdCycleEnv` given the same start.
 
 Action repeat (`action_repeat = k`, default 1): one `step` holds each sub-env's action for k env steps inside
-the compiled loop ("frame skip"), for training at the env's throughput. The returned reward and
-`info["reward_terms"]` are the sums over the sub-steps; a sub-env whose episode ends inside the repeat stops
+the compiled loop ("frame skip"), for training at the env's throughput. The returned reward and the
+`info["reward_<term>"]` are the sums over the sub-steps; a sub-env whose episode ends inside the repeat stops
 there (its `episode_metrics` are those of exactly the steps taken) and is reset, as without repeat. The
 observation is encoded once, after the last sub-step. `action_repeat = 1` is the env's own step.
 
@@ -37,6 +41,7 @@ from ev_gym.envs.core import (
     N_EP,
     N_TERMS,
     N_W,
+    REWARD_TABLE,
     REWARD_TERMS,
     G,
     RunArrays,
@@ -47,11 +52,27 @@ from ev_gym.envs.core import (
     sample_episode,
     sample_n_pre,
 )
-from ev_gym.envs.env import EnvOptions, Run
+from ev_gym.envs.env import START_INFO, EnvOptions, Run
 from ev_gym.envs.observation import N_OBS, encode
 from ev_gym.errors import ConfigError
 from ev_gym.model.jit import NO_ALLOC
 from ev_gym.model.layout import N_STATE
+
+# The vector env's info keys: one flat array (num_envs,) per reward term, named like Gymnasium's own envs name
+# theirs (`reward_ctrl`, `reward_run`), and per start condition (`START_INFO`); the same keys at reset and every
+# step, numbers only, because TorchRL's GymWrapper reads every key it saw at reset at every step and takes numeric
+# arrays only (a nested dict like the single env's info["reward_terms"], or a string, breaks it).
+INFO_REWARD_KEYS: tuple[str, ...] = tuple(f"reward_{name}" for name in REWARD_TERMS)
+
+
+def info_table_md() -> str:
+    """The vector env's info keys (markdown) from `core.REWARD_TABLE` and `env.START_INFO` (docs/env.md)."""
+    rows = ["| key | unit | value per sub-env |", "|---|---|---|"]
+    for key, (name, unit, *_) in zip(INFO_REWARD_KEYS, REWARD_TABLE, strict=True):
+        rows.append(f"| {key} | {unit} | the step's unweighted `{name}` reward term (0 at reset) |")
+    for key, unit, text in START_INFO:
+        rows.append(f"| {key} | {unit} | {text}; at an episode end the next episode's |")
+    return "\n".join(rows)
 
 
 class BatchArrays(NamedTuple):
@@ -206,9 +227,8 @@ class EVColdCycleVectorEnv(VectorEnv):
             raise ConfigError(f"reset(options={options!r}): EVColdCycleVectorEnv takes no reset options")
         _reset_all(self._r, self._b, self.np_random.random((self.num_envs, self.run.n_draws)))
         self._needs_reset = False
-        info: dict = {}
-        for i in range(self.num_envs if self.options.step_info else 0):
-            info = self._add_info(info, self.run.start_info(self._e.ep[i]), i)
+        rows = np.ones(self.num_envs, dtype=np.bool_)
+        info = self._info(self._e.ep, np.zeros((self.num_envs, N_TERMS)), rows) if self.options.step_info else {}
         return self._b.obs.copy(), info
 
     def step(self, actions):
@@ -224,8 +244,8 @@ class EVColdCycleVectorEnv(VectorEnv):
             raise ValueError(f"EVColdCycleVectorEnv: actions contain NaN or inf (first at {bad})")
         b = self._b
         self._loop(self._r, b, a, self.np_random.random((self.num_envs, self.run.n_draws)), self.action_repeat)
-        info = {"reward_terms": {name: self._e.terms[:, j].copy() for j, name in enumerate(REWARD_TERMS)}} \
-            if self.options.step_info else {}
+        step_info = self.options.step_info
+        info = self._info(self._e.ep, self._e.terms, np.ones(self.num_envs, dtype=np.bool_)) if step_info else {}
         mask = b.terminated | b.truncated
         if mask.any():
             final_obs = np.full(self.num_envs, None, dtype=object)
@@ -233,8 +253,19 @@ class EVColdCycleVectorEnv(VectorEnv):
             for i in np.flatnonzero(mask):
                 final_obs[i] = b.final_obs[i].copy()
                 metrics[i] = self.run.episode_metrics(b.final_ep[i], b.final_s[i], bool(b.terminated[i]))
+            if step_info:
+                info.update(final_info=self._info(b.final_ep, self._e.terms, mask), _final_info=mask)
             info.update(final_obs=final_obs, _final_obs=mask, episode_metrics=metrics, _episode_metrics=mask)
         return b.obs.copy(), b.rewards.copy(), b.terminated.copy(), b.truncated.copy(), info
+
+    def _info(self, eps: np.ndarray, terms: np.ndarray, rows: np.ndarray) -> dict[str, np.ndarray]:
+        """The flat info of the sub-envs in `rows` (bool mask; 0 elsewhere), Gymnasium's batched form (masks
+        `_key`): the reward terms `terms` (num_envs, N_TERMS) and the start conditions of the episodes `eps`."""
+        values = {**dict(zip(INFO_REWARD_KEYS, terms.T.copy(), strict=True)), **self.run.start_arrays(eps)}
+        if not rows.all():
+            values = {key: np.where(rows, v, np.zeros((), dtype=v.dtype)) for key, v in values.items()}
+        masks = np.tile(rows, (len(values), 1))  # one fresh array, a row per key (cheaper than a copy each)
+        return {**values, **{f"_{key}": m for key, m in zip(values, masks, strict=True)}}
 
     def episode_steps(self) -> np.ndarray:
         """Steps taken in each sub-env's current episode."""
