@@ -3,15 +3,15 @@ default model against the shipped measured trips per ambient bin (stated bounds)
 with FASTSim 3's thermal BEVs (the recorded run; recomputed when fastsim is installed)."""
 
 import importlib.util
-from pathlib import Path
 
 import pytest
+from shared_data import needs_shared, shared_path
 
 from ev_gym.measured.calibrated_model import load_model
 from ev_gym.measured.load import load_trip, shipped_trips
 from ev_gym.measured.studies import ambient_study as study
 
-SHARED_VEHICLES = Path(__file__).resolve().parents[2] / "shared" / "data" / "fastsim_vehicles"
+VEHICLES = ("data", "fastsim_vehicles")
 
 
 def test_bins_are_distance_weighted_by_hand():
@@ -57,11 +57,11 @@ def test_udds_beside_fastsim_thermal_bevs_rises_in_the_cold():
     assert min(fastsim) * 0.9 < ours < max(fastsim) * 1.1   # within the span of FASTSim's two thermal BEVs
 
 
-@pytest.mark.skipif(importlib.util.find_spec("fastsim") is None or not SHARED_VEHICLES.is_dir(),
-                    reason="needs fastsim (pip install fastsim) and ../shared's FASTSim 3 vehicle files")
+@pytest.mark.skipif(importlib.util.find_spec("fastsim") is None, reason="needs fastsim (pip install fastsim)")
+@needs_shared(*VEHICLES)
 def test_recorded_fastsim_run_is_what_fastsim_computes():
     recorded = {(r["vehicle"], r["ambient_temp_c"]): r for r in study.read_reference()}
-    for r in study.fastsim_udds(SHARED_VEHICLES, temps_c=(-7.0, 22.0)):
+    for r in study.fastsim_udds(shared_path(*VEHICLES), temps_c=(-7.0, 22.0)):
         ref = recorded[(r["vehicle"], r["ambient_temp_c"])]
         assert r["wh_per_km"] == pytest.approx(ref["wh_per_km"], abs=1e-3)
         assert r["hvac_kwh"] == pytest.approx(ref["hvac_kwh"], abs=1e-3)

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import gzip
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from shared_data import needs_shared, shared_path
 
 from ev_gym.errors import DataError
 from ev_gym.measured.columns import normalise_header
@@ -16,7 +16,8 @@ from ev_gym.measured.resample import resample_mean
 from ev_gym.measured.schema import read_schema, write_schema
 from ev_gym.measured.tum import read_overview, read_tum_raw
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "tum_bmw_i3"
+TUM = ("data", "tum_bmw_i3")
+SHARED = shared_path(*TUM)
 TUM_HEADER = ["Time [s]", "Velocity [km/h]", "Elevation [m]", "Battery Voltage [V]", "Battery Current [A]",
               "Battery Temperature [°C]", "SoC [%]", "max. SoC [%)", "Heating Power CAN [kW]",
               "AirCon Power [kW]", "Ambient Temperature [°C] ", "Cabin Temperature Sensor [°C]"]
@@ -68,7 +69,8 @@ def test_tum_missing_required_column(tmp_path):
         read_tum_raw(tmp_path / "TripX02.csv.gz")
 
 
-@pytest.mark.skipif(not SHARED.exists(), reason="full TUM data not present")
+@needs_shared(*TUM, "TripB22.csv.gz")
+@needs_shared(*TUM, "overview.csv")
 def test_real_tum_file_and_overview():
     d = read_tum_raw(SHARED / "TripB22.csv.gz")
     assert len(d) > 10000 and d["battery_current_a"].median() > 0   # mostly discharging
@@ -258,9 +260,12 @@ def test_shipped_tripb02_has_its_logger_dropout_cut():
     trip = load_trip("TripB02")
     assert any("interpolated" in r.action for r in trip.repairs)
     assert trip.heater_power_w.max() < 7000.0             # the i3's HV heater saturates near 6 kW
-    if (SHARED / "TripB02.csv.gz").exists():
-        raw = load_trip(SHARED / "TripB02.csv.gz")
-        assert [r.rows for r in raw.repairs if "interpolated" in r.action] == [((0, 1992),)]
+
+
+@needs_shared(*TUM, "TripB02.csv.gz")
+def test_full_tripb02_dropout_is_found_and_cut_at_row_1992():
+    raw = load_trip(SHARED / "TripB02.csv.gz")
+    assert [r.rows for r in raw.repairs if "interpolated" in r.action] == [((0, 1992),)]
 
 
 def test_withhold_then_restore_round_trip():
