@@ -73,3 +73,13 @@ def test_a_missing_parent_of_a_given_output_stays_an_error(tmp_path, capsys, com
     err = capsys.readouterr().err
     assert "--out" in err and "does not exist" in err and "no_such_parent" in err
     assert not (tmp_path / "no_such_parent").exists()
+
+
+def test_tests_find_shared_only_through_the_marker_that_names_a_missing_path():
+    from shared_data import SHARED_ROOT, needs_shared
+
+    mark = needs_shared("data", "no_such_folder")
+    assert mark.args == (True,) and str(SHARED_ROOT / "data" / "no_such_folder") in mark.kwargs["reason"]
+    own_locator = re.compile(r"""parents\[\d\]\s*(?:\.parent\s*)?/\s*["']shared["']""")
+    offenders = [p.name for p in sorted((ROOT / "tests").glob("test_*.py")) if own_locator.search(p.read_text())]
+    assert offenders == []  # each would skip (or branch) silently when ../shared is absent
