@@ -276,6 +276,9 @@ def test_native_vector_env_info_is_flat_numbers_with_the_same_keys_at_reset_and_
         for key in set(single_start) - {"cycle"}:
             assert metrics[key] == info[key][i] == step["final_info"][key][i], key
     assert not np.array_equal(step["initial_soc"], info["initial_soc"])  # the next episodes' own draws
+    kept = step["initial_soc"].copy()
+    step["initial_soc"][:] = -1.0  # a client may write into the arrays it got (TorchRL does): a copy each step
+    assert venv.step(np.zeros((3, 1), dtype=np.float32))[4]["initial_soc"].tolist() == kept.tolist()
     assert ev_gym.make_vec(2, step_info=False, **SHORT).reset(seed=0)[1] == {}
 
 
