@@ -296,7 +296,7 @@ class Run:
     def start_arrays(self, eps: np.ndarray) -> dict[str, np.ndarray]:
         """The start conditions of a batch of episodes (episode vectors as rows), numbers only, one array each
         (`START_INFO`): cycle_index (int64, into `cycle_names`) and the float64 keys of `start_info`."""
-        ambient, soc, battery = eps[:, _START_COLUMNS].T.copy()  # one copy, a row each
+        ambient, soc, battery = eps[:, _START_COLUMNS].T  # rows of one fresh copy (fancy indexing copies)
         return {"cycle_index": eps[:, EP["cycle_index"]].astype(np.int64), "ambient_temp_c": ambient,
                 "initial_soc": soc, "initial_battery_temp_c": battery,
                 "preconditioning_s": eps[:, EP["n_pre"]] * self.options.dt_s}

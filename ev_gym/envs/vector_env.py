@@ -63,8 +63,7 @@ from ev_gym.model.layout import N_STATE
 # step, numbers only, because TorchRL's GymWrapper reads every key it saw at reset at every step and takes numeric
 # arrays only (a nested dict like the single env's info["reward_terms"], or a string, breaks it).
 INFO_REWARD_KEYS: tuple[str, ...] = tuple(f"reward_{name}" for name in REWARD_TERMS)
-_START_FLOATS = tuple(key for key, *_ in START_INFO if key != "cycle_index")
-_MASK_KEYS = tuple(f"_{key}" for key in (*INFO_REWARD_KEYS, "cycle_index", *_START_FLOATS))
+_MASK_KEYS = tuple(f"_{key}" for key in (*INFO_REWARD_KEYS, *(row[0] for row in START_INFO)))
 
 
 def info_table_md() -> str:
@@ -215,8 +214,6 @@ class EVColdCycleVectorEnv(VectorEnv):
         self._b = BatchArrays.zeros(self.num_envs)
         self._e = buffer_views(self._b.w)   # (num_envs, ...) views: state, records, episode, inputs, terms
         self._needs_reset = True
-        self._start_cycle = np.zeros(self.num_envs, dtype=np.int64)              # kept by _keep_start
-        self._start_floats = np.zeros((len(_START_FLOATS), self.num_envs))
         self._all_rows = np.ones(self.num_envs, dtype=np.bool_)
         self._all_rows.flags.writeable = False
 
@@ -233,8 +230,8 @@ class EVColdCycleVectorEnv(VectorEnv):
             raise ConfigError(f"reset(options={options!r}): EVColdCycleVectorEnv takes no reset options")
         _reset_all(self._r, self._b, self.np_random.random((self.num_envs, self.run.n_draws)))
         self._needs_reset = False
-        self._keep_start()
-        return self._b.obs.copy(), self._info(np.zeros((self.num_envs, N_TERMS))) if self.options.step_info else {}
+        return self._b.obs.copy(), self._info(self._e.ep, np.zeros((self.num_envs, N_TERMS))) \
+            if self.options.step_info else {}
 
     def step(self, actions):
         if self._needs_reset:
@@ -259,39 +256,24 @@ class EVColdCycleVectorEnv(VectorEnv):
                 final_obs[i] = b.final_obs[i].copy()
                 metrics[i] = self.run.episode_metrics(b.final_ep[i], b.final_s[i], bool(b.terminated[i]))
             info.update(final_obs=final_obs, _final_obs=mask, episode_metrics=metrics, _episode_metrics=mask)
-            if step_info:  # the kept start conditions are still the ended episodes'
-                info.update(final_info=self._info(self._e.terms, mask), _final_info=mask)
-            self._keep_start()
+            if step_info:
+                info.update(final_info=self._info(b.final_ep, self._e.terms, mask), _final_info=mask)
         if step_info:
-            info.update(self._info(self._e.terms))
+            info.update(self._info(self._e.ep, self._e.terms))
         return b.obs.copy(), b.rewards.copy(), b.terminated.copy(), b.truncated.copy(), info
 
-    def _keep_start(self) -> None:
-        """Keep the start conditions of every sub-env's current episode (`Run.start_arrays`): they change only
-        at a reset, so a step's info copies them instead of reading the episode vectors again."""
-        start = self.run.start_arrays(self._e.ep)
-        self._start_cycle = start["cycle_index"]
-        self._start_floats = np.stack([start[key] for key in _START_FLOATS])
-
-    def _info(self, terms: np.ndarray, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """The flat info: the reward terms `terms` (num_envs, N_TERMS) and the kept start conditions, a fresh
-        array per key (rows of one new block: clients write into them, TorchRL does), Gymnasium's masks `_key`
-        (every sub-env has every key: one read-only all-True array for all of them). With `rows` (bool mask)
-        the values of those sub-envs only, 0 elsewhere (`final_info`)."""
-        values = np.empty((N_TERMS + len(_START_FLOATS), self.num_envs))
-        values[:N_TERMS] = terms.T
-        values[N_TERMS:] = self._start_floats
-        cycle = self._start_cycle.copy()
-        if rows is not None:
-            values[:, ~rows] = 0.0
-            cycle[~rows] = 0
-        info = dict(zip(INFO_REWARD_KEYS, values[:N_TERMS], strict=True))
-        info["cycle_index"] = cycle
-        info.update(zip(_START_FLOATS, values[N_TERMS:], strict=True))
+    def _info(self, eps: np.ndarray, terms: np.ndarray, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The flat info: the reward terms `terms` (num_envs, N_TERMS) and the start conditions of the episodes
+        `eps` (episode vectors as rows), a fresh array per key (clients write into them; TorchRL does), with
+        Gymnasium's masks `_key` (every sub-env has every key: one read-only all-True array for all of them).
+        With `rows` (bool mask) the values of those sub-envs only, 0 elsewhere (`final_info`)."""
+        info = dict(zip(INFO_REWARD_KEYS, terms.T.copy(), strict=True))  # rows of one fresh block
+        info.update(self.run.start_arrays(eps))
         if rows is None:
             info.update(dict.fromkeys(_MASK_KEYS, self._all_rows))
-        else:
-            info.update(zip(_MASK_KEYS, np.tile(rows, (len(_MASK_KEYS), 1)), strict=True))
+            return info
+        info = {key: np.where(rows, v, np.zeros((), dtype=v.dtype)) for key, v in info.items()}
+        info.update(zip(_MASK_KEYS, np.tile(rows, (len(_MASK_KEYS), 1)), strict=True))
         return info
 
     def episode_steps(self) -> np.ndarray:
