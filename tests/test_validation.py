@@ -65,7 +65,11 @@ def test_reset_to_starts_each_sub_env_where_the_single_env_starts():
                "initial_battery_temp_c": -20.0},
               {"cycle": "udds", "ambient_temp_c": -5.0, "initial_soc": 0.7, "preconditioning_s": 600.0,
                "initial_battery_temp_c": -5.0}]
-    obs, _ = venv.reset_to(starts)
+    obs, info = venv.reset_to(starts)
+    assert set(info) == set(venv.reset(seed=1)[1])                    # the reset info's keys, start conditions included
+    obs, info = venv.reset_to(starts)
+    assert info["cycle_index"].tolist() == [venv.run.cycle_names.index(st["cycle"]) for st in starts]
+    np.testing.assert_array_equal(info["ambient_temp_c"], [-20.0, -5.0])
     for i, start in enumerate(starts):
         single = make_vec(1, **{**kwargs, "cycle": start["cycle"], "ambient_temp_c": start["ambient_temp_c"],
                                 "preconditioning_s": start["preconditioning_s"]})

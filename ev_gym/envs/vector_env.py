@@ -238,14 +238,17 @@ class EVColdCycleVectorEnv(VectorEnv):
             raise ConfigError(f"reset(options={options!r}): EVColdCycleVectorEnv takes no reset options")
         _reset_all(self._r, self._b, self.np_random.random((self.num_envs, self.run.n_draws)))
         self._needs_reset = False
-        return self._b.obs.copy(), self._info(self._e.ep, np.zeros((self.num_envs, N_TERMS))) \
-            if self.options.step_info else {}
+        return self._b.obs.copy(), self._reset_info()
+
+    def _reset_info(self) -> dict:
+        """The info of a reset: the step info's keys with zero reward terms (or {} with step_info=False)."""
+        return self._info(self._e.ep, np.zeros((self.num_envs, N_TERMS))) if self.options.step_info else {}
 
     def reset_to(self, starts: list[dict]):
         """Reset sub-env i to the explicit start `starts[i]` instead of a drawn one (e.g. fixed validation episodes,
         all stepped at once); later resets draw as usual. A start has the keys of the single env's reset info:
         `cycle` (one of this env's cycles), `ambient_temp_c`, `initial_soc`, `preconditioning_s` (each within this
-        env's range), `initial_battery_temp_c`. Returns (observations, {}).
+        env's range), `initial_battery_temp_c`. Returns (observations, info) like `reset`.
 
         Raises:
             ConfigError: not one start per sub-env, or a start outside this env's cycles or ranges (named).
@@ -269,7 +272,7 @@ class EVColdCycleVectorEnv(VectorEnv):
                       np.array([int(round(float(st["preconditioning_s"]) / dt_s)) for st in starts]),
                       column["ambient_temp_c"], column["initial_soc"], column["initial_battery_temp_c"])
         self._needs_reset = False
-        return self._b.obs.copy(), {}
+        return self._b.obs.copy(), self._reset_info()
 
     def step(self, actions):
         if self._needs_reset:
