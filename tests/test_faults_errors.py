@@ -194,3 +194,16 @@ def test_truncated_gzip_names_the_file_in_a_data_error(bad):
     with gzip.open(bad / "trunc.csv.gz", "rt") as fh:     # the file really is truncated
         with pytest.raises(EOFError):
             fh.read()
+
+
+def test_fit_cell_of_an_installed_package_needs_an_out_folder(tmp_path, monkeypatch):
+    """Outside a source checkout fit-cell never defaults to the package's own data folder (site-packages)."""
+    import ev_gym.commands.fit_cell as fit_cell
+    from ev_gym.errors import ConfigError
+
+    assert fit_cell._out_dir(tmp_path) == tmp_path
+    monkeypatch.setattr(fit_cell, "IN_CHECKOUT", False)
+    with pytest.raises(ConfigError, match="give --out"):
+        fit_cell._out_dir(None)
+    monkeypatch.setattr(fit_cell, "IN_CHECKOUT", True)
+    assert fit_cell._out_dir(None) == fit_cell.DATA / "battery"

@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 
 DATA = Path(__file__).resolve().parents[1] / "data"
+# the shipped tables are rewritten in place only from a source checkout; an installed package is never written into
+IN_CHECKOUT = (Path(__file__).resolve().parents[2] / "pyproject.toml").is_file()
 SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 # ingredients of the i3 tables not measured in the TUM trips (documented assumptions)
 I3_R1_OVER_R0_25C = 0.5
@@ -24,8 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--samsung-dir", type=Path, default=SHARED / "samsung_nmc94")
     parser.add_argument("--tum-dir", type=Path, default=SHARED / "tum_bmw_i3")
-    parser.add_argument("--out", type=Path, default=DATA / "battery",
-                        help="parent of a123_lfp/ and i3_60ah/ (their files are replaced)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="parent of a123_lfp/ and i3_60ah/ (their files are replaced); default: the package's "
+                             "ev_gym/data/battery in a source checkout, required for an installed package")
     parser.add_argument("--docs", type=Path, default=None, help="write validation/pack tables + plot here")
     parser.add_argument(
         "--validate-only", action="store_true", help="fit A123 and print the held-out RMSE table; write nothing"
@@ -51,6 +54,18 @@ def _staged(outputs, write, target: Path) -> None:
             shutil.copyfile(f, outputs.path_for(target / f.name))
 
 
+def _out_dir(out: Path | None) -> Path:
+    """The folder the tables go to: the one given, else the shipped tables' folder in a source checkout."""
+    from ev_gym.errors import ConfigError
+
+    if out is not None:
+        return out
+    if not IN_CHECKOUT:
+        raise ConfigError(f"fit-cell: give --out; without it the tables would replace the installed package's "
+                          f"{DATA / 'battery'}")
+    return DATA / "battery"
+
+
 def _check_inputs(args) -> None:
     from ev_gym.errors import DataError
 
@@ -69,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
 
     _check_inputs(args)                       # inputs and outputs checked before any fitting
     if not args.validate_only:
+        args.out = _out_dir(args.out)
         check_dir("--out", args.out)
         check_dir("--docs", args.docs)
     fit = fit_cell(args.a123_dir)
