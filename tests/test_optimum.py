@@ -47,7 +47,8 @@ def test_the_oracle_shortcut_picks_what_trying_every_candidate_at_every_step_pic
     logs, totals = [], []
     for brute in (False, True):
         log = np.empty((episode.n_pre + episode.n_drive, episode.n_cols), dtype=np.float32)
-        total, _ = st.run_stage(episode.r, episode.start(), held.copy(), len(log), levels, brute, 0.0, 0.0, log, 0)
+        total, _ = st.run_stage(episode.r, episode.start(), held.copy(), len(log), levels, brute, np.zeros(3),
+                                  log, 0)
         logs.append(log)
         totals.append(total)
     risk = (logs[0] != held).any(axis=1).sum()

@@ -63,7 +63,7 @@ def best_row(r, w, rows, n_steps: int, levels) -> int:
         st._copy(w1, w)
         for j in range(action.size):
             action[j] = rows[a, j]
-        total, _ = st.run_stage(r, w1, action, n_steps, levels, False, 0.0, 0.0, no_log, 0)
+        total, _ = st.run_stage(r, w1, action, n_steps, levels, False, np.zeros(3), no_log, 0)
         if total > best_total + 1e-12:
             best, best_total = a, total
     return best
@@ -86,6 +86,7 @@ class MPCPolicy:
         self.r = self.run.arrays
         self.dt_s = float(self.r.g[G.dt_s])
         self.levels = np.array(REGEN_ACTIONS, dtype=np.float32)
+        self._no_value = np.zeros(3)   # the oracle's values: greedy (no terminal value)
         self.rows = held_rows(self.r.g, self.run.n_actions, self.settings.battery_heater_shares,
                               self.settings.cabin_heater_shares)
         self.reset()
@@ -119,6 +120,6 @@ class MPCPolicy:
             self._row = self.rows[best_row(self.r, self._w, self.rows, horizon, self.levels)]
             self.decision_ms.append(1e3 * (time.perf_counter() - start))
         action = np.empty_like(self._row)
-        st.oracle_step(self.r, self._w, self._e, action, self.levels, False, 0.0, 0.0, self._row,
+        st.oracle_step(self.r, self._w, self._e, action, self.levels, False, self._no_value, self._row,
                        *self._scratch)   # the step's choice; the model advanced with it
         return action, None

@@ -30,6 +30,7 @@ import numpy as np
 
 from ev_gym.benchmark import stage as st
 from ev_gym.envs.core import E, G, buffer_views
+from ev_gym.model.layout import S
 
 REGEN_ACTIONS = tuple(float(np.float32(2.0 * f - 1.0)) for f in np.round(np.linspace(1.0, 0.0, 11), 3))
 
@@ -46,6 +47,11 @@ class DPGrid:
     battery_heater_shares: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
     cabin_heater_shares: tuple[float, ...] = tuple(np.round(np.linspace(0.0, 1.0, 11), 3))
     regen_actions: tuple[float, ...] = REGEN_ACTIONS        # oracle levels (env actions, descending)
+    d_soc: float = 0.002                                    # finite-difference steps of the value's first-order
+    d_battery_k: float = 0.2                                # terms (SOC fraction; battery temperature, K)
+    iterations: int = 1                                     # DP passes, each around the last one's trajectory
+    value_scales: tuple[float, ...] = (1.0,)                # the oracle's values x these: a stage action each
+    regen_band_k: float = 0.0                               # no heater: battery grid to this above nominal (K)
 
     def halved(self) -> DPGrid:
         """Every grid twice as fine: half the stage, twice the state intervals, twice the heater and regen
@@ -62,10 +68,11 @@ class DPGrid:
 
 
 # The protocol's grids per task (documented in docs/benchmark.md; `all` is coarser: its state grid is 2-D).
+REGEN_VALUE_SCALES = (0.0, 0.5, 1.0, 2.0, 4.0, 8.0)
 TASK_GRIDS = {
-    "regen_blend": DPGrid(),
-    "preheat": DPGrid(),
-    "both": DPGrid(),
+    "regen_blend": DPGrid(stage_s=120.0, value_scales=REGEN_VALUE_SCALES, regen_band_k=1.0),
+    "preheat": DPGrid(battery_points=33),
+    "both": DPGrid(battery_points=33, value_scales=REGEN_VALUE_SCALES),
     "cabin": DPGrid(),
     "all": DPGrid(battery_points=7, cabin_points=11, battery_heater_shares=(0.0, 1.0),
                   cabin_heater_shares=(0.0, 0.25, 0.5, 0.75, 1.0)),
@@ -87,7 +94,7 @@ class Optimum:
     stage_rows: tuple[int, ...]
     stage_steps: tuple[int, ...]
     predicted_reward: float
-    stage_lambdas: tuple[tuple[float, float], ...] = ()   # the oracle's heat values per stage (1/K)
+    stage_lambdas: tuple[tuple[float, float, float], ...] = ()   # the oracle's values per stage (`stage.lambdas`)
 
 
 @dataclass
@@ -158,7 +165,7 @@ class Episode:
         w, log = self.start(), np.empty((0, self.n_cols), dtype=np.float32)
         out = [w.copy()]
         for n in steps:
-            st.run_stage(self.r, w, row.copy(), n, levels, False, 0.0, 0.0, log, 0)
+            st.run_stage(self.r, w, row.copy(), n, levels, False, np.zeros(3), log, 0)
             out.append(w.copy())
         return out
 
@@ -182,6 +189,9 @@ def state_grids(episode: Episode, grid: DPGrid, off, on) -> list[tuple[np.ndarra
         if episode.heater_col >= 0:
             lo, hi = sorted((b_off, b_on))
             gb = _grid(lo, hi, grid.battery_points, grid.min_spacing_k)
+        elif episode.regen_col >= 0 and grid.regen_band_k > 0.0:
+            gb = _grid(b_off - grid.min_spacing_k, b_off + grid.regen_band_k, grid.battery_points,
+                       grid.min_spacing_k)
         if episode.cabin_col >= 0:
             lo, hi = sorted((c_off, c_on))
             gc = _grid(lo, max(lo, min(hi, cabin_top)), grid.cabin_points, grid.min_spacing_k)
@@ -190,47 +200,83 @@ def state_grids(episode: Episode, grid: DPGrid, off, on) -> list[tuple[np.ndarra
 
 
 def solve(env, seed: int, grid: DPGrid | None = None) -> Optimum:
-    """The DP optimum of the episode `env.reset(seed=seed)` (module docstring)."""
+    """The DP optimum of the episode `env.reset(seed=seed)` (module docstring): up to `grid.iterations` passes,
+    each pass's backward sweep around the previous pass's trajectory (the first: heaters off), kept while the
+    replayed reward improves."""
     episode = Episode(env, seed)
     grid = grid or grid_for(episode.run.options.task)
     levels = np.array(grid.regen_actions, dtype=np.float32)
     steps = episode.stages(grid.stage_s)
     rows = episode.action_rows(grid)
-    off = episode.trajectory(-np.ones(episode.n_cols, dtype=np.float32), steps, levels)
+    nominal = episode.trajectory(-np.ones(episode.n_cols, dtype=np.float32), steps, levels)
     on = episode.trajectory(np.ones(episode.n_cols, dtype=np.float32), steps, levels)
-    grids = state_grids(episode, grid, off, on)
-    values = [np.zeros((grids[-1][0].size, grids[-1][1].size))]
-    for k in range(len(steps) - 1, -1, -1) if rows.shape[0] > 1 else ():  # one row: nothing to choose
+    grids = state_grids(episode, grid, nominal, on)
+    best = None
+    for _ in range(grid.iterations):
+        refs = [value_reference(w, gb) for w, (gb, _) in zip(nominal, grids, strict=True)]
+        values = backward(episode, grid, steps, rows, levels, nominal, grids, refs)
+        result, path = forward(episode, steps, rows, grid.value_scales, levels, values, grids, refs)
+        if best is None or result.predicted_reward > best.predicted_reward:
+            best = result
+        if values is None or len(path) < len(nominal):   # nothing to choose, or the episode ended early
+            break
+        nominal = path
+    return best
+
+
+def backward(episode: Episode, grid: DPGrid, steps, rows, levels, nominal, grids, refs) -> list | None:
+    """The value per stage boundary (`stage.value` layers) from the last stage back, each stage run from the
+    `nominal` buffers with the slow states set to the grid points; None when there is nothing to choose (one
+    held row, no regen column)."""
+    if rows.shape[0] == 1 and episode.regen_col < 0:
+        return None
+    scales = np.array(grid.value_scales, dtype=np.float64)
+    values = [np.zeros((3, grids[-1][0].size, grids[-1][1].size))]
+    for k in range(len(steps) - 1, -1, -1):
         gb, gc = grids[k]
-        q = np.empty((gb.size, gc.size, rows.shape[0]))
-        st.stage_values(episode.r, off[k], steps[k], gb, gc, rows, levels, values[0], *grids[k + 1], q)
-        values.insert(0, q.max(axis=2))
-    values = values if rows.shape[0] > 1 else None
-    return forward(episode, steps, rows, levels, values, grids)
+        out = np.empty((3, gb.size, gc.size))
+        st.stage_values(episode.r, nominal[k], steps[k], gb, gc, rows, scales, levels, values[0], *grids[k + 1],
+                        refs[k + 1], grid.d_soc, grid.d_battery_k, out)
+        values.insert(0, out)
+    return values
 
 
-def forward(episode: Episode, steps: list[int], rows: np.ndarray, levels: np.ndarray, values, grids) -> Optimum:
-    """From the true initial state: per stage the held row maximising simulated stage reward + V_{k+1}
-    (`values` None: a single row, nothing to choose)."""
+def value_reference(w: np.ndarray, gb: np.ndarray) -> np.ndarray:
+    """(battery temperature, SOC) at which a stage boundary's first-order value terms are zero: the backward
+    pass's start state (the nominal buffer `w`, its battery temperature replaced by a one-point grid's)."""
+    battery_c, _ = st.slow_states(w)
+    return np.array([battery_c if np.isnan(gb[0]) else gb[0], w[st.W_S0 + S.soc]])
+
+
+def forward(episode: Episode, steps: list[int], rows: np.ndarray, scales, levels: np.ndarray, values, grids,
+            refs) -> tuple[Optimum, list[np.ndarray]]:
+    """From the true initial state: per stage the action (held row, the oracle's values V_{k+1}'s marginals
+    x one of `scales`) maximising simulated stage reward + V_{k+1}
+    (`values` None: a single row and no regen, nothing to choose). Returns the optimum and its buffers at the
+    stage boundaries."""
     r = episode.r
     w = episode.start()
     none = np.empty((0, episode.n_cols), dtype=np.float32)
     chosen, lambdas = [], []
     for k, n in enumerate(steps):
         best, best_q = 0, -np.inf
-        lam = st.slopes(values[k + 1], *grids[k + 1], *st.slow_states(w)) if values is not None else (0.0, 0.0)
-        for a in range(rows.shape[0]) if values is not None else ():
+        marginals = np.zeros(3)
+        if values is not None:
+            st.lambdas(values[k + 1], *grids[k + 1], refs[k + 1], w, marginals)
+        lam = marginals
+        for a, scale in itertools.product(range(rows.shape[0]), scales) if values is not None else ():
             w1 = w.copy()
-            rew, done = st.run_stage(r, w1, rows[a].copy(), n, levels, False, *lam, none, 0)
-            q = rew + (0.0 if done else st.interp2(values[k + 1], *grids[k + 1], *st.slow_states(w1)))
+            rew, done = st.run_stage(r, w1, rows[a].copy(), n, levels, False, marginals * scale, none, 0)
+            q = rew + (0.0 if done else st.value(values[k + 1], *grids[k + 1], refs[k + 1], w1))
             if q > best_q + 1e-12:
-                best, best_q = a, q
-        _, done = st.run_stage(r, w, rows[best].copy(), n, levels, False, *lam, none, 0)
+                best, best_q, lam = a, q, marginals * scale
+        _, done = st.run_stage(r, w, rows[best].copy(), n, levels, False, lam, none, 0)
         chosen.append(best)
-        lambdas.append((float(lam[0]), float(lam[1])))
+        lambdas.append(tuple(float(x) for x in lam))
         if done:
             break
-    return _run_rows(episode, steps[:len(chosen)], rows, tuple(chosen), tuple(lambdas), levels)
+    path: list[np.ndarray] = []
+    return _run_rows(episode, steps[:len(chosen)], rows, tuple(chosen), tuple(lambdas), levels, path), path
 
 
 def replay_rows(env, seed: int, stage_rows, stage_lambdas, grid: DPGrid | None = None) -> Optimum:
@@ -241,16 +287,23 @@ def replay_rows(env, seed: int, stage_rows, stage_lambdas, grid: DPGrid | None =
     grid = grid or grid_for(episode.run.options.task)
     steps = episode.stages(grid.stage_s)[:len(stage_rows)]
     return _run_rows(episode, steps, episode.action_rows(grid), tuple(int(i) for i in stage_rows),
-                     tuple((float(a), float(b)) for a, b in stage_lambdas),
+                     tuple(tuple(float(x) for x in lam) for lam in stage_lambdas),
                      np.array(grid.regen_actions, dtype=np.float32))
 
 
-def _run_rows(episode: Episode, steps, rows: np.ndarray, chosen: tuple[int, ...], lambdas, levels) -> Optimum:
+def _run_rows(episode: Episode, steps, rows: np.ndarray, chosen: tuple[int, ...], lambdas, levels,
+              path: list | None = None) -> Optimum:
+    """The optimum of the held rows `chosen` with the oracle's values `lambdas` per stage; `path` (a list)
+    receives the buffers at the stage boundaries."""
     w = episode.start()
     log = np.empty((sum(steps), episode.n_cols), dtype=np.float32)
     total, at = 0.0, 0
+    path = [] if path is None else path
+    path.append(w.copy())
     for a, lam, n in zip(chosen, lambdas, steps, strict=True):
-        rew, _ = st.run_stage(episode.r, w, rows[a].copy(), int(n), levels, False, *lam, log, at)
+        rew, done = st.run_stage(episode.r, w, rows[a].copy(), int(n), levels, False, np.array(lam), log, at)
         total += rew
         at += int(n)
+        if not done:
+            path.append(w.copy())
     return Optimum(log[:at], chosen, tuple(steps), total, tuple(lambdas))

@@ -28,7 +28,7 @@ import numpy as np
 from ev_gym.benchmark import optimum as opt
 
 CACHE_PATH = Path(__file__).resolve().parent / "optimum_cache.json"
-METHOD_VERSION = 3   # bump when the DP, the oracle or the stage step changes what an entry means
+METHOD_VERSION = 4   # bump when the DP, the oracle or the stage step changes what an entry means
 
 
 def cell_name(task: str, cycle: str, ambient_c: float, seed: int) -> str:

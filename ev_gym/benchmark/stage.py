@@ -22,7 +22,7 @@ from numba import njit
 
 from ev_gym.envs.core import W_EP, W_O, W_PO, W_PU, W_S, W_T, W_U, E, EnvBuffers, G, advance, apply_controls
 from ev_gym.model.kernel import probe_charge_current_a
-from ev_gym.model.layout import N_INPUT, N_OUT, S, U
+from ev_gym.model.layout import N_INPUT, N_OUT, O, S, U
 from ev_gym.model.plating import allowed_charge_current_a
 
 W_S0 = int(W_S.start)   # the state's offset in a sub-env buffer
@@ -57,15 +57,33 @@ def _charge_current_a(r, e, action, pu, po) -> float:
 
 
 @njit(cache=True)
+def _signed_charge_a(r, e, action, pu, po) -> float:
+    """Charge current (A, < 0 when the loads exceed the regen power) of a braking step with `action` (probe)."""
+    _charge_current_a(r, e, action, pu, po)
+    return -po[O.battery_current_a]
+
+
+@njit(cache=True)
+def _secant(s0: float, c0: float, s1: float, c1: float, target: float) -> float:
+    """Share in [0, 1] on the line through (s0, c0), (s1, c1) where the current is `target`."""
+    if abs(c1 - c0) < 1e-9:
+        return min(max(s1, 0.0), 1.0)
+    return min(max(s0 + (target - c0) * (s1 - s0) / (c1 - c0), 0.0), 1.0)
+
+
+@njit(cache=True)
 def _kink_action(r, e, action, full_a: float, allowed_a: float, pu, po) -> tuple:
-    """Two env actions near the regen share at which the charge current equals `allowed_a`: the linear guess
-    allowed / full and one secant correction through the probe."""
+    """Two env actions near the regen share at which the charge current equals `allowed_a` (the loads drawn
+    from the battery shift the current): secants from full regen through the probe at allowed / full, then
+    through the first secant's share."""
     col = int(r.g[G.regen_col])
-    share1 = allowed_a / full_a
+    share0 = allowed_a / full_a
+    action[col] = np.float32(2.0 * share0 - 1.0)
+    c0 = _signed_charge_a(r, e, action, pu, po)
+    share1 = _secant(share0, c0, 1.0, full_a, allowed_a)
     action[col] = np.float32(2.0 * share1 - 1.0)
-    i1 = _charge_current_a(r, e, action, pu, po)
-    share2 = share1 * allowed_a / i1 if i1 > 0.0 else share1
-    share2 = min(max(share2, 0.0), 1.0)
+    c1 = _signed_charge_a(r, e, action, pu, po)
+    share2 = _secant(share0, c0, share1, c1, allowed_a)
     return np.float32(2.0 * share1 - 1.0), np.float32(2.0 * share2 - 1.0)
 
 
@@ -81,14 +99,14 @@ def _boost(g, action, held, combo: int) -> None:
 
 
 @njit(cache=True)
-def oracle_step(r, w, e, action, levels, brute: bool, lam_b: float, lam_c: float, held, sc_w, pu, po):
+def oracle_step(r, w, e, action, levels, brute: bool, lam, held, sc_w, pu, po):
     """One env step of the buffer `w` (views `e`) from the held row `held`; on a plating-risk driving step (full
     regen would charge above the plating-free current) the step's action is chosen first among the candidates:
     the regen `levels` and the two kink shares (tasks with a regen column) x the heaters held / boosted to full
-    (a heater absorbs regen power the cold battery must not take). Score = step reward + lam_b x (battery
-    temperature change) + lam_c x (cabin temperature change): the DP's marginal values of stored heat (0: the
-    greedy oracle). `action` receives the applied action. `brute`: every driving step is a risk step (for the
-    test). `sc_w`, `pu`, `po`: scratch. Returns (reward, terminated, truncated)."""
+    (a heater absorbs regen power the cold battery must not take). Score = step reward + lam[0] x (battery
+    temperature change) + lam[1] x (cabin temperature change) + lam[2] x (SOC change): the DP's marginal values
+    of stored heat and charge (0: the greedy oracle). `action` receives the applied action. `brute`: every
+    driving step is a risk step (for the test). `sc_w`, `pu`, `po`: scratch. Returns (reward, terminated, truncated)."""
     g = r.g
     col, heater_col, cabin_col = int(g[G.regen_col]), int(g[G.battery_heater_col]), int(g[G.cabin_heater_col])
     _copy(action, held)
@@ -101,7 +119,7 @@ def oracle_step(r, w, e, action, levels, brute: bool, lam_b: float, lam_c: float
     if not (brute or full_a > allowed_a):
         return advance(r, e, action)
     _copy(sc_w, w)
-    tb0, tc0 = e.s[S.battery_temp_c], e.s[S.cabin_temp_c]
+    tb0, tc0, soc0 = e.s[S.battery_temp_c], e.s[S.cabin_temp_c], e.s[S.soc]
     best_score = -np.inf
     best = np.empty(action.size, dtype=np.float32)
     for combo in range(4):
@@ -121,7 +139,8 @@ def oracle_step(r, w, e, action, levels, brute: bool, lam_b: float, lam_c: float
             if col >= 0:
                 action[col] = levels[i] if i < levels.size else (k1 if i == levels.size else k2)
             rew, _, _ = advance(r, e, action)
-            score = rew + lam_b * (e.s[S.battery_temp_c] - tb0) + lam_c * (e.s[S.cabin_temp_c] - tc0)
+            score = rew + lam[0] * (e.s[S.battery_temp_c] - tb0) + lam[1] * (e.s[S.cabin_temp_c] - tc0) \
+                + lam[2] * (e.s[S.soc] - soc0)
             _copy(w, sc_w)
             if score > best_score + 1e-12:
                 best_score = score
@@ -131,16 +150,16 @@ def oracle_step(r, w, e, action, levels, brute: bool, lam_b: float, lam_c: float
 
 
 @njit(cache=True)
-def run_stage(r, w, held, n_steps: int, levels, brute: bool, lam_b: float, lam_c: float, log, log_at: int):
+def run_stage(r, w, held, n_steps: int, levels, brute: bool, lam, log, log_at: int):
     """`n_steps` oracle steps of the sub-env buffer `w` (`core.buffers` layout, advanced in place) from the held
-    row `held`. `log` (steps x actions, float32; size 0: none) receives each step's applied action from row
-    `log_at`. Returns (stage reward, episode over)."""
+    row `held`, the oracle's values `lam` (`oracle_step`). `log` (steps x actions, float32; size 0: none)
+    receives each step's applied action from row `log_at`. Returns (stage reward, episode over)."""
     e = views(w)
     sc_w, pu, po = np.empty_like(w), np.empty(N_INPUT), np.empty(N_OUT)
     action = np.empty_like(held)
     total = 0.0
     for i in range(n_steps):
-        rew, te, tr = oracle_step(r, w, e, action, levels, brute, lam_b, lam_c, held, sc_w, pu, po)
+        rew, te, tr = oracle_step(r, w, e, action, levels, brute, lam, held, sc_w, pu, po)
         total += rew
         if log.shape[0] > 0:
             for j in range(action.size):
@@ -155,14 +174,32 @@ def slow_states(w) -> tuple:
     """(battery temperature, cabin temperature) of a sub-env buffer, degC (the state is its first part)."""
     return w[W_S0 + S.battery_temp_c], w[W_S0 + S.cabin_temp_c]
 
+
 @njit(cache=True)
-def slopes(v, gb, gc, xb: float, xc: float) -> tuple:
-    """(dV/d battery temp, dV/d cabin temp) of the interpolated value at (xb, xc) (per K, central difference
-    over 0.5 K; 0 along a one-point axis)."""
+def value(vals, gb, gc, ref, w) -> float:
+    """The DP value at the state of buffer `w`: `vals[0]` interpolated on the (battery, cabin) grid plus the
+    first-order terms of the slow states off the grid, `vals[2]` (dV/dSOC) x (SOC - ref[1]) and, on a one-point
+    battery axis, `vals[1]` (dV/d battery temp, per K) x (battery temp - ref[0])."""
+    xb, xc = slow_states(w)
+    out = interp2(vals[0], gb, gc, xb, xc) + interp2(vals[2], gb, gc, xb, xc) * (w[W_S0 + S.soc] - ref[1])
+    if gb.size == 1:
+        out += interp2(vals[1], gb, gc, xb, xc) * (xb - ref[0])
+    return out
+
+
+@njit(cache=True)
+def lambdas(vals, gb, gc, ref, w, lam) -> None:
+    """The value's marginals at the state of `w` into `lam`: (per K battery temp, per K cabin temp, per unit
+    SOC); along a grid axis a central difference over 0.5 K, else the first-order term (`value`)."""
+    xb, xc = slow_states(w)
     h = 0.25
-    db = 0.0 if gb.size == 1 else (interp2(v, gb, gc, xb + h, xc) - interp2(v, gb, gc, xb - h, xc)) / (2 * h)
-    dc = 0.0 if gc.size == 1 else (interp2(v, gb, gc, xb, xc + h) - interp2(v, gb, gc, xb, xc - h)) / (2 * h)
-    return db, dc
+    if gb.size == 1:
+        lam[0] = interp2(vals[1], gb, gc, xb, xc)
+    else:
+        lam[0] = (interp2(vals[0], gb, gc, xb + h, xc) - interp2(vals[0], gb, gc, xb - h, xc)) / (2 * h)
+    lam[1] = 0.0 if gc.size == 1 else (interp2(vals[0], gb, gc, xb, xc + h)
+                                       - interp2(vals[0], gb, gc, xb, xc - h)) / (2 * h)
+    lam[2] = interp2(vals[2], gb, gc, xb, xc)
 
 
 @njit(cache=True)
@@ -188,27 +225,54 @@ def _locate(grid, x: float) -> tuple:
 
 
 @njit(cache=True)
-def stage_values(r, w_nom, n_steps: int, gb, gc, actions, levels, v_next, gb_next, gc_next, q_out) -> None:
-    """Backward-pass stage: q_out[ib, ic, a] = stage reward from the nominal buffer `w_nom` with battery
-    temperature gb[ib] and cabin temperature gc[ic] (NaN grid: the nominal value kept) under held action row `a`,
-    plus the interpolated next value v_next at the stage's end state (0 when the episode ended)."""
-    w = np.empty_like(w_nom)
+def stage_values(r, w_nom, n_steps: int, gb, gc, actions, scales, levels, vals_next, gb_next, gc_next, ref_next,
+                 d_soc: float, d_battery_k: float, out) -> None:
+    """Backward-pass stage. From the nominal buffer `w_nom` with battery temperature gb[ib] and cabin temperature
+    gc[ic] (NaN grid: the nominal value kept), each stage action (held row x the oracle's values, the next
+    value's marginals `lambdas` times each of `scales`): stage reward + the next value (`value` of `vals_next`,
+    0 when the episode ended). out[0, ib, ic] = the best action's, out[2] its derivative by the start SOC and, on
+    a one-point battery axis, out[1] by the start battery temperature (finite differences of the best action's
+    run, steps `d_soc` and `d_battery_k` (K); the envelope theorem: the action is held)."""
+    w0, w = np.empty_like(w_nom), np.empty_like(w_nom)
     action = np.empty(actions.shape[1], dtype=np.float32)
     no_log = np.empty((0, actions.shape[1]), dtype=np.float32)
+    lam, lam_a, lam_best = np.empty(3), np.empty(3), np.empty(3)
+    out[1] = 0.0
     for ib in range(gb.size):
         for ic in range(gc.size):
+            _copy(w0, w_nom)
+            if not np.isnan(gb[ib]):
+                w0[W_S0 + S.battery_temp_c] = gb[ib]
+            if not np.isnan(gc[ic]):
+                w0[W_S0 + S.cabin_temp_c] = gc[ic]
+            lambdas(vals_next, gb_next, gc_next, ref_next, w0, lam)
+            best, best_q = 0, -np.inf
             for a in range(actions.shape[0]):
-                _copy(w, w_nom)
-                if not np.isnan(gb[ib]):
-                    w[W_S0 + S.battery_temp_c] = gb[ib]
-                if not np.isnan(gc[ic]):
-                    w[W_S0 + S.cabin_temp_c] = gc[ic]
-                for j in range(action.size):
-                    action[j] = actions[a, j]
-                tb, tc = slow_states(w)
-                lam_b, lam_c = slopes(v_next, gb_next, gc_next, tb, tc)
-                total, done = run_stage(r, w, action, n_steps, levels, False, lam_b, lam_c, no_log, 0)
-                if not done:
-                    tb, tc = slow_states(w)
-                    total += interp2(v_next, gb_next, gc_next, tb, tc)
-                q_out[ib, ic, a] = total
+                for m in range(scales.size):
+                    for j in range(3):
+                        lam_a[j] = lam[j] * scales[m]
+                    q = _row_value(r, w0, w, actions, a, action, n_steps, levels, lam_a, vals_next, gb_next,
+                                   gc_next, ref_next, no_log)
+                    if q > best_q:
+                        best, best_q = a, q
+                        _copy(lam_best, lam_a)
+            out[0, ib, ic] = best_q
+            for layer, index, step in ((2, S.soc, d_soc), (1, S.battery_temp_c, d_battery_k)):
+                if layer == 1 and gb.size > 1:
+                    continue
+                w0[W_S0 + index] += step
+                q = _row_value(r, w0, w, actions, best, action, n_steps, levels, lam_best, vals_next, gb_next,
+                               gc_next, ref_next, no_log)
+                w0[W_S0 + index] -= step
+                out[layer, ib, ic] = (q - best_q) / step
+
+
+@njit(cache=True)
+def _row_value(r, w0, w, actions, a, action, n_steps, levels, lam, vals_next, gb_next, gc_next, ref_next,
+               no_log) -> float:
+    """Stage reward + next value of held row `a` from the buffer `w0` (`w`, `action`: scratch)."""
+    _copy(w, w0)
+    for j in range(action.size):
+        action[j] = actions[a, j]
+    total, done = run_stage(r, w, action, n_steps, levels, False, lam, no_log, 0)
+    return total if done else total + value(vals_next, gb_next, gc_next, ref_next, w)
