@@ -63,3 +63,13 @@ def test_the_markdown_and_headline_carry_every_policy():
     head = shares.headline_table(table).set_index("policy")
     assert head.loc["mpc", "share_median"] == pytest.approx(0.65)
     assert head.loc["mpc", "worst_optimum_minus_policy"] == pytest.approx(3.5)
+
+
+def test_the_claim_is_checked_per_episode_against_the_tolerance():
+    rows = _rows({"baseline": [0.0, 0.0], "dp-optimum": [10.0, 10.0], "agent": [9.0, 10.08], "mpc": [10.04, 2.0]})
+    above = shares.above_optimum(rows, optimum="dp-optimum")
+    # agent seed 1: 10.08 - 10 (the largest), mpc seed 0: 10.04 - 10, then the rest
+    assert list(zip(above["policy"], above["seed"], strict=True))[:2] == [("agent", 1), ("mpc", 0)]
+    assert above["above"].tolist()[:2] == pytest.approx([0.08, 0.04])
+    assert "FAILS on 1 of 6 policy episodes" in shares.claim_markdown(rows, optimum="dp-optimum", tolerance=0.05)
+    assert "holds on all 6" in shares.claim_markdown(rows, optimum="dp-optimum", tolerance=0.1)

@@ -32,6 +32,9 @@ from ev_gym.benchmark import stage as st
 from ev_gym.envs.core import E, G, buffer_views
 from ev_gym.model.layout import S
 
+# The DP's stated tolerance (reward per episode; docs/benchmark.md): halving the grids moves the score by less, and
+# no benchmarked policy may score above the optimum of the same episode by more (the report's claim line).
+TOLERANCE_REWARD = 0.05
 REGEN_ACTIONS = tuple(float(np.float32(2.0 * f - 1.0)) for f in np.round(np.linspace(1.0, 0.0, 11), 3))
 
 

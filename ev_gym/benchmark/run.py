@@ -342,11 +342,13 @@ def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall
                                       metrics=table.CABIN_DIFF_METRICS)]
     if reference is not None and not reference.empty:
         from ev_gym.benchmark import shares
+        from ev_gym.benchmark.optimum import TOLERANCE_REWARD
 
         parts += ["\n## Every policy against the DP optimum (paired by seed)\n",
                   "Share = (policy - stock) / (optimum - stock); position = (policy - tuned heuristic) / (optimum - "
                   "tuned heuristic); n/a where the optimum gains < 0.01 reward. Per task and policy over the cells:\n",
-                  _frame_md(shares.headline_table(reference).round(3)), "\nPer cell:\n",
+                  _frame_md(shares.headline_table(reference).round(3)), "\n" + shares.claim_markdown(
+                      rows, optimum=pol.OPTIMUM, tolerance=TOLERANCE_REWARD), "\nPer cell:\n",
                   shares.reference_markdown(reference)]
     if "mpc_ms_per_decision" in rows:
         cost = rows[rows["policy"] == "mpc"].groupby("task")[["mpc_ms_per_decision", "mpc_decisions"]].mean()

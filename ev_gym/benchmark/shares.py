@@ -5,7 +5,11 @@ Per (task, cycle, temperature) and policy, from the episode rows (paired by seed
 * share of the optimum's gain over stock: mean(policy - stock) / mean(optimum - stock);
 * position between the tuned heuristic and the optimum: mean(policy - heuristic) / mean(optimum - heuristic)
   (0 = the heuristic, 1 = the optimum, < 0 below the heuristic);
-* optimum minus policy, mean [95 % CI] (the claim that no policy beats the optimum is checked on it).
+* optimum minus policy, mean [95 % CI].
+
+The claim that no policy beats the optimum is checked per episode (`above_optimum`, `claim_markdown`): no
+policy's episode reward above the optimum's on the same episode by more than the DP's stated tolerance
+(`optimum.TOLERANCE_REWARD`).
 
 The CIs of the ratios are delta-method Student-t intervals over seeds: for R = mean(a) / mean(b) with paired
 samples a_i, b_i, z_i = a_i - R b_i and half-width t(n-1) sd(z) / (sqrt(n) |mean(b)|). A ratio is undefined
@@ -94,3 +98,29 @@ def headline_table(table: pd.DataFrame) -> pd.DataFrame:
         "cells": g.size(), "share_median": g["share"].median(), "share_min": g["share"].min(),
         "share_max": g["share"].max(), "position_median": g["position"].median(),
         "worst_optimum_minus_policy": g["optimum_minus_policy"].min()}).reset_index()
+
+
+EPISODE = ["task", "cycle", "ambient_temp_c", "seed"]
+
+
+def above_optimum(rows: pd.DataFrame, *, optimum: str, metric: str = "episode_reward") -> pd.DataFrame:
+    """Every episode of a policy other than `optimum` with `above` = its reward minus the optimum's on the same
+    episode (nan where the optimum did not run), largest first."""
+    best = rows[rows["policy"] == optimum].set_index(EPISODE)[metric]
+    others = rows[rows["policy"] != optimum]
+    above = others[metric].to_numpy() - best.reindex(pd.MultiIndex.from_frame(others[EPISODE])).to_numpy()
+    return others[[*EPISODE, "policy", metric]].assign(above=above).sort_values("above", ascending=False)
+
+
+def claim_markdown(rows: pd.DataFrame, *, optimum: str, tolerance: float) -> str:
+    """One paragraph: whether any policy scores above the optimum by more than `tolerance` on an episode, and
+    the closest episodes."""
+    above = above_optimum(rows, optimum=optimum)
+    if above.empty or above["above"].isna().all():
+        return "No episode to check against the optimum."
+    failed = above[above["above"] > tolerance]
+    verdict = (f"FAILS on {len(failed)} of {len(above)} policy episodes" if len(failed) else
+               f"holds on all {len(above)} policy episodes")
+    return (f"Claim: no policy scores above the DP optimum of the same episode by more than {tolerance:g} reward "
+            f"(the DP's stated tolerance): {verdict}. Closest episodes (policy minus optimum):\n\n"
+            + above.head(5).round(4).to_markdown(index=False))
