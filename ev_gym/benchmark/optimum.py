@@ -2,22 +2,25 @@
 
 Method (docs/benchmark.md, "References"): the episode (cycle, ambient, initial SOC, plugged window) is known in
 hindsight. Time is cut into stages of `stage_s` (the plugged window and the drive separately, so no stage straddles
-the departure). The DP state is the battery temperature (tasks with a battery heater) and the cabin temperature
-(tasks with a cabin heater), on a grid per stage boundary spanning what the episode can reach (between the
-heaters-off and heaters-full trajectories; the cabin capped `cabin_cap_k` above the comfort band). Each stage's
-transition and reward come from the env's own compiled step (`stage.run_stage` -> `core.advance` ->
-`kernel.step`) started from the heaters-off trajectory's full state at that time with the slow states set to the
-grid point; the battery- and cabin-heater shares are held over the stage, the regen share is chosen per step by
-the oracle inside (`stage.oracle_step`). Backward pass: V_k(x) = max_a [stage reward + V_{k+1}(x')] with V_{k+1}
-interpolated bilinearly (edge values held). Forward pass: from the TRUE episode state, each stage's action maximises
-the simulated stage reward + V_{k+1}; the resulting per-step actions are replayed through the unchanged env
-(`episodes.run_episode`), and that replay is the reference's score.
+the departure). The DP state is the battery temperature (tasks with a battery heater; without one, a band above the
+nominal temperature when `regen_band_k` > 0: the heat of the regen current) and the cabin temperature (tasks with a
+cabin heater), on a grid per stage boundary spanning what the episode can reach (between the heaters-off and
+heaters-full trajectories; the cabin capped `cabin_cap_k` above the comfort band). The value carries first-order
+terms of the slow states off the grid (SOC; the battery temperature on a one-point axis), finite differences of
+the best stage action's run (`stage.value`). Each stage's transition and reward come from the env's own compiled
+step (`stage.run_stage` -> `core.advance` -> `kernel.step`) started from the nominal trajectory's full state at
+that time with the slow states set to the grid point. A stage action is a held row (battery- and cabin-heater
+shares) x a scale of the oracle's values; the regen share is chosen per step by the oracle inside
+(`stage.oracle_step`), steered by the next value's marginals (`stage.lambdas`) x that scale. Backward pass:
+V_k(x) = max_a [stage reward + V_{k+1}(x')]. Forward pass: from the TRUE episode state, each stage's action
+maximises the simulated stage reward + V_{k+1}; the resulting per-step actions are replayed through the unchanged
+env (`episodes.run_episode`), and that replay is the reference's score. `iterations` > 1 repeats the passes
+around the last forward trajectory and keeps the best.
 
-What the reduction neglects: the fast states at a grid point (speed, RC voltage, PID and limiter memory) and the
-SOC come from the heaters-off trajectory (SOC differs by the heating energy drawn from the battery, a few %), and
-the heater shares are held per stage on a level grid. The forward pass uses the true state, so these errors only
-mis-rank actions; they never inflate the score. The grid-halving check measures their effect
-(tests/test_optimum.py).
+What the reduction neglects: the fast states at a grid point (speed, RC voltage, PID and limiter memory) come from
+the nominal (heaters-off) trajectory, SOC enters to first order only, and the heater shares are held per stage on
+a level grid. The forward pass uses the true state, so these errors only mis-rank actions; they never inflate
+the score. The grid-halving check measures their effect (tests/test_optimum.py).
 """
 
 from __future__ import annotations
