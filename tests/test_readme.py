@@ -21,7 +21,7 @@ def test_readme_is_a_front_door_of_150_to_200_lines():
 def test_readme_headline_table_is_the_shipped_reports():
     report = (ROOT / "docs" / "benchmark_quick_report.md").read_text()
     section = report.split(REPORT_SECTION, 1)[1]
-    table = section[section.index("| task |"):].split("\n\n", 1)[0] + "\n"
+    table = section[section.index("| task"):].split("\n\n", 1)[0] + "\n"
     (copied,) = COPIED.findall(README)
     assert copied == table, "README headline table differs from docs/benchmark_quick_report.md: copy it again"
 
