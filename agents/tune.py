@@ -91,6 +91,7 @@ def run_trial(cfg: AgentConfig, out_dir: Path) -> float:
     """Train one trial config; its score: the mean reward of the selected model on the validation episodes."""
     from .train import train
 
+    out_dir.parent.mkdir(parents=True, exist_ok=True)   # <storage>/trials/: the study's own folder, not a user path
     _, meta = train(cfg, out_dir=out_dir, progress_bar=False)
     return float(meta["validation_selection"]["selected_val_mean_reward"])
 
