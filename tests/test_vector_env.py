@@ -125,3 +125,18 @@ def test_bad_actions_and_arguments():
     with pytest.raises(ConfigError, match=r"unexpected keyword argument 'colour' \(unknown: \['colour'\]\)"):
         ev_gym.make_vec(2, colour="red")
     assert venv.bytes_per_env > 0
+
+
+@pytest.mark.parametrize("battery_temp_c", [-30.0, 50.0, float("nan")])
+def test_reset_to_rejects_a_battery_temperature_beyond_the_cell_tables(battery_temp_c):
+    """The single env refuses an initial battery temperature outside the cell tables (-25..45 degC for i3_tum);
+    `reset_to` does the same instead of letting the kernel clamp it."""
+    venv = ev_gym.make_vec(1, task="preheat", cycle=["udds"], ambient_temp_c=[-20.0, 0.0], initial_soc=0.7,
+                           preconditioning_s=[600.0, 1200.0])
+    start = {"cycle": "udds", "ambient_temp_c": -10.0, "initial_soc": 0.7, "preconditioning_s": 600.0,
+             "initial_battery_temp_c": battery_temp_c}
+    with pytest.raises(ConfigError, match=r"initial_battery_temp_c = .* is outside this env's range \[-25.0, 45.0\]"):
+        venv.reset_to([start])
+    with pytest.raises(ConfigError, match="initial_battery_temp_c"):
+        gym.make("EVColdCycle-v0", task="preheat", cycle="udds", ambient_temp_c=-10.0,
+                 initial_battery_temp_c=battery_temp_c)

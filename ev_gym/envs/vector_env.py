@@ -57,6 +57,7 @@ from ev_gym.envs.observation import N_OBS, encode
 from ev_gym.errors import ConfigError
 from ev_gym.model.jit import NO_ALLOC
 from ev_gym.model.layout import N_STATE
+from ev_gym.simulate import packed_model
 
 # The vector env's info keys: one flat array (num_envs,) per reward term, named like Gymnasium's own envs name
 # theirs (`reward_ctrl`, `reward_run`), and per start condition (`START_INFO`); the same keys at reset and every
@@ -248,7 +249,8 @@ class EVColdCycleVectorEnv(VectorEnv):
         """Reset sub-env i to the explicit start `starts[i]` instead of a drawn one (e.g. fixed validation episodes,
         all stepped at once); later resets draw as usual. A start has the keys of the single env's reset info:
         `cycle` (one of this env's cycles), `ambient_temp_c`, `initial_soc`, `preconditioning_s` (each within this
-        env's range), `initial_battery_temp_c`. Returns (observations, info) like `reset`.
+        env's range), `initial_battery_temp_c` (within the cell tables' temperature range). Returns
+        (observations, info) like `reset`.
 
         Raises:
             ConfigError: not one start per sub-env, or a start outside this env's cycles or ranges (named).
@@ -257,7 +259,8 @@ class EVColdCycleVectorEnv(VectorEnv):
             raise ConfigError(f"reset_to: {len(starts)} starts for {self.num_envs} sub-envs")
         res, dt_s = self.run.resolved, float(self.options.dt_s)
         ranges = {"ambient_temp_c": res.ambient_range_c, "initial_soc": res.soc_range,
-                  "preconditioning_s": res.preconditioning_range_s}
+                  "preconditioning_s": res.preconditioning_range_s,
+                  "initial_battery_temp_c": packed_model(res.config).cell_tables.temp_range_c}  # as the single env
         for i, start in enumerate(starts):
             if start["cycle"] not in self.run.cycle_names:
                 raise ConfigError(f"reset_to: starts[{i}] cycle {start['cycle']!r} is not one of this env's cycles "
