@@ -4,7 +4,9 @@ A file has a top-level `name` and one table per section of `ModelConfig` ([vehic
 An optional `[provenance]` table (written by `ev-gym loop --write-config`) records how the numbers were
 obtained; the loader ignores it. Every key of every section must be present; an unknown or missing key is
 a `ConfigError` naming the file, section and key. Exception: a section in `OPTIONAL_SECTIONS` may be left out
-as a whole (it then takes its neutral defaults: no [bms] = no charge envelope). Shipped configs live in the
+as a whole (it then takes its neutral defaults: no [bms] = no charge envelope), and a key in
+`params.OPTIONAL_FIELDS` may be left out (its default is the neutral behaviour: [cabin] setpoint_band_k = 0 = the
+stock controller). Shipped configs live in the
 repository's top-level `configs/` directory, installed as package data (`ev_gym.resources`).
 """
 
@@ -16,7 +18,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from ev_gym.errors import ConfigError
-from ev_gym.model.params import SECTION_CLASSES, ModelConfig
+from ev_gym.model.params import OPTIONAL_FIELDS, SECTION_CLASSES, ModelConfig
 from ev_gym.resources import configs_dir
 from ev_gym.strict_tables import check_known_keys, dataclass_from_table
 
@@ -82,7 +84,8 @@ def config_from_dict(data: dict, *, origin: str = "<dict>") -> ModelConfig:
         if section not in data:
             raise ConfigError(f"{origin}: missing section [{section}]")
         sections[section] = dataclass_from_table(cls, data[section], origin=origin, label=section,
-                                                 require_all=True, renamed=RENAMED_KEYS)
+                                                 require_all=True, renamed=RENAMED_KEYS,
+                                                 optional=OPTIONAL_FIELDS.get(section, ()))
     return ModelConfig(name=str(data.get("name", Path(origin).stem)), **sections)
 
 

@@ -59,16 +59,16 @@ def _checked_value(origin: str, label: str, fld: dataclasses.Field, value: Any) 
 
 
 def dataclass_from_table(cls: type, table: Any, *, origin: str, label: str, require_all: bool = False,
-                         renamed: Mapping[str, str] | None = None):
-    """An instance of the dataclass `cls` from a TOML table with (a subset of, or with `require_all` all of) its
-    fields; the dataclass's own ConfigErrors (__post_init__ checks) are prefixed with the file."""
+                         renamed: Mapping[str, str] | None = None, optional: tuple[str, ...] = ()):
+    """An instance of the dataclass `cls` from a TOML table with (a subset of, or with `require_all` all but the
+    `optional` of) its fields; the dataclass's own ConfigErrors (__post_init__ checks) are prefixed with the file."""
     if not isinstance(table, dict):
         raise ConfigError(f"{origin}: [{label.strip('[]')}] must be a table, got {table!r}")
     fields = dataclasses.fields(cls)
     check_known_keys(table, [f.name for f in fields], origin=origin, label=label, renamed=renamed)
     if require_all:
         for fld in fields:
-            if fld.name not in table:
+            if fld.name not in table and fld.name not in optional:
                 raise ConfigError(f"{origin}: missing key {label}.{fld.name}")
     values = {f.name: _checked_value(origin, label, f, table[f.name]) for f in fields if f.name in table}
     try:

@@ -16,8 +16,11 @@ C_J_PER_K, G_W_PER_K, K_W_PER_K = 1.4e5, 74.0, 600.0
 
 def _step(temp_c, amb_c, *, setpoint_c=22.0, enabled=True, solar_w=0.0, heater_max_w=5500.0, eff=1.0,
           ac_max_w=3000.0, cop=2.5, dt_s=1.0, gain=K_W_PER_K, vent=0.0):
-    return cabin_step(temp_c, amb_c, setpoint_c, enabled, C_J_PER_K, G_W_PER_K + vent, gain, solar_w,
-                      heater_max_w, eff, ac_max_w, cop, dt_s)
+    """(T_end, heater_w, aircon_w, heat_loss_w) of the one-lump cabin (no interior: it would follow the air)."""
+    *one_lump, interior_c = cabin_step(temp_c, amb_c, setpoint_c, enabled, C_J_PER_K, G_W_PER_K + vent, gain,
+                                       solar_w, heater_max_w, eff, ac_max_w, cop, dt_s)
+    assert interior_c == one_lump[0]
+    return tuple(one_lump)
 
 
 def test_holding_heater_power_is_conductance_times_setpoint_minus_ambient():

@@ -157,7 +157,7 @@ def reset_episode(r, e, cycle_index: int, n_pre: int, ambient_c: float, initial_
     offset, s, ep, u, pu = r.offsets[cycle_index], e.s, e.ep, e.u, e.probe_u
     s[:] = 0.0
     s[S.speed_mps], s[S.soc], s[S.battery_temp_c] = r.target_mps[offset], initial_soc, battery_temp_c
-    s[S.cabin_temp_c] = ambient_c   # the cabin soaked at ambient
+    s[S.cabin_temp_c] = s[S.cabin_interior_temp_c] = ambient_c   # the cabin (air and interior) soaked at ambient
     ep[:] = 0.0
     ep[E.cycle_index], ep[E.offset], ep[E.n_drive], ep[E.n_pre] = cycle_index, offset, r.n_drive[cycle_index], n_pre
     ep[E.ambient_temp_c], ep[E.initial_soc], ep[E.initial_battery_temp_c] = ambient_c, initial_soc, battery_temp_c

@@ -19,6 +19,18 @@ limited to [0, P_heater_max]; negative demand -> A/C P = -demand / COP, limited 
 Evaluated at the start-of-step temperature (zero-order hold). Unsaturated, the closed loop approaches
 T_set with the time constant C / (G + K); at T = T_set the step is an exact fixed point.
 
+Automatic climate logic and a soaked interior (`[cabin]` fields, all off by default: then the above, bit for
+bit):
+* mild-weather band (`setpoint_band_k` > 0 at ambient >= `band_ambient_min_c`): the controller heats only
+  towards T_set - band and cools only towards T_set + band (the same demand law at the shifted target);
+  inside the band it does nothing and the cabin floats.
+* reheat under A/C (`reheat_frac` r): while cooling, the heater reheats the share r of the A/C's cooling
+  (dehumidified air warmed back), so the A/C delivers demand / (1 - r) and the heater r COP P_ac / eta_h.
+* interior mass (`interior_heat_capacity_j_per_k` C_i > 0): trim and seats as a second, slow lump coupled to
+  the air only, C_i dT_i/dt = H (T - T_i) (H = `interior_conductance_w_per_k`); the air lump then sees
+  - H (T - T_i) as well. Exact per step (2x2 linear system, eigen-decomposition). It starts at the cabin's
+  start temperature (`pack.initial_state`): a parked car's air and trim soaked alike.
+
 Kernel stages `cabin_climate` (before `electrical_loads`, which adds its power to the loads) and
 `cabin_advance`.
 """
@@ -44,12 +56,33 @@ def climate_demand_w(cabin_temp_c: float, ambient_temp_c: float, setpoint_c: flo
 
 
 @njit(cache=True)
+def banded_demand_w(cabin_temp_c: float, ambient_temp_c: float, setpoint_c: float, conductance_w_per_k: float,
+                    gain_w_per_k: float, solar_load_w: float, band_k: float, band_ambient_min_c: float) -> float:
+    """`climate_demand_w` with the mild-weather band (W, + heating): at ambient >= band_ambient_min_c and
+    band_k > 0, heat towards setpoint - band, cool towards setpoint + band, nothing in between."""
+    if band_k <= 0.0 or ambient_temp_c < band_ambient_min_c:
+        return climate_demand_w(cabin_temp_c, ambient_temp_c, setpoint_c, conductance_w_per_k, gain_w_per_k,
+                                solar_load_w)
+    heat = climate_demand_w(cabin_temp_c, ambient_temp_c, setpoint_c - band_k, conductance_w_per_k, gain_w_per_k,
+                            solar_load_w)
+    if heat > 0.0:
+        return heat
+    cool = climate_demand_w(cabin_temp_c, ambient_temp_c, setpoint_c + band_k, conductance_w_per_k, gain_w_per_k,
+                            solar_load_w)
+    return cool if cool < 0.0 else 0.0
+
+
+@njit(cache=True)
 def hvac_electric_w(demand_w: float, heater_max_w: float, heater_eff_frac: float, aircon_max_w: float,
-                    aircon_cop: float):
+                    aircon_cop: float, reheat_frac: float = 0.0):
     """(heater_w, aircon_w): electrical powers (W, >= 0) that deliver a thermal `demand_w` within the
-    heater's and the A/C's rated electrical powers."""
+    heater's and the A/C's rated electrical powers; cooling with reheat share `reheat_frac` (0..1): the A/C
+    delivers -demand / (1 - r) and the heater reheats r of it."""
     if demand_w > 0.0:
         return min(demand_w / heater_eff_frac, heater_max_w), 0.0
+    if reheat_frac > 0.0:
+        aircon_w = min(-demand_w / (aircon_cop * (1.0 - reheat_frac)), aircon_max_w)
+        return min(reheat_frac * aircon_cop * aircon_w / heater_eff_frac, heater_max_w), aircon_w
     return 0.0, min(-demand_w / aircon_cop, aircon_max_w)
 
 
@@ -69,45 +102,85 @@ def cabin_advance_c(cabin_temp_c: float, ambient_temp_c: float, heat_in_w: float
 
 
 @njit(cache=True)
+def cabin_interior_advance_c(cabin_temp_c: float, interior_temp_c: float, ambient_temp_c: float, heat_in_w: float,
+                             conductance_w_per_k: float, heat_capacity_j_per_k: float,
+                             interior_conductance_w_per_k: float, interior_heat_capacity_j_per_k: float,
+                             dt_s: float):
+    """(air, interior) temperatures after dt_s (degC) of the two-lump cabin, exact for constant heat input (into
+    the air) and ambient: x' = x_eq + expm(A dt) (x - x_eq), both at x_eq = T_amb + heat_in / G."""
+    g, h, ca, ci = conductance_w_per_k, interior_conductance_w_per_k, heat_capacity_j_per_k, \
+        interior_heat_capacity_j_per_k
+    a11, a12, a21, a22 = -(g + h) / ca, h / ca, h / ci, -h / ci
+    half_trace = 0.5 * (a11 + a22)
+    disc = math.sqrt(0.25 * (a11 - a22) ** 2 + a12 * a21)   # > 0: real, distinct, negative eigenvalues
+    l1, l2 = half_trace + disc, half_trace - disc
+    e1, e2 = math.exp(l1 * dt_s), math.exp(l2 * dt_s)
+    t_eq = ambient_temp_c + heat_in_w / g
+    x, y = cabin_temp_c - t_eq, interior_temp_c - t_eq
+    ax, ay = a11 * x + a12 * y, a21 * x + a22 * y
+    # Sylvester: expm(A t) = (e1 (A - l2 I) - e2 (A - l1 I)) / (l1 - l2)
+    air = t_eq + (e1 * (ax - l2 * x) - e2 * (ax - l1 * x)) / (l1 - l2)
+    interior = t_eq + (e1 * (ay - l2 * y) - e2 * (ay - l1 * y)) / (l1 - l2)
+    return air, interior
+
+
+@njit(cache=True)
 def cabin_step(cabin_temp_c: float, ambient_temp_c: float, setpoint_c: float, enabled: bool,
                heat_capacity_j_per_k: float, conductance_w_per_k: float, gain_w_per_k: float, solar_load_w: float,
                heater_max_w: float, heater_eff_frac: float, aircon_max_w: float, aircon_cop: float, dt_s: float,
-               heater_command_w: float = -1.0):
-    """One step of controller + plant. Returns (cabin_temp_end_c, heater_w, aircon_w, heat_loss_w):
-    electrical powers over the step (W) and the mean heat lost to ambient (W, + out of the cabin), so that
-    C (T_end - T) / dt = heat in - heat_loss exactly. Disabled: no HVAC, the cabin drifts passively.
+               heater_command_w: float = -1.0, band_k: float = 0.0, band_ambient_min_c: float = 10.0,
+               reheat_frac: float = 0.0, interior_temp_c: float = 0.0, interior_heat_capacity_j_per_k: float = 0.0,
+               interior_conductance_w_per_k: float = 0.0):
+    """One step of controller + plant. Returns (cabin_temp_end_c, heater_w, aircon_w, heat_loss_w,
+    interior_temp_end_c): electrical powers over the step (W) and the mean heat lost to ambient (W, + out of the
+    cabin), so that (C (T_end - T) + C_i (T_i,end - T_i)) / dt = heat in - heat_loss exactly. Disabled: no HVAC,
+    the cabin drifts passively. Without an interior mass (capacity 0) interior_temp_end_c = cabin_temp_end_c.
 
     `heater_command_w` < 0 (default, `STOCK_CLIMATE_W`): the stock controller sets the heater. A value >= 0 (e.g.
     an agent's action): it replaces the controller's heater command, clipped to [0, heater_max_w]; the A/C stays
     with the controller (it runs only when the controller's demand is negative: the cabin well above the set-point)."""
     heater_w, aircon_w = 0.0, 0.0
     if enabled:
-        demand = climate_demand_w(cabin_temp_c, ambient_temp_c, setpoint_c, conductance_w_per_k, gain_w_per_k,
-                                  solar_load_w)
-        heater_w, aircon_w = hvac_electric_w(demand, heater_max_w, heater_eff_frac, aircon_max_w, aircon_cop)
+        demand = banded_demand_w(cabin_temp_c, ambient_temp_c, setpoint_c, conductance_w_per_k, gain_w_per_k,
+                                 solar_load_w, band_k, band_ambient_min_c)
+        heater_w, aircon_w = hvac_electric_w(demand, heater_max_w, heater_eff_frac, aircon_max_w, aircon_cop,
+                                             reheat_frac)
         if heater_command_w >= 0.0:
             heater_w = min(max(heater_command_w, 0.0), heater_max_w)
     heat_in = cabin_heat_in_w(heater_w, aircon_w, heater_eff_frac, aircon_cop, solar_load_w)
+    if interior_heat_capacity_j_per_k > 0.0:
+        t_end, interior_end = cabin_interior_advance_c(
+            cabin_temp_c, interior_temp_c, ambient_temp_c, heat_in, conductance_w_per_k, heat_capacity_j_per_k,
+            interior_conductance_w_per_k, interior_heat_capacity_j_per_k, dt_s)
+        stored_w = (heat_capacity_j_per_k * (t_end - cabin_temp_c)
+                    + interior_heat_capacity_j_per_k * (interior_end - interior_temp_c)) / dt_s
+        return t_end, heater_w, aircon_w, heat_in - stored_w, interior_end
     t_end = cabin_advance_c(cabin_temp_c, ambient_temp_c, heat_in, conductance_w_per_k, heat_capacity_j_per_k,
                             dt_s)
     heat_loss_w = heat_in - heat_capacity_j_per_k * (t_end - cabin_temp_c) / dt_s
-    return t_end, heater_w, aircon_w, heat_loss_w
+    return t_end, heater_w, aircon_w, heat_loss_w, t_end
 
 
 @njit(cache=True)
 def run_cabin(initial_cabin_temp_c: float, ambient_temp_c, setpoint_c: float, enabled: bool,
               heat_capacity_j_per_k: float, conductance_w_per_k: float, gain_w_per_k: float, solar_load_w: float,
-              heater_max_w: float, heater_eff_frac: float, aircon_max_w: float, aircon_cop: float, dt_s: float):
-    """`cabin_step` over an ambient trace (n steps). Returns (cabin_temp_c [n+1], heater_w [n], aircon_w [n])."""
+              heater_max_w: float, heater_eff_frac: float, aircon_max_w: float, aircon_cop: float, dt_s: float,
+              band_k: float = 0.0, band_ambient_min_c: float = 10.0, reheat_frac: float = 0.0,
+              interior_heat_capacity_j_per_k: float = 0.0, interior_conductance_w_per_k: float = 0.0):
+    """`cabin_step` over an ambient trace (n steps), the interior (if any) starting with the air.
+    Returns (cabin_temp_c [n+1], heater_w [n], aircon_w [n])."""
     n = ambient_temp_c.size
     temp = np.empty(n + 1)
     heater = np.empty(n)
     aircon = np.empty(n)
     temp[0] = initial_cabin_temp_c
+    interior = initial_cabin_temp_c
     for k in range(n):
-        temp[k + 1], heater[k], aircon[k], _ = cabin_step(
+        temp[k + 1], heater[k], aircon[k], _, interior = cabin_step(
             temp[k], ambient_temp_c[k], setpoint_c, enabled, heat_capacity_j_per_k, conductance_w_per_k,
-            gain_w_per_k, solar_load_w, heater_max_w, heater_eff_frac, aircon_max_w, aircon_cop, dt_s)
+            gain_w_per_k, solar_load_w, heater_max_w, heater_eff_frac, aircon_max_w, aircon_cop, dt_s,
+            STOCK_CLIMATE_W, band_k, band_ambient_min_c, reheat_frac, interior, interior_heat_capacity_j_per_k,
+            interior_conductance_w_per_k)
     return temp, heater, aircon
 
 
@@ -115,18 +188,21 @@ def run_cabin(initial_cabin_temp_c: float, ambient_temp_c, setpoint_c: float, en
 def cabin_climate(p, tab, s, o) -> None:
     """Stage: the climate controller's heater and A/C electrical power over the step (W, from the start-of-step
     cabin temperature; the input `cabin_heater_request_w`, when >= 0, replaces the heater command), the end-of-step
-    cabin temperature (degC) and the mean heat lost to ambient (W)."""
+    cabin (and interior) temperature (degC) and the mean heat lost to ambient (W)."""
     c = P.cabin
-    t_end, heater_w, aircon_w, loss_w = cabin_step(
+    t_end, heater_w, aircon_w, loss_w, interior_end = cabin_step(
         s[S.cabin_temp_c], o[O.ambient_temp_c], p[c.setpoint_c], p[c.enabled] > 0.5, p[c.cabin_heat_capacity_j_per_k],
         p[c.conductance_w_per_k], p[c.controller_gain_w_per_k], p[c.solar_load_w], p[c.cabin_heater_power_max_w],
         p[c.cabin_heater_efficiency_frac], p[c.aircon_power_max_w], p[c.aircon_cop], o[O.dt_s],
-        o[O.cabin_heater_request_w])
+        o[O.cabin_heater_request_w], p[c.setpoint_band_k], p[c.band_ambient_min_c], p[c.reheat_frac],
+        s[S.cabin_interior_temp_c], p[c.interior_heat_capacity_j_per_k], p[c.interior_conductance_w_per_k])
     o[O.cabin_temp_c], o[O.cabin_heater_power_w], o[O.power_aircon_w] = t_end, heater_w, aircon_w
     o[O.power_cabin_hvac_w], o[O.cabin_heat_loss_w] = heater_w + aircon_w, loss_w
+    o[O.cabin_interior_temp_c] = interior_end
 
 
 @njit(cache=True)
 def cabin_advance(p, s, o) -> None:
-    """State: end-of-step cabin temperature."""
+    """State: end-of-step cabin and interior temperatures."""
     s[S.cabin_temp_c] = o[O.cabin_temp_c]
+    s[S.cabin_interior_temp_c] = o[O.cabin_interior_temp_c]

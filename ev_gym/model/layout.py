@@ -95,6 +95,7 @@ STATE_NAMES = (
     "lim_dis_int_vs", "lim_dis_err_v", "lim_chg_int_vs", "lim_chg_err_v",  # limiter PI memory
     "distance_m", "n_clamp_temp", "n_clamp_soc", "n_unmet",            # odometer and counters
     "cabin_temp_c",                                                    # cabin climate
+    "cabin_interior_temp_c",                                           # its slow interior mass (if any)
 )
 S = namespace("S", STATE_NAMES)
 STATE = dict(S._asdict())
@@ -150,6 +151,7 @@ OUT_NAMES = (
     "v_rc_mean_v", "battery_power_infeasible",
     # cabin.cabin_climate (end-of-step cabin temperature; electrical powers over the step)
     "cabin_temp_c", "cabin_heater_power_w", "power_aircon_w", "power_cabin_hvac_w", "cabin_heat_loss_w",
+    "cabin_interior_temp_c",
     # bms.bms_charge_envelope (W, charging negative: the envelope as a charge limit)
     "bms_charge_limit_w",
 )

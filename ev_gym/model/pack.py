@@ -112,8 +112,9 @@ def pack(config: ModelConfig, cell_tables: CellTables | None = None, *,
 def initial_state(*, speed_mps: float, soc: float, battery_temp_c: float,
                   cabin_temp_c: float | None = None) -> np.ndarray:
     """Kernel state at rest-equilibrium (RC branch relaxed, controllers reset); the cabin at `cabin_temp_c`
-    (degC; default: the battery temperature, i.e. soaked)."""
+    (degC; default: the battery temperature, i.e. soaked), its interior mass at the same temperature."""
     s = np.zeros(N_STATE)
     s[S.speed_mps], s[S.soc], s[S.battery_temp_c] = speed_mps, soc, battery_temp_c
     s[S.cabin_temp_c] = battery_temp_c if cabin_temp_c is None else cabin_temp_c
+    s[S.cabin_interior_temp_c] = s[S.cabin_temp_c]
     return s

@@ -328,9 +328,23 @@ class CabinParams:
     cabin_heater_efficiency_frac: float = 1.0  # resistive heater: all electrical power becomes heat
     aircon_power_max_w: float = 3000.0         # estimate: TUM summer trips' A/C channel peaks at 2.9 kW
     aircon_cop: float = 2.5                    # estimate: electric scroll compressor at moderate ambient
+    # Automatic climate logic beyond the stock controller (docs/calibration.md section 11); the defaults keep the
+    # stock controller and the one lump, bit for bit.
+    setpoint_band_k: float = 0.0               # mild weather: heat only towards T_set - band, cool towards T_set + band
+    band_ambient_min_c: float = 10.0           # the band applies at ambient temperatures at or above this (degC)
+    reheat_frac: float = 0.0                   # under A/C, the heater reheats this share of the A/C's cooling
+    interior_heat_capacity_j_per_k: float = 0.0  # a second, slow mass (trim, seats) behind the air; 0: one lump
+    interior_conductance_w_per_k: float = 0.0  # air <-> interior heat transfer (W/K); used when the capacity > 0
 
     def __post_init__(self) -> None:
         _require(isinstance(self.enabled, bool), "CabinParams", "enabled", self.enabled, "true or false")
+        _require(math.isfinite(self.reheat_frac) and 0.0 <= self.reheat_frac < 1.0, "CabinParams", "reheat_frac",
+                 self.reheat_frac, "within [0, 1)")
+        _require(math.isfinite(self.band_ambient_min_c), "CabinParams", "band_ambient_min_c",
+                 self.band_ambient_min_c, "finite (degC)")
+        _require(self.interior_heat_capacity_j_per_k == 0.0 or self.interior_conductance_w_per_k > 0.0,
+                 "CabinParams", "interior_conductance_w_per_k", self.interior_conductance_w_per_k,
+                 "> 0 when interior_heat_capacity_j_per_k > 0")
         _positive(self, "cabin_heat_capacity_j_per_k", "cabin_ua_w_per_k", "aircon_cop")
         _fraction(self, "cabin_heater_efficiency_frac")
         _require(self.cabin_heater_efficiency_frac > 0, "CabinParams", "cabin_heater_efficiency_frac",
@@ -338,7 +352,8 @@ class CabinParams:
         _require(math.isfinite(self.setpoint_c) and -40.0 <= self.setpoint_c <= 40.0, "CabinParams",
                  "setpoint_c", self.setpoint_c, "within [-40, 40] degC")
         for name in ("ventilation_w_per_k", "solar_load_w", "controller_gain_w_per_k", "cabin_heater_power_max_w",
-                     "aircon_power_max_w"):
+                     "aircon_power_max_w", "setpoint_band_k", "interior_heat_capacity_j_per_k",
+                     "interior_conductance_w_per_k"):
             value = getattr(self, name)
             _require(math.isfinite(value) and value >= 0, "CabinParams", name, value, ">= 0")
 
@@ -346,6 +361,14 @@ class CabinParams:
     def conductance_w_per_k(self) -> float:
         """Total heat conductance cabin -> ambient, UA + ventilation (W/K)."""
         return self.cabin_ua_w_per_k + self.ventilation_w_per_k
+
+
+# Fields a config file may leave out (ev_gym.config): their defaults are the neutral behaviour, so configs written
+# before they existed (i3_tum, which pins the shipped agents) keep their meaning.
+OPTIONAL_FIELDS: dict[str, tuple[str, ...]] = {
+    "cabin": ("setpoint_band_k", "band_ambient_min_c", "reheat_frac", "interior_heat_capacity_j_per_k",
+              "interior_conductance_w_per_k"),
+}
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
