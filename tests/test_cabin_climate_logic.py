@@ -118,3 +118,34 @@ def test_configs_without_the_new_keys_load_and_the_candidate_differs_only_in_the
 def test_bad_climate_logic_fields_are_config_errors(changes):
     with pytest.raises(ConfigError):
         CabinParams(**changes)
+
+
+@pytest.mark.parametrize("ambient_c", [15.0, 30.0])
+def test_env_and_simulate_agree_with_every_climate_logic_field_on(ambient_c):
+    """One copy of the physics: the env's stock actions == simulate, to 1e-12, with the band, reheat and the
+    interior mass all on (heating at 15 degC towards 22 - 1.5, cooling with reheat at 30 degC)."""
+    import dataclasses
+
+    import gymnasium as gym
+
+    from ev_gym.simulate import simulate
+
+    cfg = load_config("i3_tum")
+    cfg = dataclasses.replace(cfg, cabin=dataclasses.replace(
+        cfg.cabin, setpoint_band_k=1.5, reheat_frac=0.3, interior_heat_capacity_j_per_k=3e5,
+        interior_conductance_w_per_k=150.0))
+    env = gym.make("EVColdCycle-v0", task="both", cycle="udds", ambient_temp_c=ambient_c, initial_soc=0.8,
+                   preconditioning_s=0.0, config=cfg)
+    env.reset(seed=0)
+    while True:
+        *_, terminated, truncated, info = env.step(np.array([1.0, -1.0], dtype=np.float32))
+        if terminated or truncated:
+            break
+    m = info["episode_metrics"]
+    ref = simulate("udds", cfg, ambient_temp_c=ambient_c, initial_soc=0.8)
+    s = ref.summary
+    assert s["cabin_heater_energy_kwh"] > 0.0
+    assert m["battery_energy_wh"] == pytest.approx(s["battery_energy_kwh"] * 1000.0, rel=1e-12)
+    assert m["final_soc"] == pytest.approx(s["final_soc"], rel=1e-12)
+    assert m["final_cabin_temp_c"] == pytest.approx(ref.trace["cabin_temp_c"].iloc[-1], rel=1e-12)
+    assert ref.trace["cabin_interior_temp_c"].iloc[-1] != ref.trace["cabin_temp_c"].iloc[-1]   # two lumps
