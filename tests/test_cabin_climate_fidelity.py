@@ -1,5 +1,6 @@
-"""The candidate climate logic (configs/i3_tum_climate.toml: i3_tum + a 1 K mild-weather band, selected on the
-fit trips by ev_gym.measured.studies.cabin_study) on the held-out shipped trips, as `ev-gym validate` runs it
+"""The candidate climate logic (configs/i3_tum_climate.toml: i3_tum + a 1 K mild-weather band and a cabin start a
+quarter of the way from the sensor's 10 degC floor down to the ambient, selected on the fit trips by
+ev_gym.measured.studies.cabin_study) on the held-out shipped trips, as `ev-gym validate` runs it
 (heater and A/C withheld, declared loads applied), against issue 24's bounds: cabin temperature RMSE <= 3 K,
 model / measured heater energy 0.8-1.25 where the car heated (> 0.1 kWh) and <= 0.1 kWh where it did not, mean
 SOC MAE <= 0.3 pp, every trip's energy error <= 8 % and the median <= 4 %. Where a bound is not reached the
@@ -39,19 +40,20 @@ def test_the_band_stops_the_heating_where_the_car_did_not_heat(rows, default_row
     assert all(r.model_heater_energy_kwh <= HEATED_KWH for r in _not_heated(rows).values())
 
 
-def test_the_candidate_keeps_every_winter_trip_as_the_default_has_it(rows, default_rows):
-    # every winter trip is below band_ambient_min_c (10 degC): the stock law, the same numbers
-    for name in (n for n in HOLDOUT if n.startswith("TripB")):
+def test_the_candidate_keeps_the_winter_trips_off_the_sensor_floor_as_the_default_has_them(rows, default_rows):
+    # every winter trip is below band_ambient_min_c (10 degC): the stock law; B25, B26, B35 start above the
+    # sensor's floor, so their start is the default's too: the same numbers
+    for name in ("TripB25", "TripB26", "TripB35"):
         assert rows[name] == default_rows[name]
 
 
-def test_cabin_temperature_rmse_within_3k_on_every_held_out_trip_but_a27_and_b30(rows):
-    assert all(r.cabin_temp_rmse_k <= 3.0 for n, r in rows.items() if n not in ("TripA27", "TripB30"))
+def test_cabin_temperature_rmse_within_3k_on_every_held_out_trip_but_a27(rows, default_rows):
+    assert all(r.cabin_temp_rmse_k <= 3.0 for n, r in rows.items() if n != "TripA27")
+    assert default_rows["TripB30"].cabin_temp_rmse_k > 3.0   # the default's floor start: 3.9 K
 
 
 @pytest.mark.xfail(strict=True, reason="floor: TripA27 4.3 K (the car's A/C stayed off for its first 13 min with the "
-                   "cabin at 33 degC against a 25 degC set-point; nothing in the data says when it came on) and "
-                   "TripB30 3.9 K (the sensor's 10 degC floor at a 0 degC cold start)")
+                   "cabin at 33 degC against a 25 degC set-point; nothing in the data says when it came on)")
 def test_cabin_temperature_rmse_within_3k_on_every_held_out_trip(rows):
     assert all(r.cabin_temp_rmse_k <= 3.0 for r in rows.values())
 
@@ -64,19 +66,19 @@ def test_heater_energy_within_080_125_on_every_heated_winter_trip_but_b38(rows):
 
 @pytest.mark.xfail(strict=True, reason="floor: TripA24 0.00 (its 0.17 kWh are heater bursts under A/C with the cabin "
                    "4-5 K above its set-point), TripA31 0.57 (bursts up to 7 kW with the cabin at or above its "
-                   "set-point), TripB38 2.11 (sunny -0.9 degC morning: no irradiance in the data)")
+                   "set-point), TripB38 2.29 (sunny -0.9 degC morning: no irradiance in the data)")
 def test_heater_energy_within_080_125_on_every_heated_held_out_trip(rows):
     assert all(0.8 <= r.heater_energy_ratio <= 1.25 for r in _heated(rows).values())
 
 
-@pytest.mark.xfail(strict=True, reason="floor: mean 0.46 pp; TripB38 1.46 pp (its heater, above), the others "
-                   "0.05-0.70 pp")
+@pytest.mark.xfail(strict=True, reason="floor: mean 0.51 pp; TripB38 1.79 pp (its heater, above), the others "
+                   "0.12-0.70 pp")
 def test_mean_soc_mae_within_03pp(rows):
     assert np.mean([r.soc_mae_pp for r in rows.values()]) <= 0.3
 
 
-@pytest.mark.xfail(strict=True, reason="floor: median 6.2 %; TripB38 +12.0 %, TripB26 +9.3 % (driving physics: +7.3 % "
-                   "with the measured HVAC fed), TripA27 -9.2 %, TripA31 -8.8 % (summer trips under-predicted "
+@pytest.mark.xfail(strict=True, reason="floor: median 6.2 %; TripB38 +14.6 %, TripB26 +9.3 % (driving physics: +7.3 "
+                   "% with the measured HVAC fed), TripA27 -9.2 %, TripA31 -8.8 % (summer trips under-predicted "
                    "once the model no longer heats them)")
 def test_trip_energy_error_within_8pct_on_every_trip_and_median_within_4pct(rows):
     errors = [abs(r.energy_error_frac) for r in rows.values()]

@@ -108,13 +108,27 @@ def test_configs_without_the_new_keys_load_and_the_candidate_differs_only_in_the
     tum, candidate = load_config("i3_tum"), load_config("i3_tum_climate")
     assert tum.cabin.setpoint_band_k == 0.0 and tum.cabin.interior_heat_capacity_j_per_k == 0.0
     differ = {k for k in OPTIONAL_FIELDS["cabin"] if getattr(tum.cabin, k) != getattr(candidate.cabin, k)}
-    assert differ == {"setpoint_band_k"}
+    assert differ == {"setpoint_band_k", "sensor_floor_start_frac"}
     import dataclasses
     assert dataclasses.replace(candidate, name="i3_tum", cabin=tum.cabin) == tum
 
 
+def test_a_cabin_sensor_at_its_floor_starts_the_cabin_part_way_down_to_the_ambient():
+    # TripB30: the sensor reads its 10 degC floor at a 0 degC start; frac 0.25 -> 10 - 0.25 (10 - T_amb,0)
+    from ev_gym.measured.effects import CABIN_SENSOR_FLOOR_C, cabin_start_temp_c
+    from ev_gym.measured.load import load_trip
+
+    cold, warm = load_trip("TripB30"), load_trip("TripB25")
+    amb0 = float(cold.ambient_temp_c[0])
+    assert cold.extras["cabin_temp_c"][0] == CABIN_SENSOR_FLOOR_C
+    assert cabin_start_temp_c(cold) == CABIN_SENSOR_FLOOR_C
+    assert cabin_start_temp_c(cold, 0.25) == pytest.approx(10.0 - 0.25 * (10.0 - amb0), rel=1e-12)
+    assert cabin_start_temp_c(cold, 1.0) == pytest.approx(amb0, rel=1e-12)
+    assert cabin_start_temp_c(warm, 0.25) == cabin_start_temp_c(warm) == float(warm.extras["cabin_temp_c"][0])
+
+
 @pytest.mark.parametrize("changes", [{"reheat_frac": 1.0}, {"setpoint_band_k": -1.0},
-                                     {"interior_heat_capacity_j_per_k": 1e5}])
+                                     {"interior_heat_capacity_j_per_k": 1e5}, {"sensor_floor_start_frac": 1.5}])
 def test_bad_climate_logic_fields_are_config_errors(changes):
     with pytest.raises(ConfigError):
         CabinParams(**changes)

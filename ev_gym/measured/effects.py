@@ -102,10 +102,22 @@ def _rep(cfg: ModelConfig, section: str, **changes) -> ModelConfig:
     return dataclasses.replace(cfg, **{section: dataclasses.replace(getattr(cfg, section), **changes)})
 
 
-def cabin_start_temp_c(trip) -> float:
-    """Cabin temperature at start (degC): measured cabin sensor if present, else ambient."""
+# The TUM cabin sensor reads 10.0 degC at and below its floor (the raw files' head-level thermocouples show
+# 6-9 degC at those starts).
+CABIN_SENSOR_FLOOR_C = 10.0
+
+
+def cabin_start_temp_c(trip, sensor_floor_start_frac: float = 0.0) -> float:
+    """Cabin temperature at start (degC): measured cabin sensor if present, else ambient. A sensor start at its
+    floor (CABIN_SENSOR_FLOOR_C) is only an upper bound: the cabin then starts `sensor_floor_start_frac` of the
+    way from the floor down to the ambient ([cabin] sensor_floor_start_frac; 0: at the floor)."""
     cab = trip.extras.get("cabin_temp_c")
-    return float(cab[0]) if cab is not None else float(trip.ambient_temp_c[0])
+    if cab is None:
+        return float(trip.ambient_temp_c[0])
+    start, ambient = float(cab[0]), float(trip.ambient_temp_c[0])
+    if sensor_floor_start_frac > 0.0 and start <= CABIN_SENSOR_FLOOR_C and ambient < start:
+        return start - sensor_floor_start_frac * (start - ambient)
+    return start
 
 
 def setpoint_c(trip, default_c: float = 22.0) -> float:

@@ -11,7 +11,7 @@ reading (an initial condition, like the battery temperature).
 
 The TUM cabin sensor reads 10.0 degC at and below its floor (the raw files' head-level thermocouples show
 6-9 degC at those starts), so the predicted cabin temperature is compared as the sensor would show it,
-max(pred, 10 degC).
+max(pred, 10 degC) (`effects.CABIN_SENSOR_FLOOR_C`).
 """
 
 from __future__ import annotations
@@ -21,12 +21,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ev_gym.measured.calibrated_model import CalibratedModel
+from ev_gym.measured.effects import CABIN_SENSOR_FLOOR_C
 from ev_gym.measured.load import load_trip
 from ev_gym.measured.replay import CABIN_CHANNELS, CHANNELS, replay
 from ev_gym.measured.studies.floor_study import WINTER_FIT, WINTER_HOLDOUT
 from ev_gym.measured.studies.injection_study import SUMMER_FIT, SUMMER_HOLDOUT
 
-CABIN_SENSOR_FLOOR_C = 10.0
 HOLDOUT = (*SUMMER_HOLDOUT, *WINTER_HOLDOUT)
 FIT = (*SUMMER_FIT, *WINTER_FIT)
 

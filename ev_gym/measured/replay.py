@@ -5,9 +5,10 @@ and initial battery temperature; with `declared_loads` it carries the trip's dec
 '+70 kg'): `ev-gym replay` and `ev-gym validate` do, the loop only with `--declared-loads`. Declared
 measured HVAC channels (heater, A/C; W electrical) are fed as `aux_power_w`; withheld ones are not. With the
 config's cabin climate on ([cabin] enabled) and no HVAC channel declared, the model's own controller heats
-and cools the cabin (from the trip's first cabin-sensor reading, at the trip's set-point): the measured
-heater/A/C never enter. Predictions are per step k -> k+1; the matching measured value is the mean of
-samples k and k+1 (power, current, voltage) or sample k+1 (SOC, temperature).
+and cools the cabin (from the trip's first cabin-sensor reading, or below it when the sensor starts at its
+floor: [cabin] sensor_floor_start_frac; at the trip's set-point): the measured heater/A/C never enter.
+Predictions are per step k -> k+1; the matching measured value is the mean of samples k and k+1 (power,
+current, voltage) or sample k+1 (SOC, temperature).
 """
 
 from __future__ import annotations
@@ -96,9 +97,10 @@ def replay(trip, model: CalibratedModel, *, config=None, extra_aux_w=None, cycle
         aux = aux + extra_aux_w
     aux = np.maximum(aux, 0.0)
     t_batt = None if trip.battery_temp_c is None else float(trip.battery_temp_c[0])
+    t_cabin = cabin_start_temp_c(trip, cfg.cabin.sensor_floor_start_frac)
     res = simulate(cycle if cycle is not None else trip.to_cycle(), cfg,
                    ambient_temp_c=float(np.mean(trip.ambient_temp_c)), initial_soc=float(trip.soc[0]),
-                   initial_battery_temp_c=t_batt, initial_cabin_temp_c=cabin_start_temp_c(trip), aux_power_w=aux,
+                   initial_battery_temp_c=t_batt, initial_cabin_temp_c=t_cabin, aux_power_w=aux,
                    trace=False, out_of_range="clamp")
     mat = res.matrix
     pred = {ch: mat[:, OUT[ch]] for ch in channels}

@@ -335,11 +335,16 @@ class CabinParams:
     reheat_frac: float = 0.0                   # under A/C, the heater reheats this share of the A/C's cooling
     interior_heat_capacity_j_per_k: float = 0.0  # a second, slow mass (trim, seats) behind the air; 0: one lump
     interior_conductance_w_per_k: float = 0.0  # air <-> interior heat transfer (W/K); used when the capacity > 0
+    # The start of a measured trip's cabin (read by the replay, ev_gym.measured.effects.cabin_start_temp_c; the
+    # kernel never reads it): a cabin sensor at its floor (10 degC) says only "at or below"; the cabin starts at
+    # floor - frac (floor - T_ambient). 0: at the floor reading itself.
+    sensor_floor_start_frac: float = 0.0
 
     def __post_init__(self) -> None:
         _require(isinstance(self.enabled, bool), "CabinParams", "enabled", self.enabled, "true or false")
         _require(math.isfinite(self.reheat_frac) and 0.0 <= self.reheat_frac < 1.0, "CabinParams", "reheat_frac",
                  self.reheat_frac, "within [0, 1)")
+        _fraction(self, "sensor_floor_start_frac")
         _require(math.isfinite(self.band_ambient_min_c), "CabinParams", "band_ambient_min_c",
                  self.band_ambient_min_c, "finite (degC)")
         _require(self.interior_heat_capacity_j_per_k == 0.0 or self.interior_conductance_w_per_k > 0.0,
@@ -367,7 +372,7 @@ class CabinParams:
 # before they existed (i3_tum, which pins the shipped agents) keep their meaning.
 OPTIONAL_FIELDS: dict[str, tuple[str, ...]] = {
     "cabin": ("setpoint_band_k", "band_ambient_min_c", "reheat_frac", "interior_heat_capacity_j_per_k",
-              "interior_conductance_w_per_k"),
+              "interior_conductance_w_per_k", "sensor_floor_start_frac"),
 }
 
 

@@ -1,10 +1,10 @@
-"""Cabin study: the climate-logic fields of `[cabin]` (mild-weather band, reheat under A/C, interior mass)
-selected on the default's FIT trips only (summer and winter), then shown on the held-out ones
-(docs/calibration.md section 11). Cabin only: the kernel's `run_cabin` at the trip's mean ambient and its
-set-point, from the cabin sensor's first reading (what `replay` feeds the kernel); the heater and A/C channels
-are withheld and only compared.
+"""Cabin study: the climate-logic fields of `[cabin]` (mild-weather band, reheat under A/C, interior mass, the
+start below a sensor floor) selected on the default's FIT trips only (summer and winter), then shown on the
+held-out ones (docs/calibration.md section 11). Cabin only: the kernel's `run_cabin` at the trip's mean ambient
+and its set-point, from the start `replay` gives the kernel (`effects.cabin_start_temp_c`); the heater and A/C
+channels are withheld and only compared.
 
-    python -m ev_gym.measured.studies.cabin_study     # prints the grid's best rows and both tables (~15 s)
+    python -m ev_gym.measured.studies.cabin_study     # prints the grid's best rows and both tables (~40 s)
 
 The score is the issue's criteria as a penalty per trip: cabin RMSE above 3 K (plus 0.3 x the RMSE), the
 heater's model / measured energy outside 0.8-1.25 where the car heated (> 0.1 kWh), and model heater energy
@@ -20,8 +20,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ev_gym.config import load_config
-from ev_gym.measured.effects import cabin_start_temp_c, setpoint_c
-from ev_gym.measured.fidelity import CABIN_SENSOR_FLOOR_C, FIT, HOLDOUT
+from ev_gym.measured.effects import CABIN_SENSOR_FLOOR_C, cabin_start_temp_c, setpoint_c
+from ev_gym.measured.fidelity import FIT, HOLDOUT
 from ev_gym.measured.load import load_trip
 from ev_gym.model.cabin import run_cabin
 from ev_gym.model.params import CabinParams
@@ -29,7 +29,8 @@ from ev_gym.model.params import CabinParams
 HEATED_KWH = 0.1   # the issue's line between "the car heated" and "it did not"
 GRID = {"setpoint_band_k": (0.0, 0.5, 1.0, 1.5, 2.0, 3.0), "band_ambient_min_c": (10.0, 12.0, 15.0),
         "reheat_frac": (0.0, 0.2, 0.4, 0.6), "interior_heat_capacity_j_per_k": (0.0, 1e5, 2e5, 4e5, 8e5),
-        "interior_conductance_w_per_k": (50.0, 100.0, 200.0, 400.0)}
+        "interior_conductance_w_per_k": (50.0, 100.0, 200.0, 400.0),
+        "sensor_floor_start_frac": (0.0, 0.25, 0.5, 0.75, 1.0)}
 
 
 class CabinRow(NamedTuple):
@@ -55,7 +56,7 @@ def cabin_rows(cabin: CabinParams, trips) -> list[CabinRow]:
     for t in trips:
         amb = np.full(t.n_steps - 1, float(np.mean(t.ambient_temp_c)))
         temp, heater, aircon = run_cabin(
-            cabin_start_temp_c(t), amb, setpoint_c(t, cabin.setpoint_c), cabin.enabled,
+            cabin_start_temp_c(t, cabin.sensor_floor_start_frac), amb, setpoint_c(t, cabin.setpoint_c), cabin.enabled,
             cabin.cabin_heat_capacity_j_per_k, cabin.conductance_w_per_k, cabin.controller_gain_w_per_k,
             cabin.solar_load_w, cabin.cabin_heater_power_max_w, cabin.cabin_heater_efficiency_frac,
             cabin.aircon_power_max_w, cabin.aircon_cop, t.dt_s, cabin.setpoint_band_k, cabin.band_ambient_min_c,
@@ -114,10 +115,9 @@ def main() -> int:
     base = load_config("i3_tum").cabin
     fit, hold = _trips(FIT), _trips(HOLDOUT)
     ranked = select(base, fit)
-    print("best candidates on the fit trips (penalty, fields changed, band, band ambient min, reheat, C_i, H):")
+    print("best candidates on the fit trips (penalty, fields changed, " + ", ".join(GRID) + "):")
     for score, n, c in ranked[:8]:
-        print(f"  {score:.3f} {n} {c.setpoint_band_k} {c.band_ambient_min_c} {c.reheat_frac} "
-              f"{c.interior_heat_capacity_j_per_k:.0f} {c.interior_conductance_w_per_k:.0f}")
+        print(f"  {score:.3f} {n} " + " ".join(f"{getattr(c, k):g}" for k in GRID))
     best = ranked[0][2]
     for label, cabin in (("i3_tum", base), ("selected", best)):
         for trips_label, trips in (("fit", fit), ("held-out", hold)):
