@@ -35,6 +35,7 @@ def _not_heated(rows):
 
 def test_the_band_stops_the_heating_where_the_car_did_not_heat(rows, default_rows):
     # A17 (set-point 25 degC at 15.8), A27, A29 (29 degC at 22.2): the default heats A17 and A29 above 0.1 kWh
+    assert list(rows) == list(HOLDOUT)
     assert set(_not_heated(rows)) == {"TripA17", "TripA27", "TripA29"}
     assert max(r.model_heater_energy_kwh for r in _not_heated(default_rows).values()) > HEATED_KWH
     assert all(r.model_heater_energy_kwh <= HEATED_KWH for r in _not_heated(rows).values())
