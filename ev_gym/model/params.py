@@ -315,6 +315,8 @@ class CabinParams:
     `enabled = false` (the study's configs: it had no HVAC): no heater or A/C power, the cabin drifts
     passively. The battery side of a trip sees only UA + ventilation, so a calibration fits their sum into
     `cabin_ua_w_per_k` (ventilation 0). Defaults are the winter calibration of docs/calibration.md.
+    The climate-logic fields (band, reheat, interior mass, floor start; issue 24) default to off, i.e. the stock
+    controller and the one lump; config files may leave them out (`OPTIONAL_FIELDS`).
     """
 
     enabled: bool = False
@@ -328,8 +330,9 @@ class CabinParams:
     cabin_heater_efficiency_frac: float = 1.0  # resistive heater: all electrical power becomes heat
     aircon_power_max_w: float = 3000.0         # estimate: TUM summer trips' A/C channel peaks at 2.9 kW
     aircon_cop: float = 2.5                    # estimate: electric scroll compressor at moderate ambient
-    # Automatic climate logic beyond the stock controller (docs/calibration.md section 11); the defaults keep the
-    # stock controller and the one lump, bit for bit.
+    # Automatic climate logic beyond the stock controller (source: issue 24, selected per config by
+    # ev_gym.measured.studies.cabin_study, docs/calibration.md section 11); the defaults keep the stock controller
+    # and the one lump, bit for bit.
     setpoint_band_k: float = 0.0               # mild weather: heat only towards T_set - band, cool towards T_set + band
     band_ambient_min_c: float = 10.0           # the band applies at ambient temperatures at or above this (degC)
     reheat_frac: float = 0.0                   # under A/C, the heater reheats this share of the A/C's cooling
