@@ -84,3 +84,22 @@ def test_mean_soc_mae_within_03pp(rows):
 def test_trip_energy_error_within_8pct_on_every_trip_and_median_within_4pct(rows):
     errors = [abs(r.energy_error_frac) for r in rows.values()]
     assert max(errors) <= 0.08 and np.median(errors) <= 0.04
+
+
+def test_the_candidate_is_the_fit_trips_best_in_its_neighbourhood_of_the_study_grid():
+    # ev_gym.measured.studies.cabin_study selected it on the FIT trips only; its neighbours on the grid score worse
+    import dataclasses
+
+    from ev_gym.config import load_config
+    from ev_gym.measured.fidelity import FIT
+    from ev_gym.measured.studies import cabin_study
+
+    fit = cabin_study.load_withheld(FIT)
+    candidate, default = load_config("i3_tum_climate").cabin, load_config("i3_tum").cabin
+    best = cabin_study.penalty(cabin_study.cabin_rows(candidate, fit))
+    assert best < cabin_study.penalty(cabin_study.cabin_rows(default, fit))
+    for band in (0.5, 1.0, 1.5):
+        for floor in (0.0, 0.25, 0.5):
+            if (band, floor) != (candidate.setpoint_band_k, candidate.sensor_floor_start_frac):
+                other = dataclasses.replace(candidate, setpoint_band_k=band, sensor_floor_start_frac=floor)
+                assert cabin_study.penalty(cabin_study.cabin_rows(other, fit)) > best

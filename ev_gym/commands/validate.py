@@ -3,7 +3,8 @@
 Each trip is replayed with its heater and A/C channels withheld (the model's own cabin climate controller
 draws the HVAC load) and its declared extra load (unless --no-declared-loads); one row per trip: trip-energy
 error, SOC MAE, battery temperature RMSE, pack voltage RMSE, cabin temperature RMSE, heater correlation and
-energy ratio (ev_gym/measured/fidelity.py).
+energy ratio (ev_gym/measured/fidelity.py). `--config configs/i3_tum_climate.toml`: the candidate climate logic
+(a mild-weather set-point band, the cabin start below a sensor floor; docs/calibration.md section 11).
 """
 
 from __future__ import annotations

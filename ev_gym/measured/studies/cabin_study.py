@@ -42,7 +42,8 @@ class CabinRow(NamedTuple):
     measured_aircon_kwh: float
 
 
-def _trips(names):
+def load_withheld(names):
+    """The trips with their heater and A/C channels withheld (compared, never fed)."""
     return [load_trip(n, withhold=["heater", "aircon"]) for n in names]
 
 
@@ -113,7 +114,7 @@ def format_rows(rows: list[CabinRow]) -> str:
 
 def main() -> int:
     base = load_config("i3_tum").cabin
-    fit, hold = _trips(FIT), _trips(HOLDOUT)
+    fit, hold = load_withheld(FIT), load_withheld(HOLDOUT)
     ranked = select(base, fit)
     print("best candidates on the fit trips (penalty, fields changed, " + ", ".join(GRID) + "):")
     for score, n, c in ranked[:8]:
