@@ -55,7 +55,8 @@ def test_the_oracle_shortcut_picks_what_trying_every_candidate_at_every_step_pic
 
 
 @pytest.mark.parametrize(("task", "cycle", "ambient_c", "seed"), [
-    ("preheat", "us06", -20.0, 0), ("cabin", "munich_urban", 0.0, 1), ("regen_blend", "cadc_urban", -20.0, 2)])
+    ("preheat", "us06", -20.0, 0), ("cabin", "munich_urban", 0.0, 1), ("regen_blend", "cadc_urban", -20.0, 2),
+    ("regen_blend", "us06", -20.0, 0), ("regen_blend", "us06", -20.0, 1)])
 def test_halving_every_grid_moves_the_optimum_by_less_than_its_tolerance(task, cycle, ambient_c, seed):
     env = _env(task, cycle, ambient_c)
     scores = []
@@ -63,6 +64,22 @@ def test_halving_every_grid_moves_the_optimum_by_less_than_its_tolerance(task, c
         result = opt.solve(env, 1000 + seed, grid)
         scores.append(run_episode(opt.Replay(result.actions), env, seed=1000 + seed)[0]["episode_reward"])
     assert abs(scores[1] - scores[0]) < TOLERANCE_REWARD, scores
+
+
+def test_the_regen_optimum_does_not_depend_on_the_stage_length_on_a_power_limited_trip():
+    """us06 at -20 degC from a low SOC (seed 1): the car falls behind the trace, the value of charge is far from
+    linear, and without the refinement the DP scored -155.15 / -153.43 / -151.41 with 30 / 60 / 120 s stages.
+    The refinement (whole-episode runs over the stages' oracle values) finds one score from 30 to 240 s, above
+    every unrefined one; a single stage over the whole drive (one oracle value for the trip) cannot time the
+    charge and stays at the greedy oracle's score."""
+    env = _env("regen_blend")
+    grid = opt.TASK_GRIDS["regen_blend"]
+    refined = {s: opt.solve(env, 1001, dataclasses.replace(grid, stage_s=s)).predicted_reward for s in (30, 120, 240)}
+    assert max(refined.values()) - min(refined.values()) < TOLERANCE_REWARD, refined
+    unrefined = opt.solve(env, 1001, dataclasses.replace(grid, stage_s=120.0, refine_passes=0)).predicted_reward
+    assert min(refined.values()) > unrefined + 0.25, (refined, unrefined)
+    whole_drive = opt.solve(env, 1001, dataclasses.replace(grid, stage_s=1e5)).predicted_reward
+    assert whole_drive < min(refined.values()) - 1.0, (refined, whole_drive)
 
 
 @pytest.mark.slow
@@ -84,15 +101,17 @@ def test_halved_grid_is_twice_as_fine_in_every_dimension():
     assert len(finer.cabin_heater_shares) == 2 * len(grid.cabin_heater_shares) - 1
 
 
-def test_a_shipped_cache_cell_recomputes_exactly():
+@pytest.mark.parametrize(("task", "seed"), [("cabin", 0), ("regen_blend", 1)])
+def test_a_shipped_cache_cell_recomputes_exactly(task, seed):
     data = oc.load()
-    name = oc.cell_name("cabin", "us06", -20.0, 0)
+    name = oc.cell_name(task, "us06", -20.0, seed)
     if name not in data["cells"]:
         pytest.skip(f"{oc.CACHE_PATH} has no cell {name}: run python -m ev_gym.benchmark.optimum_cache")
     entry = data["cells"][name]
-    got_name, got, _ = oc._solve_cell(("cabin", "us06", -20.0, 0, task_env_kwargs("cabin"), 1000))
+    got_name, got, _ = oc._solve_cell((task, "us06", -20.0, seed, task_env_kwargs(task), 1000 + seed))
     assert got_name == name and got == entry
-    result, source = oc.optimum_for(_env("cabin"), task="cabin", cycle="us06", ambient_c=-20.0, seed=0, env_seed=1000)
+    result, source = oc.optimum_for(_env(task), task=task, cycle="us06", ambient_c=-20.0, seed=seed,
+                                    env_seed=1000 + seed)
     assert source == "cache" and result.predicted_reward == entry["predicted_reward"]
 
 

@@ -58,6 +58,8 @@ class DPGrid:
     iterations: int = 1                                     # DP passes, each around the last one's trajectory
     value_scales: tuple[float, ...] = (1.0,)                # the oracle's values x these: a stage action each
     regen_band_k: float = 0.0                               # no heater: battery grid to this above nominal (K)
+    refine_passes: int = 0                                  # coordinate-ascent passes over the stages' value
+                                                            # scales, scored by whole-episode runs (`refine`)
 
     def halved(self) -> DPGrid:
         """Every grid twice as fine: half the stage, twice the state intervals, twice the heater and regen
@@ -76,9 +78,9 @@ class DPGrid:
 # The protocol's grids per task (documented in docs/benchmark.md; `all` is coarser: its state grid is 2-D).
 REGEN_VALUE_SCALES = (0.0, 0.5, 1.0, 2.0, 4.0, 8.0)
 TASK_GRIDS = {
-    "regen_blend": DPGrid(stage_s=120.0, value_scales=REGEN_VALUE_SCALES, regen_band_k=1.0),
+    "regen_blend": DPGrid(value_scales=REGEN_VALUE_SCALES, regen_band_k=1.0, refine_passes=3),
     "preheat": DPGrid(battery_points=33),
-    "both": DPGrid(battery_points=33, value_scales=REGEN_VALUE_SCALES),
+    "both": DPGrid(battery_points=33, value_scales=REGEN_VALUE_SCALES, refine_passes=3),
     "cabin": DPGrid(),
     "all": DPGrid(battery_points=7, cabin_points=11, battery_heater_shares=(0.0, 1.0),
                   cabin_heater_shares=(0.0, 0.25, 0.5, 0.75, 1.0)),
@@ -221,7 +223,10 @@ def solve(env, seed: int, grid: DPGrid | None = None) -> Optimum:
     for _ in range(grid.iterations):
         refs = [value_reference(w, gb) for w, (gb, _) in zip(nominal, grids, strict=True)]
         values = backward(episode, grid, steps, rows, levels, nominal, grids, refs)
-        result, path = forward(episode, steps, rows, grid.value_scales, levels, values, grids, refs)
+        result, path, marginals = forward(episode, steps, rows, grid.value_scales, levels, values, grids, refs)
+        if grid.refine_passes and len(grid.value_scales) > 1:
+            result = refine(episode, steps, rows, result, marginals, grid.value_scales, levels, grid.refine_passes,
+                            charge_price(episode, nominal))
         if best is None or result.predicted_reward > best.predicted_reward:
             best = result
         if values is None or len(path) < len(nominal):   # nothing to choose, or the episode ended early
@@ -255,15 +260,15 @@ def value_reference(w: np.ndarray, gb: np.ndarray) -> np.ndarray:
 
 
 def forward(episode: Episode, steps: list[int], rows: np.ndarray, scales, levels: np.ndarray, values, grids,
-            refs) -> tuple[Optimum, list[np.ndarray]]:
+            refs) -> tuple[Optimum, list[np.ndarray], list[np.ndarray]]:
     """From the true initial state: per stage the action (held row, the oracle's values V_{k+1}'s marginals
     x one of `scales`) maximising simulated stage reward + V_{k+1}
-    (`values` None: a single row and no regen, nothing to choose). Returns the optimum and its buffers at the
-    stage boundaries."""
+    (`values` None: a single row and no regen, nothing to choose). Returns the optimum, its buffers at the
+    stage boundaries and the marginals per stage (before the scale)."""
     r = episode.r
     w = episode.start()
     none = np.empty((0, episode.n_cols), dtype=np.float32)
-    chosen, lambdas = [], []
+    chosen, lambdas, marginals_k = [], [], []
     for k, n in enumerate(steps):
         best, best_q = 0, -np.inf
         marginals = np.zeros(3)
@@ -279,10 +284,45 @@ def forward(episode: Episode, steps: list[int], rows: np.ndarray, scales, levels
         _, done = st.run_stage(r, w, rows[best].copy(), n, levels, False, lam, none, 0)
         chosen.append(best)
         lambdas.append(tuple(float(x) for x in lam))
+        marginals_k.append(marginals)
         if done:
             break
     path: list[np.ndarray] = []
-    return _run_rows(episode, steps[:len(chosen)], rows, tuple(chosen), tuple(lambdas), levels, path), path
+    return (_run_rows(episode, steps[:len(chosen)], rows, tuple(chosen), tuple(lambdas), levels, path), path,
+            marginals_k)
+
+
+def charge_price(episode: Episode, nominal: list[np.ndarray]) -> np.ndarray:
+    """Oracle values (per K battery, per K cabin, per unit SOC) that price charge at the battery-energy weight:
+    w_battery_per_wh x capacity (Ah) x the open-circuit voltage after the nominal trajectory's first stage."""
+    from ev_gym.model.layout import O
+
+    g, w = episode.r.g, nominal[min(1, len(nominal) - 1)]
+    return np.array([0.0, 0.0, g[G.w_battery_per_wh] * g[G.capacity_ah] * w[st.O0 + O.ocv_v]])
+
+
+def refine(episode: Episode, steps: list[int], rows: np.ndarray, result: Optimum, marginals, scales,
+           levels: np.ndarray, passes: int, price: np.ndarray) -> Optimum:
+    """Coordinate ascent on the stages' oracle values: per stage in turn, its marginals (`forward`) x each of
+    `scales` and the charge `price` (`charge_price`) x each of `scales`, every other stage held, scored by
+    simulating the whole episode (the exact reward, no value function); a change is kept when the episode reward
+    rises. Up to `passes` sweeps; never lowers the score. It repairs what the value function's reduced state
+    mis-ranks (docs/benchmark.md: where the value of charge and heat is far from linear, a power-limited trip)."""
+    best = result
+    for _ in range(passes):
+        improved = False
+        for k in range(len(best.stage_rows)):
+            for lam in dict.fromkeys(tuple(float(x) for x in base * scale) for base in (marginals[k], price)
+                                     for scale in scales):
+                if lam == best.stage_lambdas[k]:
+                    continue
+                trial = _run_rows(episode, best.stage_steps, rows, best.stage_rows,
+                                  (*best.stage_lambdas[:k], lam, *best.stage_lambdas[k + 1:]), levels)
+                if trial.predicted_reward > best.predicted_reward + 1e-9 and len(trial.actions) == len(best.actions):
+                    best, improved = trial, True
+        if not improved:
+            break
+    return best
 
 
 def replay_rows(env, seed: int, stage_rows, stage_lambdas, grid: DPGrid | None = None) -> Optimum:
@@ -310,6 +350,7 @@ def _run_rows(episode: Episode, steps, rows: np.ndarray, chosen: tuple[int, ...]
         rew, done = st.run_stage(episode.r, w, rows[a].copy(), int(n), levels, False, np.array(lam), log, at)
         total += rew
         at += int(n)
-        if not done:
-            path.append(w.copy())
+        if done:   # the episode ended (the last stage, or earlier under other choices): no further stage
+            break
+        path.append(w.copy())
     return Optimum(log[:at], chosen, tuple(steps), total, tuple(lambdas))
