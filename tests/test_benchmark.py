@@ -267,3 +267,36 @@ def test_paired_interval_is_the_t_interval_and_a_point_for_equal_differences():
     assert (mean, lo, hi) == pytest.approx((-1.1, -1.1 - half, -1.1 + half), rel=1e-12)
     assert table.paired_interval([2.0, 2.0, 2.0]) == (2.0, 2.0, 2.0)
     assert math.isnan(table.paired_interval([1.0])[1])
+
+
+@pytest.mark.parametrize(("task", "policy"), [("preheat", "thermostat"), ("regen_blend", "tuned-heuristic"),
+                                              ("all", "tuned-heuristic"), ("cabin", "baseline")])
+def test_a_batch_of_episodes_in_one_vector_env_scores_as_the_episodes_one_by_one(task, policy):
+    """`run_batch_jobs` (the cycles x temperatures of a policy and seed as the sub-envs of one vector env, one
+    policy call per second for all of them, or per episode for the rules that read one observation) gives the
+    rows `run_job` gives, bit for bit: same trajectories, same policy arithmetic."""
+    from ev_gym.benchmark.references import load_tuned
+    from ev_gym.benchmark.run import batch_units, run_batch_jobs
+
+    jobs = [Job(task, policy, cycle, temp, 1, task_env_kwargs(task), load_tuned()) for cycle in ("us06", "cadc_urban")
+            for temp in (-20.0, 25.0)]
+    assert batch_units(jobs) == [[0, 1, 2, 3]]
+    assert [row for row, _ in run_batch_jobs(jobs)] == [run_job(job)[0] for job in jobs]
+
+
+def test_a_learned_agent_scores_in_a_batch_as_one_by_one_up_to_float32_rounding():
+    """The shipped agent called once per second on the batch: torch's float32 matmul rounds a batch of rows
+    differently from one row (<= 1 ulp of an action), which moves an episode reward by < 1e-6 relative."""
+    pytest.importorskip("stable_baselines3")
+    from ev_gym.benchmark import policy_catalog as pol
+    from ev_gym.benchmark.run import run_batch_jobs
+
+    catalog = pol.Catalog.build()
+    if "regen_blend-ppo" not in catalog.names:
+        pytest.skip("no shipped regen_blend-ppo agent")
+    jobs = [Job("regen_blend", "regen_blend-ppo", cycle, -20.0, 0, task_env_kwargs("regen_blend"), {},
+                provider=catalog.provider("regen_blend-ppo")) for cycle in ("us06", "cadc_urban")]
+    batch, single = [row for row, _ in run_batch_jobs(jobs)], [run_job(job)[0] for job in jobs]
+    assert [r["agent_seed"] for r in batch] == [r["agent_seed"] for r in single]
+    for b, s in zip(batch, single, strict=True):
+        assert b["episode_reward"] == pytest.approx(s["episode_reward"], rel=1e-6, abs=0.0)

@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from ev_gym.benchmark import policy_catalog as pol
-from ev_gym.benchmark.episodes import SEED_BASE, make_env, run_episode, warm_numba
+from ev_gym.benchmark.episodes import SEED_BASE, make_env, run_batch, run_episode, warm_numba
 from ev_gym.errors import ConfigError
 from ev_gym.outputs import OutputSet, check_dir
 from ev_gym.parallel import Backend, Interrupted, run_map
@@ -97,11 +97,63 @@ def run_job(job: Job) -> tuple[dict[str, Any], pd.DataFrame | None]:
         policy, extra["agent_seed"] = pol.learned_policy(job.provider, job.policy, job.seed)
         metrics, rows = run_episode(policy, env, seed=env_seed, trace=job.trace)
     env.close()
-    row = {"task": job.task, "policy": job.policy, "cycle": job.cycle, "ambient_temp_c": float(job.ambient_temp_c),
-           "seed": job.seed, **{k: v for k, v in metrics.items() if k not in ("cycle_index", "ambient_temp_c")},
-           **extra}
     trace = pd.DataFrame(rows)[[c for c in TRACE_COLUMNS if rows and c in rows[0]]] if rows else None
-    return row, trace
+    return _row(job, metrics, extra), trace
+
+
+def _row(job: Job, metrics: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    """The result row of a job: identifiers, episode metrics, extra columns."""
+    return {"task": job.task, "policy": job.policy, "cycle": job.cycle, "ambient_temp_c": float(job.ambient_temp_c),
+            "seed": job.seed, **{k: v for k, v in metrics.items() if k not in ("cycle_index", "ambient_temp_c")},
+            **extra}
+
+
+SEARCHES = (pol.OPTIMUM, pol.MPC, pol.SCHEDULE_SEARCH)   # a search or a model per episode: run one at a time
+
+
+def batch_units(jobs: list[Job]) -> list[list[int]]:
+    """The jobs (indices) grouped into units of work: the untraced episodes of one task, per-step policy and seed
+    (the cycles x temperatures) together, run as one vector env (`run_batch_jobs`); every other job alone."""
+    units: dict[Any, list[int]] = {}
+    for i, job in enumerate(jobs):
+        alone = job.trace or job.policy in SEARCHES
+        units.setdefault(i if alone else (job.task, job.policy, job.seed), []).append(i)
+    return list(units.values())
+
+
+def run_unit(unit: list[Job]) -> list[tuple[dict[str, Any], pd.DataFrame | None]]:
+    """A unit of `batch_units`: one job (`run_job`) or a batch (`run_batch_jobs`)."""
+    return [run_job(unit[0])] if len(unit) == 1 else run_batch_jobs(unit)
+
+
+def run_batch_jobs(jobs: list[Job]) -> list[tuple[dict[str, Any], None]]:
+    """Untraced jobs of one task, policy and seed as the sub-envs of one vector env (`episodes.run_batch`): the
+    built-in rules that take a batch of observations (`ev_gym.envs.policies`) and the learned agents (SB3 models)
+    called once per second for all episodes; the other rules one instance per episode on its own row. Rows as
+    `run_job` gives them."""
+    from ev_gym.envs.policies import ClimatePolicy, StockPolicy, ThermostatPolicy
+
+    first, extra = jobs[0], {}
+    if first.policy in pol.BUILTIN:
+        policy = pol.builtin_policy(first.policy, first.task, first.tuned)
+        if not isinstance(policy, StockPolicy | ThermostatPolicy | ClimatePolicy):   # one observation at a time
+            policy = [policy, *(pol.builtin_policy(j.policy, j.task, j.tuned) for j in jobs[1:])]
+    else:
+        policy, extra["agent_seed"] = pol.learned_policy(first.provider, first.policy, first.seed)
+        _one_torch_thread()
+    metrics = run_batch(policy, first.env_kwargs, [(j.cycle, j.ambient_temp_c, SEED_BASE + j.seed) for j in jobs])
+    return [(_row(job, m, extra), None) for job, m in zip(jobs, metrics, strict=True)]
+
+
+def _one_torch_thread() -> None:
+    """One torch thread in this process (a benchmark worker runs on one core): torch's intra-op threads on a
+    small batch cost more than they gain on a busy machine (a 9-row 64x64 linear took 5 ms instead of ~10 us).
+    torch is imported by the policy provider, never by this package."""
+    import sys
+
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(1)
 
 
 def _optimum_episode(job: Job, env, env_seed: int):
@@ -127,9 +179,18 @@ def run_jobs(jobs: list[Job], *, workers: int = 0, progress: bool = True,
     the rows and the traces by (task, policy). Ctrl-C: `parallel.Interrupted` with the finished results."""
     backend = backend or Backend("local", workers=workers)
     tasks = sorted({job.task for job in jobs})
-    results = run_map(run_job, jobs, backend=backend, warmup=lambda: warm_numba(tasks),
-                      desc="benchmark episodes", progress=progress)
-    return _frames(jobs, dict(enumerate(results)))
+    units = batch_units(jobs)
+    try:
+        results = run_map(run_unit, [[jobs[i] for i in unit] for unit in units], backend=backend,
+                          warmup=lambda: warm_numba(tasks), desc="benchmark episode batches", progress=progress)
+    except Interrupted as stop:
+        raise Interrupted(_by_job(units, stop.done), len(jobs)) from None
+    return _frames(jobs, _by_job(units, dict(enumerate(results))))
+
+
+def _by_job(units: list[list[int]], done: dict[int, list]) -> dict[int, tuple]:
+    """Job index -> result from unit index -> the unit's results."""
+    return {i: result for u, results in done.items() for i, result in zip(units[u], results, strict=True)}
 
 
 def _frames(jobs: list[Job], done: dict[int, tuple]) -> tuple[pd.DataFrame, dict]:
