@@ -60,11 +60,10 @@ def run_episode(policy, env, *, seed: int, trace: bool = False) -> tuple[dict[st
 def run_batch(policy, env_kwargs: dict[str, Any], episodes: list[tuple[str, float, int]]) -> list[dict[str, Any]]:
     """The episodes (cycle, ambient degC, env seed) of one task as the sub-envs of one `ev_gym.make_vec`, each
     reset to the start `make_env` draws for it with that seed (`reset_to`): the trajectories of `run_episode`,
-    one env step per second for all of them. `policy` is one object whose `predict` takes the batch of
-    observations (rows: episodes; e.g. an SB3 model), or a list of one policy per episode, each called on its
-    own observation row exactly as `run_episode` calls it. Returns each episode's metrics (with
-    `episode_reward`) like `run_episode`: identical with per-episode policies; a batched policy may round its
-    arithmetic differently per batch (torch's float32 matmul: <= 1 ulp of an action)."""
+    one env step per second for all of them. `policy.predict` takes the batch of observations (rows: episodes,
+    `episode_start` per row) like an SB3 model. Returns each episode's metrics (with `episode_reward`) like
+    `run_episode`: identical when the policy computes each row as it computes a single observation; an SB3
+    model's float32 matmul rounds a batch differently from one row (<= 1 ulp of an action)."""
     from ev_gym import make_vec
 
     starts = []
@@ -75,22 +74,15 @@ def run_batch(policy, env_kwargs: dict[str, Any], episodes: list[tuple[str, floa
     temps = sorted({float(a) for _, a, _ in episodes})
     venv = make_vec(len(episodes), **{**env_kwargs, "cycle": list(dict.fromkeys(c for c, _, _ in episodes)),
                                       "ambient_temp_c": temps[0] if len(temps) == 1 else [temps[0], temps[-1]]})
-    rows = policy if isinstance(policy, list) else None
-    for p in rows or [policy]:
-        if callable(getattr(p, "reset", None)):
-            p.reset()
+    if callable(getattr(policy, "reset", None)):
+        policy.reset()
     obs, _ = venv.reset_to(starts)
     n = len(episodes)
     total, running, metrics = np.zeros(n), np.ones(n, dtype=bool), [None] * n
     first = True
     actions = np.zeros((n, venv.run.n_actions), dtype=np.float32)
     while running.any():
-        if rows is None:
-            actions[...] = policy.predict(obs, state=None, episode_start=np.full(n, first), deterministic=True)[0]
-        else:
-            for i in np.flatnonzero(running):
-                actions[i] = np.asarray(rows[i].predict(obs[i], state=None, episode_start=np.full(1, first),
-                                                        deterministic=True)[0]).reshape(-1)
+        actions[...] = policy.predict(obs, state=None, episode_start=np.full(n, first), deterministic=True)[0]
         first = False
         obs, reward, terminated, truncated, info = venv.step(actions)
         for i in np.flatnonzero(running):

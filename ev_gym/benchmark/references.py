@@ -86,10 +86,18 @@ class CurrentCapRegen:
     heater_action: float = -1.0
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
-        from ev_gym.envs.env import decode_observation
+        """One observation (N_OBS,) or a batch (n, N_OBS), each row decoded and capped on its own."""
+        from ev_gym.envs.observation import OBS_NAMES, OBS_OFFSET, OBS_SCALE
+
+        x = np.asarray(obs, dtype=np.float64)
+        values = x.reshape(-1, len(OBS_NAMES)) * OBS_SCALE + OBS_OFFSET   # decode_observation, per row
+        actions = np.asarray([self._action(dict(zip(OBS_NAMES, row, strict=True))) for row in values.tolist()],
+                             dtype=np.float32)
+        return (actions[0] if x.ndim == 1 else actions), None
+
+    def _action(self, d: dict[str, float]) -> list[float]:
         from ev_gym.model.plating import load_derating
 
-        d = decode_observation(obs)
         derating = _derating(load_derating)
         allowed_a = derating.allowed_current_a(d["battery_temp_c"], self.capacity_ah)
         decel = max(0.0, -d["requested_accel_mps2"])
@@ -101,9 +109,7 @@ class CurrentCapRegen:
         cap_a = self.cap_frac * allowed_a
         share = 1.0 if expected_a <= cap_a else cap_a / expected_a
         regen_action = 2.0 * share - 1.0
-        if self.task == "both":
-            return np.asarray([regen_action, self.heater_action], dtype=np.float32), None
-        return np.asarray([regen_action], dtype=np.float32), None
+        return [regen_action, self.heater_action] if self.task == "both" else [regen_action]
 
 
 _DERATING = {}
@@ -236,9 +242,11 @@ class SideBySide:
                 part.reset()
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
-        cols = [np.asarray(p.predict(obs, episode_start=episode_start)[0], dtype=np.float32).reshape(-1)[0]
+        """One observation (N_OBS,) or a batch (n, N_OBS) (each part takes either)."""
+        cols = [np.asarray(p.predict(obs, episode_start=episode_start)[0], dtype=np.float32).reshape(-1, 1)[:, 0]
                 for p in (self.regen, self.heater, self.cabin)]
-        return np.asarray(cols, dtype=np.float32), None
+        actions = np.stack(cols, axis=1)
+        return (actions[0] if np.ndim(obs) == 1 else actions), None
 
 
 def open_loop_candidates(task: str) -> list[OpenLoopSchedule]:

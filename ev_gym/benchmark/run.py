@@ -128,16 +128,12 @@ def run_unit(unit: list[Job]) -> list[tuple[dict[str, Any], pd.DataFrame | None]
 
 def run_batch_jobs(jobs: list[Job]) -> list[tuple[dict[str, Any], None]]:
     """Untraced jobs of one task, policy and seed as the sub-envs of one vector env (`episodes.run_batch`): the
-    built-in rules that take a batch of observations (`ev_gym.envs.policies`) and the learned agents (SB3 models)
-    called once per second for all episodes; the other rules one instance per episode on its own row. Rows as
-    `run_job` gives them."""
-    from ev_gym.envs.policies import ClimatePolicy, StockPolicy, ThermostatPolicy
-
+    built-in rules (`ev_gym.envs.policies`, `references`: each takes a batch of observations, a row per episode,
+    and computes each row as it computes a single observation) and the learned agents (SB3 models) called once
+    per second for all episodes. Rows as `run_job` gives them (the agents' up to float32 batch rounding)."""
     first, extra = jobs[0], {}
     if first.policy in pol.BUILTIN:
         policy = pol.builtin_policy(first.policy, first.task, first.tuned)
-        if not isinstance(policy, StockPolicy | ThermostatPolicy | ClimatePolicy):   # one observation at a time
-            policy = [policy, *(pol.builtin_policy(j.policy, j.task, j.tuned) for j in jobs[1:])]
     else:
         policy, extra["agent_seed"] = pol.learned_policy(first.provider, first.policy, first.seed)
         _one_torch_thread()
