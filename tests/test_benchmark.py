@@ -300,3 +300,12 @@ def test_a_learned_agent_scores_in_a_batch_as_one_by_one_up_to_float32_rounding(
     assert [r["agent_seed"] for r in batch] == [r["agent_seed"] for r in single]
     for b, s in zip(batch, single, strict=True):
         assert b["episode_reward"] == pytest.approx(s["episode_reward"], rel=1e-6, abs=0.0)
+
+
+def test_the_constant_blend_curve_run_as_one_batch_is_the_curve_of_the_episodes_one_by_one():
+    import json
+
+    row, _ = run_job(Job("regen_blend", "dp-optimum", "us06", -20.0, 0, task_env_kwargs("regen_blend"), {}))
+    env = make_env({**task_env_kwargs("regen_blend"), "cycle": "us06", "ambient_temp_c": -20.0})
+    episodes = [run_episode(blend, env, seed=1000)[0] for blend in open_loop_candidates("regen_blend")]
+    assert json.loads(row["blend_curve"]) == [[m["battery_energy_wh"], m["plating_metric_as"]] for m in episodes]

@@ -162,11 +162,23 @@ def _optimum_episode(job: Job, env, env_seed: int):
     result, source = optimum_for(env, task=job.task, cycle=job.cycle, ambient_c=job.ambient_temp_c, seed=job.seed,
                                  env_seed=env_seed)
     extra: dict[str, Any] = {"optimum_source": source, "optimum_predicted_reward": result.predicted_reward}
-    if job.task == "regen_blend":
-        curve = [run_episode(c, env, seed=env_seed)[0] for c in open_loop_candidates("regen_blend")]
+    if job.task == "regen_blend":   # the 11 constant blends at once, row i of the batch holding blend i
+        blends = [c.drive_action for c in open_loop_candidates("regen_blend")]
+        curve = run_batch(FixedRows(np.array(blends, dtype=np.float32)), job.env_kwargs,
+                          [(job.cycle, job.ambient_temp_c, env_seed)] * len(blends))
         extra["blend_curve"] = json.dumps([[m["battery_energy_wh"], m["plating_metric_as"]] for m in curve])
     metrics, rows = run_episode(Replay(result.actions), env, seed=env_seed, trace=job.trace)
     return metrics, rows, extra
+
+
+@dataclass(frozen=True)
+class FixedRows:
+    """A batch policy holding row i of `actions` (float32 env actions) in sub-env i at every step."""
+
+    actions: np.ndarray
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return self.actions, None
 
 
 def run_jobs(jobs: list[Job], *, workers: int = 0, progress: bool = True,
