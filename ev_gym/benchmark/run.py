@@ -136,20 +136,8 @@ def run_batch_jobs(jobs: list[Job]) -> list[tuple[dict[str, Any], None]]:
         policy = pol.builtin_policy(first.policy, first.task, first.tuned)
     else:
         policy, extra["agent_seed"] = pol.learned_policy(first.provider, first.policy, first.seed)
-        _one_torch_thread()
     metrics = run_batch(policy, first.env_kwargs, [(j.cycle, j.ambient_temp_c, SEED_BASE + j.seed) for j in jobs])
     return [(_row(job, m, extra), None) for job, m in zip(jobs, metrics, strict=True)]
-
-
-def _one_torch_thread() -> None:
-    """One torch thread in this process (a benchmark worker runs on one core): torch's intra-op threads on a
-    small batch cost more than they gain on a busy machine (a 9-row 64x64 linear took 5 ms instead of ~10 us).
-    torch is imported by the policy provider, never by this package."""
-    import sys
-
-    torch = sys.modules.get("torch")
-    if torch is not None:
-        torch.set_num_threads(1)
 
 
 def _optimum_episode(job: Job, env, env_seed: int):
