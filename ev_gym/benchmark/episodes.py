@@ -57,6 +57,44 @@ def run_episode(policy, env, *, seed: int, trace: bool = False) -> tuple[dict[st
     return metrics, rows
 
 
+def run_batch(policy, env_kwargs: dict[str, Any], episodes: list[tuple[str, float, int]]) -> list[dict[str, Any]]:
+    """The episodes (cycle, ambient degC, env seed) of one task as the sub-envs of one `ev_gym.make_vec`, each
+    reset to the start `make_env` draws for it with that seed (`reset_to`): the trajectories of `run_episode`,
+    one env step per second for all of them. `policy.predict` takes the batch of observations (rows: episodes,
+    `episode_start` per row) like an SB3 model. Returns each episode's metrics (with `episode_reward`) like
+    `run_episode`: identical when the policy computes each row as it computes a single observation; an SB3
+    model's float32 matmul rounds a batch differently from one row (<= 1 ulp of an action)."""
+    from ev_gym import make_vec
+
+    starts = []
+    for cycle, ambient_c, seed in episodes:
+        env = make_env({**env_kwargs, "cycle": cycle, "ambient_temp_c": float(ambient_c)})
+        starts.append(env.reset(seed=seed)[1])
+        env.close()
+    temps = sorted({float(a) for _, a, _ in episodes})
+    venv = make_vec(len(episodes), **{**env_kwargs, "cycle": list(dict.fromkeys(c for c, _, _ in episodes)),
+                                      "ambient_temp_c": temps[0] if len(temps) == 1 else [temps[0], temps[-1]]})
+    if callable(getattr(policy, "reset", None)):
+        policy.reset()
+    obs, _ = venv.reset_to(starts)
+    n = len(episodes)
+    total, running, metrics = np.zeros(n), np.ones(n, dtype=bool), [None] * n
+    first = True
+    actions = np.zeros((n, venv.run.n_actions), dtype=np.float32)
+    while running.any():
+        actions[...] = policy.predict(obs, state=None, episode_start=np.full(n, first), deterministic=True)[0]
+        first = False
+        obs, reward, terminated, truncated, info = venv.step(actions)
+        for i in np.flatnonzero(running):
+            total[i] += float(reward[i])
+        ended = running & (terminated | truncated)
+        for i in np.flatnonzero(ended):
+            metrics[i] = {**info["episode_metrics"][i], "episode_reward": float(total[i])}
+        running &= ~ended
+    venv.close()
+    return metrics
+
+
 def _decoded(values) -> dict[str, float]:
     if isinstance(values, dict):
         return {k: float(np.asarray(v).ravel()[0]) if np.ndim(v) else float(v) for k, v in values.items()}

@@ -69,6 +69,9 @@ def rekey(path: Path = CACHE_PATH) -> int:
         key = episode_key(opt.Episode(env, SEED_BASE + int(seed)), opt.grid_for(task))
         changed += key != entry["key"]
         entry["key"] = key
+    data["provenance"].setdefault("rekeys", []).append(
+        {"date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()), "git_commit": _git_commit(),
+         "keys_changed": changed, "note": "keys recomputed, rows unchanged (a change of the key's definition)"})
     Path(path).write_text(json.dumps(data, indent=0, separators=(",", ":")) + "\n")
     return changed
 
