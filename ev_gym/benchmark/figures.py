@@ -67,3 +67,33 @@ def plot_traces(traces: dict[str, pd.DataFrame], path: Path, *, title: str, colu
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_comfort_energy(rows: pd.DataFrame, path: Path, *, task: str) -> Path:
+    """The comfort-energy plane of a cabin task: one panel per ambient temperature, battery Wh/km (x) against
+    comfort K s outside the band (y), one point per (policy, held-out cycle) at its seed mean (colour: policy,
+    marker: cycle). Down-left is better in both; a policy that trades comfort for energy moves up-left."""
+    data = rows[(rows["task"] == task) & rows["comfort_ks"].notna()]
+    temps = sorted(data["ambient_temp_c"].unique())
+    policies = list(dict.fromkeys(data["policy"]))
+    markers = dict(zip(sorted(data["cycle"].unique()), "osD^vP*X", strict=False))
+    fig, axes = plt.subplots(1, len(temps), figsize=(4.2 * len(temps), 3.8), squeeze=False)
+    means = data.groupby(["ambient_temp_c", "policy", "cycle"], sort=False)[["battery_wh_per_km", "comfort_ks"]].mean()
+    for ax, temp in zip(axes[0], temps, strict=True):
+        for i, policy in enumerate(policies):
+            for cycle, marker in markers.items():
+                if (temp, policy, cycle) in means.index:
+                    wh, ks = means.loc[(temp, policy, cycle)]
+                    ax.plot(wh, ks, marker=marker, color=f"C{i % 10}", ls="none", ms=6,
+                            label=policy if cycle == next(iter(markers)) else None)
+        ax.set_title(f"{temp:g} degC", fontsize=9)
+        ax.set_xlabel("battery Wh/km")
+        ax.set_ylabel("comfort: K s outside the band")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(f"{task}: comfort vs battery energy per policy, seed means (markers: "
+                 f"{', '.join(f'{m} {c}' for c, m in markers.items())})", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -251,3 +251,38 @@ def headroom_markdown(headroom: pd.DataFrame, metric: str = "episode_reward") ->
                             f"{_fmt(r['headroom'], 3)} [{_fmt(r['headroom_ci_lo'], 3)}, "
                             f"{_fmt(r['headroom_ci_hi'], 3)}]"]
                            for _, r in headroom.iterrows()], caption=f"Seed-mean {LABELS.get(metric, metric)}.")
+
+
+def comfort_energy_table(rows: pd.DataFrame) -> pd.DataFrame:
+    """The cabin tasks' comfort-energy trade per (task, cycle, temperature, policy): seed-mean battery Wh/km, grid
+    Wh and comfort K s (outside the band while driving), and whether another policy of the cell dominates it (no
+    more battery Wh/km and no more comfort K s, one of them less by more than 0.1 %): the non-dominated policies
+    are the cell's comfort-energy front. Rows without `comfort_ks` (tasks without a cabin) are left out."""
+    if "comfort_ks" not in rows:
+        return pd.DataFrame()
+    data = rows[rows["comfort_ks"].notna()]
+    means = data.groupby(KEYS, sort=False)[["battery_wh_per_km", "grid_energy_wh", "comfort_ks"]].mean()
+    means["n_seeds"] = data.groupby(KEYS, sort=False).size()
+    out = means.reset_index()
+
+    def dominated(r, cell: pd.DataFrame) -> bool:
+        wh, ks = r["battery_wh_per_km"], r["comfort_ks"]
+        tol_wh, tol_ks = 1e-3 * abs(wh), 1e-3 * max(abs(ks), 1.0)
+        better = cell[(cell["battery_wh_per_km"] <= wh + tol_wh) & (cell["comfort_ks"] <= ks + tol_ks)
+                      & ((cell["battery_wh_per_km"] < wh - tol_wh) | (cell["comfort_ks"] < ks - tol_ks))]
+        return not better.empty
+
+    out["on_front"] = [not dominated(r, out[(out["task"] == r["task"]) & (out["cycle"] == r["cycle"])
+                                            & (out["ambient_temp_c"] == r["ambient_temp_c"])])
+                       for _, r in out.iterrows()]
+    return out
+
+
+def comfort_energy_markdown(front: pd.DataFrame) -> str:
+    """Markdown of `comfort_energy_table`."""
+    head = ["task", "cycle", "T (degC)", "policy", "n", "battery Wh/km", "grid Wh", "comfort K*s", "on the front"]
+    return markdown(head, [[*_cell_keys(r), str(int(r["n_seeds"])), _fmt(r["battery_wh_per_km"]),
+                            _fmt(r["grid_energy_wh"]), _fmt(r["comfort_ks"]), "yes" if r["on_front"] else "no"]
+                           for _, r in front.iterrows()],
+                    caption="Seed means. On the front: no other policy of the cell uses less battery energy at no "
+                            "worse comfort, or gives better comfort at no more battery energy (0.1 % tolerance).")

@@ -1,0 +1,44 @@
+"""The cabin tasks' comfort-energy front (ev_gym/benchmark/table.py comfort_energy_table, figures.py
+plot_comfort_energy) on hand-made episode rows."""
+
+from __future__ import annotations
+
+import math
+
+import pandas as pd
+
+from ev_gym.benchmark.figures import plot_comfort_energy
+from ev_gym.benchmark.table import comfort_energy_markdown, comfort_energy_table
+
+
+def _rows() -> pd.DataFrame:
+    cell = {"task": "cabin", "cycle": "us06", "ambient_temp_c": -20.0}
+    # (policy, seed, battery Wh/km, grid Wh, comfort K s): seed means A (100, 50), B (90, 80), C (110, 60)
+    data = [("A", 0, 98.0, 10.0, 40.0), ("A", 1, 102.0, 12.0, 60.0), ("B", 0, 90.0, 0.0, 80.0),
+            ("B", 1, 90.0, 0.0, 80.0), ("C", 0, 110.0, 5.0, 60.0), ("C", 1, 110.0, 5.0, 60.0)]
+    rows = [{**cell, "policy": p, "seed": s, "battery_wh_per_km": wh, "grid_energy_wh": g, "comfort_ks": ks}
+            for p, s, wh, g, ks in data]
+    rows.append({"task": "preheat", "cycle": "us06", "ambient_temp_c": -20.0, "policy": "A", "seed": 0,
+                 "battery_wh_per_km": 120.0, "grid_energy_wh": 0.0, "comfort_ks": math.nan})
+    return pd.DataFrame(rows)
+
+
+def test_the_front_keeps_the_policies_no_other_beats_in_both_energy_and_comfort():
+    front = comfort_energy_table(_rows()).set_index("policy")
+    assert set(front["task"]) == {"cabin"}                     # the task without a cabin is left out
+    assert front.loc["A", "battery_wh_per_km"] == 100.0 and front.loc["A", "comfort_ks"] == 50.0
+    assert front.loc["A", "grid_energy_wh"] == 11.0 and front.loc["A", "n_seeds"] == 2
+    # C uses more energy than A at worse comfort: dominated; A (comfort) and B (energy) trade one for the other
+    assert front["on_front"].to_dict() == {"A": True, "B": True, "C": False}
+    lines = comfort_energy_markdown(front.reset_index()).splitlines()
+    cells = [[c.strip() for c in line.strip("|").split("|")] for line in lines if line.startswith("| cabin")]
+    assert ["cabin", "us06", "-20", "C", "2", "110", "5", "60", "no"] in cells
+
+
+def test_equal_points_do_not_dominate_each_other_and_the_figure_is_written(tmp_path):
+    rows = _rows()
+    rows.loc[rows["policy"] == "C", ["battery_wh_per_km", "comfort_ks"]] = [100.0, 50.0]   # C = A's seed means
+    front = comfort_energy_table(rows).set_index("policy")
+    assert front["on_front"].to_dict() == {"A": True, "B": True, "C": True}
+    path = plot_comfort_energy(rows, tmp_path / "front.png", task="cabin")
+    assert path.stat().st_size > 0
