@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import pandas as pd
+import pytest
 
 from ev_gym.benchmark.figures import plot_comfort_energy
 from ev_gym.benchmark.table import comfort_energy_markdown, comfort_energy_table
@@ -42,3 +43,24 @@ def test_equal_points_do_not_dominate_each_other_and_the_figure_is_written(tmp_p
     assert front["on_front"].to_dict() == {"A": True, "B": True, "C": True}
     path = plot_comfort_energy(rows, tmp_path / "front.png", task="cabin")
     assert path.stat().st_size > 0
+
+
+def test_issue_22_targets_count_the_cold_cells_the_gap_closed_and_the_warm_cells_worse():
+    from ev_gym.benchmark.table import target_table
+
+    rows = []
+    # (cycle, temp): (heuristic, bound, learned) per seed 0..2
+    cells = {("us06", -20.0): ([-10.0, -11.0, -12.0], [-6.0, -7.0, -8.0], [-8.0, -9.0, -10.0]),   # half the gap
+             ("us06", 0.0): ([-5.0, -5.0, -5.0], [-5.0, -5.0, -5.0], [-5.1, -5.1, -5.1]),          # no headroom
+             ("udds", -20.0): ([-9.0, -9.0, -9.0], [-8.0, -8.5, -8.0], [-9.5, -9.6, -9.4]),        # below by 0.5
+             ("us06", 25.0): ([-3.0, -3.1, -3.2], [-3.0, -3.1, -3.2], [-3.5, -3.7, -3.6])}         # worse, CI < 0
+    for (cycle, temp), by_policy in cells.items():
+        for policy, values in zip(("tuned-heuristic", "dp-optimum", "agent"), by_policy, strict=True):
+            rows += [{"task": "all", "policy": policy, "cycle": cycle, "ambient_temp_c": temp, "seed": s,
+                      "episode_reward": r} for s, r in enumerate(values)]
+    out = target_table(pd.DataFrame(rows), learned="agent")
+    assert (out["cold_cells"], out["cold_at_heuristic"]) == (3, 2)      # udds -20 misses by 0.5 > 0.2
+    # headroom CI excludes 0 at us06 -20 (4, 4, 4) and udds -20 (1, 0.5, 1); us06 0 has none
+    assert out["closed"] == [0.5, pytest.approx(-0.5 / (2.5 / 3))]
+    assert out["gap_closed_median"] == pytest.approx((0.5 - 0.6) / 2)
+    assert (out["warm_cells"], out["warm_worse"]) == (1, 1)

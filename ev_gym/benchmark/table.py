@@ -286,3 +286,35 @@ def comfort_energy_markdown(front: pd.DataFrame) -> str:
                            for _, r in front.iterrows()],
                     caption="Seed means. On the front: no other policy of the cell uses less battery energy at no "
                             "worse comfort, or gives better comfort at no more battery energy (0.1 % tolerance).")
+
+
+def target_table(rows: pd.DataFrame, *, learned: str, heuristic: str = "tuned-heuristic", bound: str = "dp-optimum",
+                 cold_temps_c=(-20.0, 0.0), warm_temps_c=(25.0,), tolerance: float = 0.2) -> dict:
+    """Issue 22's targets for one learned policy on the benchmark's episode rows (one task), by seed-mean reward:
+
+    - `cold_at_heuristic`: cold cells (cycle x `cold_temps_c`) where learned >= heuristic - `tolerance`, of
+      `cold_cells`;
+    - `gap_closed_median`: median over the cold cells whose headroom (bound - heuristic, paired by seed) has a
+      95 % CI excluding 0 of (learned - heuristic) / (bound - heuristic); nan when there is no such cell;
+    - `warm_worse`: warm cells where learned - heuristic (paired by seed) has a 95 % CI entirely below 0.
+    """
+    reward = rows.set_index(["policy", "cycle", "ambient_temp_c", "seed"])["episode_reward"]
+    cells = rows[rows["policy"] == learned][["cycle", "ambient_temp_c"]].drop_duplicates()
+    out = {"policy": learned, "cold_cells": 0, "cold_at_heuristic": 0, "closed": [], "warm_cells": 0,
+           "warm_worse": 0}
+    for cycle, temp in cells.itertuples(index=False):
+        seeds = sorted(rows[(rows["policy"] == learned) & (rows["cycle"] == cycle)
+                            & (rows["ambient_temp_c"] == temp)]["seed"])
+        v, h = (reward.loc[[(p, cycle, temp, s) for s in seeds]].to_numpy(float) for p in (learned, heuristic))
+        if temp in cold_temps_c:
+            out["cold_cells"] += 1
+            out["cold_at_heuristic"] += int(v.mean() >= h.mean() - tolerance)
+            b = reward.loc[[(bound, cycle, temp, s) for s in seeds]].to_numpy(float)
+            _, lo, hi = paired_interval(b - h)
+            if lo > 0 or hi < 0:
+                out["closed"].append((v.mean() - h.mean()) / (b.mean() - h.mean()))
+        elif temp in warm_temps_c:
+            out["warm_cells"] += 1
+            out["warm_worse"] += int(paired_interval(v - h)[2] < 0)
+    out["gap_closed_median"] = float(np.median(out["closed"])) if out["closed"] else float("nan")
+    return out
