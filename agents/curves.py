@@ -2,6 +2,11 @@
 
     python -m ev_gym_agents.curves --task preheat [--seeds 0-2] [--scale 10] [--points 10]
                             [--temps -20,0,25] [--cycles test] [--yardstick optimum|heuristic] [--out out/curves]
+    python -m ev_gym_agents.curves --task preheat --from-agents agents/trained [--out docs/curves]
+
+`--from-agents DIR` trains nothing: it reads the held-out curve each training run recorded in its metadata
+(`held_out_curve`, `[train].curve_temps_c`: the same held-out episodes scored at every validation evaluation and
+for the final model, scoring only, never selecting) and writes the same files.
 
 One run per seed trains the task's agent config (configs/agents/<task>_ppo.toml, the new vector-env path) for
 `scale` x its shipped budget (`[train].total_timesteps` decisions) and scores the current policy every
@@ -26,7 +31,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -37,44 +42,11 @@ from ev_gym.errors import ConfigError, EvGymError
 from ev_gym.outputs import check_dir, default_dir
 
 from .config import AgentConfig, load
+from .held_out import HeldOut
 from .train import build_model, parse_seeds, training_env
 
 DEFAULT_OUT = "out/curves"   # under the current directory, created with its parents; the shipped docs/curves/ by --out
 YARDSTICKS = ("optimum", "heuristic")
-
-
-@dataclass(frozen=True, slots=True)
-class HeldOut:
-    """The fixed held-out episodes (gym.make kwargs), reset with the env seed of benchmark seed `seed_index`."""
-
-    episodes: tuple[dict, ...]
-    seed_index: int = 0
-
-    @property
-    def env_seed(self) -> int:
-        from ev_gym.benchmark.episodes import SEED_BASE
-
-        return SEED_BASE + self.seed_index
-
-    @classmethod
-    def build(cls, cfg: AgentConfig, *, temps_c: list[float], cycles: list[str] | None) -> HeldOut:
-        from ev_gym.envs.env import CYCLE_SPLITS
-
-        kwargs = cfg.env_kwargs(held_out=True)
-        split = kwargs["cycle"]
-        names = cycles or (list(CYCLE_SPLITS[split]) if split in CYCLE_SPLITS else [split])
-        return cls(tuple({**kwargs, "cycle": c, "ambient_temp_c": float(t)} for c in names for t in temps_c))
-
-    def mean_reward(self, policy) -> float:
-        """Mean deterministic episode reward of `policy` (SB3-style predict) over the episodes."""
-        from ev_gym.benchmark.episodes import make_env, run_episode
-
-        rewards = []
-        for kwargs in self.episodes:
-            env = make_env(kwargs)
-            rewards.append(run_episode(policy, env, seed=self.env_seed)[0]["episode_reward"])
-            env.close()
-        return float(np.mean(rewards))
 
 
 def reference_rewards(task: str, held_out: HeldOut, yardstick: str) -> dict[str, float]:
@@ -176,6 +148,48 @@ def run(cfg: AgentConfig, *, seeds: list[int], scale: float, points: int, temps_
     for seed in seeds:
         rows += curve_one_seed(replace(cfg, train=replace(cfg.train, seed=seed)), held_out, refs, scale=scale,
                                points=points)
+    return write(cfg, rows, refs, yardstick=yardstick, out_dir=out_dir)
+
+
+def recorded_rows(cfg: AgentConfig, agents_dir: Path, held_out: HeldOut, refs: dict[str, float]) -> list[dict]:
+    """Curve rows from trained agents' metadata (`<agents_dir>/<name>_s*.json`, their `held_out_curve` recorded
+    during training, scoring only). Their episodes must be `held_out`'s (same cycles, temperatures, env seed)."""
+    import json
+
+    paths = sorted(agents_dir.glob(f"{cfg.name}_s*.json"))
+    if not paths:
+        raise ConfigError(f"--from-agents {agents_dir}: no {cfg.name}_s*.json")
+    rows = []
+    for path in paths:
+        meta = json.loads(path.read_text())
+        rec = meta.get("held_out_curve")
+        if not rec:
+            raise ConfigError(f"{path}: no held_out_curve (train with [train].curve_temps_c set)")
+        if rec["episodes"] != held_out.labels or rec["env_seed"] != held_out.env_seed:
+            raise ConfigError(f"{path}: held_out_curve episodes {rec['episodes']} (env seed {rec['env_seed']}) are "
+                              f"not the asked {held_out.labels} (env seed {held_out.env_seed}): give --temps/--cycles "
+                              "as the run recorded them")
+        budget, repeat = meta["config"]["train"]["total_timesteps"], meta["config"]["train"]["action_repeat"]
+        for steps, reward in zip(rec["timesteps"], rec["mean_reward"], strict=True):
+            rows.append({"task": cfg.task, "seed": meta["seed"], "decisions": int(steps),
+                         "env_steps": int(steps) * repeat, "budget_frac": steps / budget,
+                         "held_out_reward": reward,
+                         "share_of_gain": share_of_gain(reward, refs["stock"], refs["yardstick"]),
+                         "wall_s": float("nan")})
+    return rows
+
+
+def run_recorded(cfg: AgentConfig, agents_dir: Path, *, temps_c: list[float], cycles: list[str] | None,
+                 yardstick: str, out_dir: Path) -> dict[str, Path]:
+    """Curves from the held-out scores the training runs recorded (no training here); writes as `run`."""
+    held_out = HeldOut.build(cfg, temps_c=temps_c, cycles=cycles)
+    refs = reference_rewards(cfg.task, held_out, yardstick)
+    return write(cfg, recorded_rows(cfg, agents_dir, held_out, refs), refs, yardstick=yardstick, out_dir=out_dir)
+
+
+def write(cfg: AgentConfig, rows: list[dict], refs: dict[str, float], *, yardstick: str,
+          out_dir: Path) -> dict[str, Path]:
+    """The rows, their summary over seeds and the plot in `out_dir`; returns their paths."""
     frame = pd.DataFrame(rows)
     for name, value in refs.items():
         frame[f"{name}_reward"] = value
@@ -210,6 +224,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--temps", default="-20,0,25", help="held-out ambient temperatures, degC")
     parser.add_argument("--cycles", default=None, help="held-out cycles (default: the protocol's split)")
     parser.add_argument("--yardstick", default="optimum", choices=YARDSTICKS)
+    parser.add_argument("--from-agents", type=Path, default=None, metavar="DIR",
+                        help="no training: the curves the training runs recorded in DIR/<name>_s*.json "
+                             "(held_out_curve; --temps/--cycles must be the recorded ones)")
     parser.add_argument("--out", type=Path, default=None,
                         help=f"output folder (default {DEFAULT_OUT} under the current directory, created with its "
                              "parents; a given folder is created, its parent must exist)")
@@ -219,9 +236,13 @@ def main(argv: list[str] | None = None) -> int:
         overrides = {k: v for k, v in (("total_timesteps", args.timesteps), ("n_envs", args.n_envs)) if v is not None}
         cfg = replace(cfg, train=replace(cfg.train, **overrides))
         out_dir = check_dir("--out", args.out) if args.out is not None else default_dir(DEFAULT_OUT)
-        paths = run(cfg, seeds=parse_seeds(args.seeds), scale=args.scale, points=args.points,
-                    temps_c=_floats(args.temps), cycles=args.cycles.split(",") if args.cycles else None,
-                    yardstick=args.yardstick, out_dir=out_dir)
+        cycles = args.cycles.split(",") if args.cycles else None
+        if args.from_agents is not None:
+            paths = run_recorded(cfg, args.from_agents, temps_c=_floats(args.temps), cycles=cycles,
+                                 yardstick=args.yardstick, out_dir=out_dir)
+        else:
+            paths = run(cfg, seeds=parse_seeds(args.seeds), scale=args.scale, points=args.points,
+                        temps_c=_floats(args.temps), cycles=cycles, yardstick=args.yardstick, out_dir=out_dir)
     except EvGymError as err:
         print(f"agents.curves: error: {err}", file=sys.stderr)
         return 2

@@ -41,6 +41,7 @@ from ev_gym.resources import portable_source
 
 from .config import AgentConfig, algo_class, default_config_name, load
 from .envs import make_env
+from .held_out import HeldOut
 from .validation import ValidationCallback, VectorValidation
 
 # Where `--out` defaults to: a folder under the current directory, created with its parents (the project's output
@@ -122,8 +123,9 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     work = out_dir / f"{stem}_work"
     val_cb = None
     if tp.val_freq:
+        curve = HeldOut.build(cfg, temps_c=list(tp.curve_temps_c), cycles=None) if tp.curve_temps_c else None
         val_cb = ValidationCallback(VectorValidation(cfg), every_calls=max(tp.val_freq // tp.n_envs, 1),
-                                    log_dir=work / "validation")
+                                    log_dir=work / "validation", held_out=curve.vector() if curve else None)
         callbacks.append(val_cb)
     if tp.eval_freq:
         callbacks.append(EvalCallback(eval_env, n_eval_episodes=tp.n_eval_episodes,
@@ -138,10 +140,14 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
                 tb_log_name=stem)
     wall_s = time.perf_counter() - start
     model_path = out_dir / f"{stem}.zip"
-    selection = None
+    selection = curve_record = None
     if val_cb is not None:
         # the final model is a candidate too: scored on the same validation episodes
         final_r = float(val_cb.validation.rewards(model).mean())
+        if val_cb.held_out is not None:   # the curve's last point: the final model, before any selection
+            curve_record = held_out_curve(val_cb, curve, final_timesteps=int(model.num_timesteps),
+                                          final_rewards=val_cb.held_out.rewards(model))
+            val_cb.held_out.close()
         # a run shorter than val_freq has no validation evaluation: the final model is the only candidate
         means = [float(r.mean()) for r in val_cb.results]
         best_i = max(range(len(means)), key=means.__getitem__) if means else -1
@@ -174,10 +180,27 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
         "held_out_eval": {"n_episodes": tp.n_eval_episodes, "mean_reward": float(mean_r),
                           "std_reward": float(std_r)},
         "validation_selection": selection,
+        "held_out_curve": curve_record,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     (out_dir / f"{stem}.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
     return model, meta
+
+
+def held_out_curve(val_cb: ValidationCallback, curve: HeldOut, *, final_timesteps: int, final_rewards) -> dict:
+    """The held-out learning curve a run recorded (scoring only): the episode rewards at every validation
+    evaluation and of the final model (`final_rewards`). An evaluation on the last rollout's last step scored the
+    policy before that rollout's update: the final model, at the same decision count, replaces it."""
+    timesteps = list(val_cb.timesteps)
+    rewards = [r.tolist() for r in val_cb.held_out_results]
+    if timesteps and timesteps[-1] == final_timesteps:
+        timesteps.pop()
+        rewards.pop()
+    timesteps.append(final_timesteps)
+    rewards.append(list(map(float, final_rewards)))
+    return {"rule": "scoring only: the held-out episodes never select a model (validation_selection does)",
+            "episodes": curve.labels, "env_seed": curve.env_seed, "timesteps": timesteps,
+            "mean_reward": [float(sum(r) / len(r)) for r in rewards], "episode_rewards": rewards}
 
 
 def parse_seeds(text: str) -> list[int]:

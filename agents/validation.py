@@ -51,16 +51,19 @@ def per_episode_rewards(policy, cfg: AgentConfig) -> np.ndarray:
                      for j, kw in enumerate(validation_episodes(cfg))])
 
 
-class VectorValidation:
-    """The validation episodes as the sub-envs of one vector env; `rewards(policy)` scores them all at once."""
+class VectorEpisodes:
+    """Fixed episodes (gym.make kwargs, episode j reset with env seed `env_seeds[j]`) as the sub-envs of one vector
+    env; `rewards(policy)` scores them all at once, as `run_episode` scores each one through gym.make."""
 
-    def __init__(self, cfg: AgentConfig):
+    def __init__(self, episodes: list[dict[str, Any]], env_seeds: list[int]):
         from ev_gym import make_vec
         from ev_gym.benchmark.episodes import make_env
 
-        episodes = validation_episodes(cfg)
+        if len(episodes) != len(env_seeds) or not episodes:
+            raise ConfigError(f"VectorEpisodes: {len(episodes)} episodes, {len(env_seeds)} env seeds: need one seed "
+                              "per episode and at least one episode")
         # each episode's start as the single env draws it (its reset info: cycle, ambient, SOC, window, ...)
-        self.starts = [make_env(kw).reset(seed=VAL_SEED_BASE + j)[1] for j, kw in enumerate(episodes)]
+        self.starts = [make_env(kw).reset(seed=s)[1] for kw, s in zip(episodes, env_seeds, strict=True)]
         temps = [kw["ambient_temp_c"] for kw in episodes]
         batch_kwargs = {**episodes[0], "cycle": list(dict.fromkeys(kw["cycle"] for kw in episodes)),
                         "ambient_temp_c": [min(temps), max(temps)]}
@@ -71,8 +74,8 @@ class VectorValidation:
         return len(self.starts)
 
     def rewards(self, policy) -> np.ndarray:
-        """Episode reward of each validation episode under `policy.predict(obs, deterministic=True)` (one call
-        per env step for all episodes; a sub-env's steps after its episode ended are not counted)."""
+        """Episode reward of each episode under `policy.predict(obs, deterministic=True)` (one call per env step
+        for all episodes; a sub-env's steps after its episode ended are not counted)."""
         obs, _ = self.venv.reset_to(self.starts)
         total = np.zeros(self.n_episodes)
         running = np.ones(self.n_episodes, dtype=bool)
@@ -87,16 +90,28 @@ class VectorValidation:
         self.venv.close()
 
 
+class VectorValidation(VectorEpisodes):
+    """The validation episodes of a config (`validation_episodes`, episode j reset with VAL_SEED_BASE + j)."""
+
+    def __init__(self, cfg: AgentConfig):
+        episodes = validation_episodes(cfg)
+        super().__init__(episodes, [VAL_SEED_BASE + j for j in range(len(episodes))])
+
+
 class ValidationCallback(BaseCallback):
     """Every `every_calls` training env steps: score the model on `validation`, save the best one as
     `<log_dir>/best_model.zip` and the log as `<log_dir>/evaluations.npz` (timesteps, results: one row of episode
-    rewards per evaluation; EvalCallback's layout)."""
+    rewards per evaluation; EvalCallback's layout). With `held_out`, the same model is also scored on those
+    episodes (the learning curve, `held_out_results`), after the selection and never used by it."""
 
-    def __init__(self, validation: VectorValidation, *, every_calls: int, log_dir: Path):
+    def __init__(self, validation: VectorValidation, *, every_calls: int, log_dir: Path,
+                 held_out: VectorEpisodes | None = None):
         super().__init__()
         self.validation, self.every_calls, self.log_dir = validation, every_calls, log_dir
+        self.held_out = held_out
         self.timesteps: list[int] = []
         self.results: list[np.ndarray] = []
+        self.held_out_results: list[np.ndarray] = []   # scoring only (the learning curve): never selects a model
         log_dir.mkdir(parents=True, exist_ok=True)
 
     def _on_step(self) -> bool:
@@ -107,5 +122,7 @@ class ValidationCallback(BaseCallback):
             self.model.save(self.log_dir / "best_model.zip")
         self.timesteps.append(int(self.num_timesteps))
         self.results.append(rewards)
+        if self.held_out is not None:
+            self.held_out_results.append(self.held_out.rewards(self.model))
         np.savez(self.log_dir / "evaluations.npz", timesteps=np.array(self.timesteps), results=np.array(self.results))
         return True
