@@ -80,8 +80,8 @@ class TrainParams:
     val_freq: int = 0
     val_temps_c: tuple[float, ...] = (-20.0, -10.0, 0.0, 10.0, 25.0)
     val_initial_soc: float = 0.7
-    # The learning curve, scoring only: at every validation evaluation (and for the saved model) the policy is
-    # also scored on the held-out cycles x `curve_temps_c` (agents/held_out.py); never used to select (() = none).
+    # The learning curve, scoring only: at every validation evaluation and for the final model the policy is also
+    # scored on the held-out cycles x `curve_temps_c` (agents/held_out.py); never used to select (() = none).
     curve_temps_c: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
@@ -90,9 +90,6 @@ class TrainParams:
                 raise ConfigError(f"[train].{key} = {getattr(self, key)!r}: must be >= 1")
         object.__setattr__(self, "val_temps_c", tuple(float(x) for x in self.val_temps_c))
         object.__setattr__(self, "curve_temps_c", tuple(float(x) for x in self.curve_temps_c))
-        if self.curve_temps_c and not self.val_freq:
-            raise ConfigError("[train].curve_temps_c: the held-out curve is scored at the validation evaluations; "
-                              "set val_freq > 0")
         if not self.val_temps_c:
             raise ConfigError("[train].val_temps_c: needs at least one temperature")
         if not 0.0 < float(self.val_initial_soc) <= 1.0:

@@ -122,10 +122,11 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     callbacks = []
     work = out_dir / f"{stem}_work"
     val_cb = None
+    curve = HeldOut.build(cfg, temps_c=list(tp.curve_temps_c), cycles=None) if tp.curve_temps_c else None
+    curve_env = curve.vector() if curve else None
     if tp.val_freq:
-        curve = HeldOut.build(cfg, temps_c=list(tp.curve_temps_c), cycles=None) if tp.curve_temps_c else None
         val_cb = ValidationCallback(VectorValidation(cfg), every_calls=max(tp.val_freq // tp.n_envs, 1),
-                                    log_dir=work / "validation", held_out=curve.vector() if curve else None)
+                                    log_dir=work / "validation", held_out=curve_env)
         callbacks.append(val_cb)
     if tp.eval_freq:
         callbacks.append(EvalCallback(eval_env, n_eval_episodes=tp.n_eval_episodes,
@@ -141,13 +142,13 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     wall_s = time.perf_counter() - start
     model_path = out_dir / f"{stem}.zip"
     selection = curve_record = None
+    if curve_env is not None:   # the curve's last point: the final model, before any selection
+        curve_record = held_out_curve(val_cb, curve, final_timesteps=int(model.num_timesteps),
+                                      final_rewards=curve_env.rewards(model))
+        curve_env.close()
     if val_cb is not None:
         # the final model is a candidate too: scored on the same validation episodes
         final_r = float(val_cb.validation.rewards(model).mean())
-        if val_cb.held_out is not None:   # the curve's last point: the final model, before any selection
-            curve_record = held_out_curve(val_cb, curve, final_timesteps=int(model.num_timesteps),
-                                          final_rewards=val_cb.held_out.rewards(model))
-            val_cb.held_out.close()
         # a run shorter than val_freq has no validation evaluation: the final model is the only candidate
         means = [float(r.mean()) for r in val_cb.results]
         best_i = max(range(len(means)), key=means.__getitem__) if means else -1
@@ -187,12 +188,14 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     return model, meta
 
 
-def held_out_curve(val_cb: ValidationCallback, curve: HeldOut, *, final_timesteps: int, final_rewards) -> dict:
+def held_out_curve(val_cb: ValidationCallback | None, curve: HeldOut, *, final_timesteps: int,
+                   final_rewards) -> dict:
     """The held-out learning curve a run recorded (scoring only): the episode rewards at every validation
     evaluation and of the final model (`final_rewards`). An evaluation on the last rollout's last step scored the
-    policy before that rollout's update: the final model, at the same decision count, replaces it."""
-    timesteps = list(val_cb.timesteps)
-    rewards = [r.tolist() for r in val_cb.held_out_results]
+    policy before that rollout's update: the final model, at the same decision count, replaces it. Without
+    validation (`val_cb` None) the curve is the final model's point alone."""
+    timesteps = list(val_cb.timesteps) if val_cb is not None else []
+    rewards = [r.tolist() for r in val_cb.held_out_results] if val_cb is not None else []
     if timesteps and timesteps[-1] == final_timesteps:
         timesteps.pop()
         rewards.pop()

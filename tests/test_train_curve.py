@@ -55,10 +55,14 @@ def test_the_recorded_curve_scores_the_held_out_episodes_and_never_selects(tmp_p
     assert plain["held_out_curve"] is None
 
 
-def test_a_run_shorter_than_val_freq_records_the_final_model_only(tmp_path):
-    _, meta = train(tiny_preheat(curve=True, val_freq=10_000), out_dir=tmp_path, progress_bar=False)
+@pytest.mark.parametrize("val_freq", [10_000, 0])
+def test_a_run_shorter_than_val_freq_or_without_validation_records_the_final_model_only(tmp_path, val_freq):
+    model, meta = train(tiny_preheat(curve=True, val_freq=val_freq), out_dir=tmp_path, progress_bar=False)
     rec = meta["held_out_curve"]
     assert rec["timesteps"] == [meta["timesteps"]] and len(rec["mean_reward"]) == 1
+    if not val_freq:   # no selection: the saved model is the final one
+        held_out = HeldOut.build(tiny_preheat(curve=True, val_freq=0), temps_c=list(CURVE_TEMPS), cycles=None)
+        assert rec["mean_reward"][0] == pytest.approx(held_out.mean_reward(model), rel=1e-6)
 
 
 def test_curves_from_agents_writes_the_recorded_curve_against_the_references(tmp_path):
