@@ -251,3 +251,70 @@ def headroom_markdown(headroom: pd.DataFrame, metric: str = "episode_reward") ->
                             f"{_fmt(r['headroom'], 3)} [{_fmt(r['headroom_ci_lo'], 3)}, "
                             f"{_fmt(r['headroom_ci_hi'], 3)}]"]
                            for _, r in headroom.iterrows()], caption=f"Seed-mean {LABELS.get(metric, metric)}.")
+
+
+def comfort_energy_table(rows: pd.DataFrame) -> pd.DataFrame:
+    """The cabin tasks' comfort-energy trade per (task, cycle, temperature, policy): seed-mean battery Wh/km, grid
+    Wh and comfort K s (outside the band while driving), and whether another policy of the cell dominates it (no
+    more battery Wh/km and no more comfort K s, one of them less by more than 0.1 %): the non-dominated policies
+    are the cell's comfort-energy front. Rows without `comfort_ks` (tasks without a cabin) are left out."""
+    if "comfort_ks" not in rows:
+        return pd.DataFrame()
+    data = rows[rows["comfort_ks"].notna()]
+    means = data.groupby(KEYS, sort=False)[["battery_wh_per_km", "grid_energy_wh", "comfort_ks"]].mean()
+    means["n_seeds"] = data.groupby(KEYS, sort=False).size()
+    out = means.reset_index()
+
+    def dominated(r, cell: pd.DataFrame) -> bool:
+        wh, ks = r["battery_wh_per_km"], r["comfort_ks"]
+        tol_wh, tol_ks = 1e-3 * abs(wh), 1e-3 * max(abs(ks), 1.0)
+        better = cell[(cell["battery_wh_per_km"] <= wh + tol_wh) & (cell["comfort_ks"] <= ks + tol_ks)
+                      & ((cell["battery_wh_per_km"] < wh - tol_wh) | (cell["comfort_ks"] < ks - tol_ks))]
+        return not better.empty
+
+    out["on_front"] = [not dominated(r, out[(out["task"] == r["task"]) & (out["cycle"] == r["cycle"])
+                                            & (out["ambient_temp_c"] == r["ambient_temp_c"])])
+                       for _, r in out.iterrows()]
+    return out
+
+
+def comfort_energy_markdown(front: pd.DataFrame) -> str:
+    """Markdown of `comfort_energy_table`."""
+    head = ["task", "cycle", "T (degC)", "policy", "n", "battery Wh/km", "grid Wh", "comfort K*s", "on the front"]
+    return markdown(head, [[*_cell_keys(r), str(int(r["n_seeds"])), _fmt(r["battery_wh_per_km"]),
+                            _fmt(r["grid_energy_wh"]), _fmt(r["comfort_ks"]), "yes" if r["on_front"] else "no"]
+                           for _, r in front.iterrows()],
+                    caption="Seed means. On the front: no other policy of the cell uses less battery energy at no "
+                            "worse comfort, or gives better comfort at no more battery energy (0.1 % tolerance).")
+
+
+def target_table(rows: pd.DataFrame, *, learned: str, heuristic: str = "tuned-heuristic", bound: str = "dp-optimum",
+                 cold_temps_c=(-20.0, 0.0), warm_temps_c=(25.0,), tolerance: float = 0.2) -> dict:
+    """Issue 22's targets for one learned policy on the benchmark's episode rows (one task), by seed-mean reward:
+
+    - `cold_at_heuristic`: cold cells (cycle x `cold_temps_c`) where learned >= heuristic - `tolerance`, of
+      `cold_cells`;
+    - `gap_closed_median`: median over the cold cells whose headroom (bound - heuristic, paired by seed) has a
+      95 % CI excluding 0 of (learned - heuristic) / (bound - heuristic); nan when there is no such cell;
+    - `warm_worse`: warm cells where learned - heuristic (paired by seed) has a 95 % CI entirely below 0.
+    """
+    reward = rows.set_index(["policy", "cycle", "ambient_temp_c", "seed"])["episode_reward"]
+    cells = rows[rows["policy"] == learned][["cycle", "ambient_temp_c"]].drop_duplicates()
+    out = {"policy": learned, "cold_cells": 0, "cold_at_heuristic": 0, "closed": [], "warm_cells": 0,
+           "warm_worse": 0}
+    for cycle, temp in cells.itertuples(index=False):
+        seeds = sorted(rows[(rows["policy"] == learned) & (rows["cycle"] == cycle)
+                            & (rows["ambient_temp_c"] == temp)]["seed"])
+        v, h = (reward.loc[[(p, cycle, temp, s) for s in seeds]].to_numpy(float) for p in (learned, heuristic))
+        if temp in cold_temps_c:
+            out["cold_cells"] += 1
+            out["cold_at_heuristic"] += int(v.mean() >= h.mean() - tolerance)
+            b = reward.loc[[(bound, cycle, temp, s) for s in seeds]].to_numpy(float)
+            _, lo, hi = paired_interval(b - h)
+            if lo > 0 or hi < 0:
+                out["closed"].append((v.mean() - h.mean()) / (b.mean() - h.mean()))
+        elif temp in warm_temps_c:
+            out["warm_cells"] += 1
+            out["warm_worse"] += int(paired_interval(v - h)[2] < 0)
+    out["gap_closed_median"] = float(np.median(out["closed"])) if out["closed"] else float("nan")
+    return out
