@@ -75,8 +75,13 @@ def test_tiny_cabin_grid_rows_headroom_and_plots(tmp_path):
     base = rows[rows["policy"] == "baseline"]
     assert (pre["comfort_ks"].to_numpy() < base["comfort_ks"].to_numpy()).all()
     assert (pre["grid_energy_wh"].to_numpy() > base["grid_energy_wh"].to_numpy()).all()
-    for name in ("benchmark_energy_cabin.png", "benchmark_traces_cabin.png"):
+    for name in ("benchmark_energy_cabin.png", "benchmark_traces_cabin.png", "benchmark_comfort_energy_cabin.png"):
         assert (tmp_path / name).stat().st_size > 10_000, name
+    front = pd.read_csv(tmp_path / "comfort_energy.csv")       # one row per policy of the cell, at its seed means
+    assert sorted(front["policy"]) == sorted(set(rows["policy"]))
+    wh = rows.groupby("policy")["battery_wh_per_km"].mean()
+    assert front.set_index("policy")["battery_wh_per_km"].to_dict() == pytest.approx(wh.to_dict(), rel=1e-12)
+    assert front["on_front"].any() and "Cabin tasks: the comfort-energy front" in result.markdown
 
 
 def test_sb3_ppo_trains_a_few_hundred_steps_on_cabin(tmp_path):

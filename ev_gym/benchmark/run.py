@@ -311,9 +311,10 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
         if len(rows) and pol.HEURISTIC in policies and pol.OPTIMUM in policies else empty
     reference = shares.reference_table(rows, baseline="baseline", heuristic=pol.HEURISTIC, optimum=pol.OPTIMUM) \
         if len(rows) and pol.OPTIMUM in policies else empty
+    front = table.comfort_energy_table(_cabin_rows(rows)) if len(rows) else empty
     wall = time.perf_counter() - start
     md = _report(summary, diff, position, equal, tasks=tasks, cycles=cycles, temps=temps, seeds=seeds, wall_s=wall,
-                 tuned=tuned, rows=rows, headroom=headroom, reference=reference,
+                 tuned=tuned, rows=rows, headroom=headroom, reference=reference, front=front,
                  sources=f"Protocol: {proto.source}. {catalog.describe()}") if len(rows) else \
         "# ev-gym benchmark\n\nNo episode."
     if partial:
@@ -323,7 +324,7 @@ def run_benchmark(*, policies: list[str] | None = None, tasks: list[str] | None 
     if out is not None:
         files = _write(out, rows=rows, tables={"summary": summary, "diff": diff, "position": position,
                                                 "equal_energy": equal, "headroom": headroom,
-                                                "reference": reference}, markdown=md,
+                                                "reference": reference, "comfort_energy": front}, markdown=md,
                        status=_status(jobs, finished, wall, backend or Backend("local", workers=workers)),
                        plot=None if partial or not plots else lambda paths: _plots(
                            paths, rows, traces, tasks, f"{trace_cycle} at {trace_temp:g} degC, seed 0"))
@@ -364,6 +365,10 @@ def _plots(paths, rows, traces, tasks, trace_title: str) -> dict[str, Path]:
         tmp, final = paths(f"benchmark_energy_{task}.png")
         plot_mod.plot_energy_vs_temperature(rows, tmp, task=task)
         files[f"energy_{task}"] = final
+        if not _cabin_rows(rows[rows["task"] == task]).empty:
+            tmp, final = paths(f"benchmark_comfort_energy_{task}.png")
+            plot_mod.plot_comfort_energy(rows, tmp, task=task)
+            files[f"comfort_energy_{task}"] = final
         task_traces = {p: t for (tk, p), t in traces.items() if tk == task}
         if task_traces:
             tmp, final = paths(f"benchmark_traces_{task}.png")
@@ -379,7 +384,7 @@ def _cycle_duration(name: str) -> float:
 
 
 def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall_s, tuned, rows,
-            headroom=None, sources="", reference=None) -> str:
+            headroom=None, sources="", reference=None, front=None) -> str:
     from ev_gym.benchmark import table
 
     parts = [f"# ev-gym benchmark\n\ntasks {', '.join(tasks)}; held-out cycles {', '.join(cycles)}; ambient "
@@ -389,14 +394,16 @@ def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall
              "\n## Policy minus baseline (paired by seed): mean [95 % CI], verdict\n",
              "'better'/'worse': the CI excludes 0; 'n.s.': it does not (no significant difference).\n",
              table.diff_markdown(diff)]
-    from ev_gym.envs import tasks as task_registry
-
-    cabin_rows = rows[rows["task"].map(lambda t: task_registry.get(t).needs_cabin)]
+    cabin_rows = _cabin_rows(rows)
     if not cabin_rows.empty:
         parts += ["\n## Cabin tasks: policy minus baseline (stock climate controller, no pre-conditioning), paired "
                   "by seed: mean [95 % CI], verdict\n",
                   table.diff_markdown(table.diff_table(cabin_rows, metrics=table.CABIN_DIFF_METRICS),
                                       metrics=table.CABIN_DIFF_METRICS)]
+    if front is not None and not front.empty:
+        parts += ["\n## Cabin tasks: the comfort-energy front (battery Wh/km against comfort, seed means)\n",
+                  "A policy that trades comfort for energy shows here, whatever the reward's comfort weight makes of "
+                  "it (plots: benchmark_comfort_energy_<task>.png).\n", table.comfort_energy_markdown(front)]
     if reference is not None and not reference.empty:
         from ev_gym.benchmark import shares
         from ev_gym.benchmark.optimum import TOLERANCE_REWARD
@@ -435,6 +442,13 @@ def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall
         parts += ["\n## Where the learned policies sit between the tuned heuristic and the DP optimum\n",
                   table.position_markdown(position)]
     return "\n".join(parts)
+
+
+def _cabin_rows(rows: pd.DataFrame) -> pd.DataFrame:
+    """The rows of the tasks that control the cabin heater (the task registry's `needs_cabin`)."""
+    from ev_gym.envs import tasks as task_registry
+
+    return rows[rows["task"].map(lambda t: task_registry.get(t).needs_cabin)]
 
 
 def _frame_md(frame: pd.DataFrame) -> str:
