@@ -56,18 +56,13 @@ class VectorEpisodes:
     env; `rewards(policy)` scores them all at once, as `run_episode` scores each one through gym.make."""
 
     def __init__(self, episodes: list[dict[str, Any]], env_seeds: list[int]):
-        from ev_gym import make_vec
-        from ev_gym.benchmark.episodes import make_env
+        from ev_gym.benchmark.episodes import batch_env
 
         if len(episodes) != len(env_seeds) or not episodes:
             raise ConfigError(f"VectorEpisodes: {len(episodes)} episodes, {len(env_seeds)} env seeds: need one seed "
                               "per episode and at least one episode")
         # each episode's start as the single env draws it (its reset info: cycle, ambient, SOC, window, ...)
-        self.starts = [make_env(kw).reset(seed=s)[1] for kw, s in zip(episodes, env_seeds, strict=True)]
-        temps = [kw["ambient_temp_c"] for kw in episodes]
-        batch_kwargs = {**episodes[0], "cycle": list(dict.fromkeys(kw["cycle"] for kw in episodes)),
-                        "ambient_temp_c": [min(temps), max(temps)]}
-        self.venv = make_vec(len(episodes), **batch_kwargs)
+        self.venv, self.starts = batch_env(episodes, env_seeds)
 
     @property
     def n_episodes(self) -> int:
@@ -76,15 +71,9 @@ class VectorEpisodes:
     def rewards(self, policy) -> np.ndarray:
         """Episode reward of each episode under `policy.predict(obs, deterministic=True)` (one call per env step
         for all episodes; a sub-env's steps after its episode ended are not counted)."""
-        obs, _ = self.venv.reset_to(self.starts)
-        total = np.zeros(self.n_episodes)
-        running = np.ones(self.n_episodes, dtype=bool)
-        while running.any():
-            actions, _ = policy.predict(obs, deterministic=True)
-            obs, reward, terminated, truncated, _ = self.venv.step(actions)
-            total[running] += reward[running]
-            running &= ~(terminated | truncated)
-        return total
+        from ev_gym.benchmark.episodes import run_batch_episodes
+
+        return run_batch_episodes(policy, self.venv, self.starts)[0]
 
     def close(self) -> None:
         self.venv.close()

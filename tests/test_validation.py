@@ -28,7 +28,7 @@ class RowByRow:
     def __init__(self, policy):
         self.policy = policy
 
-    def predict(self, obs, deterministic=True):
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
         return np.stack([self.policy.predict(row, deterministic=deterministic)[0] for row in obs]), None
 
 

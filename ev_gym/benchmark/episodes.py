@@ -64,20 +64,38 @@ def run_batch(policy, env_kwargs: dict[str, Any], episodes: list[tuple[str, floa
     `episode_start` per row) like an SB3 model. Returns each episode's metrics (with `episode_reward`) like
     `run_episode`: identical when the policy computes each row as it computes a single observation; an SB3
     model's float32 matmul rounds a batch differently from one row (<= 1 ulp of an action)."""
+    venv, starts = batch_env([{**env_kwargs, "cycle": c, "ambient_temp_c": float(a)} for c, a, _ in episodes],
+                             [seed for _, _, seed in episodes])
+    if callable(getattr(policy, "reset", None)):
+        policy.reset()
+    _, metrics = run_batch_episodes(policy, venv, starts)
+    venv.close()
+    return metrics
+
+
+def batch_env(episodes: list[dict[str, Any]], env_seeds: list[int]):
+    """(vector env, starts) for fixed episodes (gym.make kwargs that differ only in cycle and ambient, episode j
+    started as `make_env(episodes[j]).reset(seed=env_seeds[j])` starts it): one sub-env per episode, its
+    start for `reset_to`."""
     from ev_gym import make_vec
 
     starts = []
-    for cycle, ambient_c, seed in episodes:
-        env = make_env({**env_kwargs, "cycle": cycle, "ambient_temp_c": float(ambient_c)})
+    for kwargs, seed in zip(episodes, env_seeds, strict=True):
+        env = make_env(kwargs)
         starts.append(env.reset(seed=seed)[1])
         env.close()
-    temps = sorted({float(a) for _, a, _ in episodes})
-    venv = make_vec(len(episodes), **{**env_kwargs, "cycle": list(dict.fromkeys(c for c, _, _ in episodes)),
+    temps = sorted({float(kw["ambient_temp_c"]) for kw in episodes})
+    venv = make_vec(len(episodes), **{**episodes[0], "cycle": list(dict.fromkeys(kw["cycle"] for kw in episodes)),
                                       "ambient_temp_c": temps[0] if len(temps) == 1 else [temps[0], temps[-1]]})
-    if callable(getattr(policy, "reset", None)):
-        policy.reset()
+    return venv, starts
+
+
+def run_batch_episodes(policy, venv, starts: list[dict]) -> tuple[np.ndarray, list[dict[str, Any]]]:
+    """Every sub-env of `venv` reset to its start and run to its episode's end under `policy.predict` (one call
+    per step for all rows, deterministic); returns (episode rewards, each episode's metrics with
+    `episode_reward`). A sub-env's steps after its episode ended are not counted."""
     obs, _ = venv.reset_to(starts)
-    n = len(episodes)
+    n = len(starts)
     total, running, metrics = np.zeros(n), np.ones(n, dtype=bool), [None] * n
     first = True
     actions = np.zeros((n, venv.run.n_actions), dtype=np.float32)
@@ -91,8 +109,7 @@ def run_batch(policy, env_kwargs: dict[str, Any], episodes: list[tuple[str, floa
         for i in np.flatnonzero(ended):
             metrics[i] = {**info["episode_metrics"][i], "episode_reward": float(total[i])}
         running &= ~ended
-    venv.close()
-    return metrics
+    return total, metrics
 
 
 def _decoded(values) -> dict[str, float]:

@@ -87,11 +87,10 @@ class CurrentCapRegen:
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
         """One observation (N_OBS,) or a batch (n, N_OBS), each row decoded and capped on its own."""
-        from ev_gym.envs.observation import OBS_NAMES, OBS_OFFSET, OBS_SCALE
+        from ev_gym.envs.observation import N_OBS, decode_observation
 
-        x = np.asarray(obs, dtype=np.float64)
-        values = x.reshape(-1, len(OBS_NAMES)) * OBS_SCALE + OBS_OFFSET   # decode_observation, per row
-        actions = np.asarray([self._action(dict(zip(OBS_NAMES, row, strict=True))) for row in values.tolist()],
+        x = np.asarray(obs)
+        actions = np.asarray([self._action(decode_observation(row)) for row in x.reshape(-1, N_OBS)],
                              dtype=np.float32)
         return (actions[0] if x.ndim == 1 else actions), None
 
