@@ -50,11 +50,32 @@ def test_the_first_decision_is_the_best_constant_row_over_the_horizon():
     assert len(set(np.round(totals, 6))) > 1     # the candidates differ: the choice means something
 
 
+def test_plugged_in_the_mpc_re_plans_only_every_plugged_interval():
+    """Decision steps: every plugged_interval_s from the start while plugged in (k < departure), every
+    interval_s (counted from the start) once driving; the first decision is the same as with one interval."""
+    kwargs = {**_kwargs("cabin", -20.0), "preconditioning_s": 1234.0}
+    settings = MPCSettings(horizon_s=60.0, interval_s=30.0, plugged_interval_s=300.0)
+    env = make_env(kwargs)
+    mpc = MPCPolicy(kwargs, settings)
+    metrics, _ = run_episode(mpc, env, seed=1000)
+    n_pre, n_steps = 1234, 1234 + 600
+    expected = len(range(0, n_pre, 300)) + len([k for k in range(n_pre, n_steps) if k % 30 == 0])
+    assert expected == 5 + 20 and len(mpc.decision_ms) == expected
+    assert [settings.decides_at(k, n_pre, 1.0) for k in (0, 30, 300, 1200, 1230, 1234, 1260)] == [
+        True, False, True, True, False, False, True]
+    obs, _ = env.reset(seed=1000)
+    every_30 = MPCPolicy(kwargs, MPCSettings(horizon_s=60.0, interval_s=30.0))
+    assert np.array_equal(every_30.predict(obs)[0], MPCPolicy(kwargs, settings).predict(obs)[0])
+    assert MPCSettings(interval_s=30.0).decides_at(1230, n_pre, 1.0)   # None: the driving interval throughout
+
+
 def test_the_protocol_sets_the_mpc_horizon_and_rejects_unknown_keys():
-    assert load_protocol().mpc == MPCSettings(horizon_s=120.0, interval_s=30.0)
+    assert load_protocol().mpc == MPCSettings(horizon_s=120.0, interval_s=30.0, plugged_interval_s=300.0)
     base = {"held_out_cycles": "test", "temps_c": [0.0], "seeds": 1, "tasks": {"preheat": {}}}
     assert protocol_from_dict({**base, "mpc": {"horizon_s": 300.0}}).mpc.horizon_s == 300.0
     with pytest.raises(ConfigError, match=r"\[mpc\].*horizon"):
         protocol_from_dict({**base, "mpc": {"horizon": 300.0}})
     with pytest.raises(ConfigError, match="interval_s"):
         protocol_from_dict({**base, "mpc": {"interval_s": -1.0}})
+    with pytest.raises(ConfigError, match="plugged_interval_s"):
+        protocol_from_dict({**base, "mpc": {"plugged_interval_s": 0.0}})

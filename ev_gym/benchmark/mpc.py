@@ -3,12 +3,12 @@
 `MPCPolicy` has an SB3-style `predict(obs)` like every benchmarked policy. It holds its own copy of the model
 (the env's compiled step on the task's model config, cycle and reward weights: `stage.run_stage`) and knows the
 cycle's target speeds `horizon_s` ahead; in the plugged window it also knows the departure time (the observed
-`time_to_departure_s`), and plans to the departure plus `horizon_s` of driving. Every `interval_s` it
-re-optimises: each held candidate row (battery-heater x cabin-heater shares, `MPCSettings`) is simulated over the
-horizon from its model state, the regen share chosen per step by the same one-step oracle as the optimum, and
-the row with the best predicted reward is applied until the next decision (move blocking with one block; no
-terminal value: heat still stored at the horizon's end counts for nothing). The regen column is decided every
-step by the oracle on the model.
+`time_to_departure_s`), and plans to the departure plus `horizon_s` of driving. Every `interval_s` while driving
+and every `plugged_interval_s` while plugged in it re-optimises: each held candidate row (battery-heater x
+cabin-heater shares, `MPCSettings`) is simulated over the horizon from its model state, the regen share chosen
+per step by the same one-step oracle as the optimum, and the row with the best predicted reward is applied until
+the next decision (move blocking with one block; no terminal value: heat still stored at the horizon's end counts
+for nothing). The regen column is decided every step by the oracle on the model.
 
 State estimate: the model state is advanced with the applied action and then corrected with the measured
 values in each observation (speed, SOC, RC voltage, battery and cabin temperature); the unmeasured memories
@@ -36,20 +36,31 @@ MEASURED = (("speed_mps", S.speed_mps), ("soc", S.soc), ("v_rc_v", S.v_rc_v), ("
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class MPCSettings:
-    """Horizon, decision interval (s) and the candidate heater shares (fractions of the ratings)."""
+    """Horizon, decision intervals (s: while driving; while plugged in, None = the driving one) and the candidate
+    heater shares (fractions of the ratings)."""
 
     horizon_s: float = 120.0
     interval_s: float = 30.0
+    plugged_interval_s: float | None = None
     battery_heater_shares: tuple[float, ...] = (0.0, 0.5, 1.0)
     cabin_heater_shares: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
 
     def __post_init__(self) -> None:
         from ev_gym.errors import ConfigError
 
-        for name in ("horizon_s", "interval_s"):
+        for name in ("horizon_s", "interval_s", "plugged_interval_s"):
             value = getattr(self, name)
+            if name == "plugged_interval_s" and value is None:
+                continue
             if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
                 raise ConfigError(f"mpc.{name} = {value!r}: must be a number > 0 (s)")
+
+    def decides_at(self, k: int, n_pre: int, dt_s: float) -> bool:
+        """Whether step `k` (from the episode start; plugged in while k < n_pre) is a re-optimisation step: every
+        `interval_s` from the start while driving, only every `plugged_interval_s` while plugged in."""
+        every = max(1, round(self.interval_s / dt_s))
+        every_plugged = every if self.plugged_interval_s is None else max(1, round(self.plugged_interval_s / dt_s))
+        return k % (every_plugged if k < n_pre else every) == 0
 
 
 @njit(cache=True)
@@ -113,7 +124,7 @@ class MPCPolicy:
             self.max_correction = max(self.max_correction, abs(s[index] - d[name]))
             s[index] = d[name]
         k, n_pre = int(ep[E.k]), int(ep[E.n_pre])
-        if self.rows.shape[0] > 1 and k % max(1, round(self.settings.interval_s / self.dt_s)) == 0:
+        if self.rows.shape[0] > 1 and self.settings.decides_at(k, n_pre, self.dt_s):
             horizon = round(self.settings.horizon_s / self.dt_s) + max(0, n_pre - k)
             horizon = min(horizon, n_pre + int(ep[E.n_drive]) - k)
             start = time.perf_counter()

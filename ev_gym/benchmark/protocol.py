@@ -32,7 +32,7 @@ QUICK_GRID = ([-20.0, 0.0, 25.0], 3)
 
 PROTOCOL_PATH = CONFIG_DIR / "benchmark.toml"
 TOP_LEVEL = ("held_out_cycles", "temps_c", "seeds", "tasks")
-OPTIONAL = ("mpc",)   # [mpc]: the MPC reference's horizon_s and interval_s (ev_gym.benchmark.mpc.MPCSettings)
+OPTIONAL = ("mpc",)   # [mpc]: the MPC's horizon_s, interval_s, plugged_interval_s (ev_gym.benchmark.mpc.MPCSettings)
 GRID_KEYS = ("task", "cycle", "ambient_temp_c")  # set per episode by the grid, never in [tasks.<task>]
 EVAL_AMBIENT = "eval_ambient_temp_c"  # optional in [tasks.<task>]: training's held-out ambient range (degC)
 
