@@ -4,7 +4,12 @@ ev_gym.measured.studies.cabin_study) on the held-out shipped trips, as `ev-gym v
 (heater and A/C withheld, declared loads applied), against issue 24's bounds: cabin temperature RMSE <= 3 K,
 model / measured heater energy 0.8-1.25 where the car heated (> 0.1 kWh) and <= 0.1 kWh where it did not, mean
 SOC MAE <= 0.3 pp, every trip's energy error <= 8 % and the median <= 4 %. Where a bound is not reached the
-test is a strict xfail naming the measured floor (docs/calibration.md section 11)."""
+test is a strict xfail naming the measured floor (docs/calibration.md section 11).
+
+The second candidate, configs/i3_tum_climate_refit.toml, is the i3_tum recipe run again on the same fit trips with
+the declared loads and this cabin logic in the base; the same bounds, tested on it below."""
+
+import tomllib
 
 import numpy as np
 import pytest
@@ -18,6 +23,11 @@ HEATED_KWH = 0.1
 @pytest.fixture(scope="module")
 def rows():
     return {r.trip: r for r in fidelity_table(load_model("i3_tum_climate"))}
+
+
+@pytest.fixture(scope="module")
+def refit_rows():
+    return {r.trip: r for r in fidelity_table(load_model("i3_tum_climate_refit"))}
 
 
 @pytest.fixture(scope="module")
@@ -103,3 +113,86 @@ def test_the_candidate_is_the_fit_trips_best_in_its_neighbourhood_of_the_study_g
             if (band, floor) != (candidate.setpoint_band_k, candidate.sensor_floor_start_frac):
                 other = dataclasses.replace(candidate, setpoint_band_k=band, sensor_floor_start_frac=floor)
                 assert cabin_study.penalty(cabin_study.cabin_rows(other, fit)) > best
+
+
+# --- configs/i3_tum_climate_refit.toml: the recipe re-run with the declared loads and the candidate cabin ---
+
+def _stages(name):
+    from ev_gym.config import CONFIG_DIR
+
+    return tomllib.loads((CONFIG_DIR / f"{name}.toml").read_text())["provenance"]["stages"]
+
+
+def test_the_refit_is_the_default_recipe_on_its_fit_trips_with_the_declared_loads_and_the_candidate_cabin():
+    from ev_gym.config import load_config
+
+    refit, shipped = _stages("i3_tum_climate_refit"), _stages("i3_tum")
+    assert len(refit) == len(shipped) == 3
+    for new, old in zip(refit, shipped, strict=True):
+        assert "--declared-loads" in new["command"] and "--parsimony" not in new["command"]
+        assert (new["fit_trips"], new["holdout_trips"], new["withheld"]) == (old["fit_trips"], old["holdout_trips"],
+                                                                          old["withheld"])
+        assert not set(new["fit_trips"]) & set(HOLDOUT)
+        assert list(new["effects"]) == list(old["effects"])   # the same effects named, stage by stage
+    # no summer fit trip declares a load and the summer stage feeds the measured HVAC: stage 1 is the shipped one
+    assert refit[0]["effects"] == shipped[0]["effects"]
+    # the winter stages moved: B22-B24 carry their +60..+80 kg, the cabin starts below the sensor's floor
+    assert refit[1]["effects"] != shipped[1]["effects"] and refit[2]["effects"] != shipped[2]["effects"]
+    new, candidate = load_config("i3_tum_climate_refit").cabin, load_config("i3_tum_climate").cabin
+    for field in ("setpoint_band_k", "band_ambient_min_c", "reheat_frac", "interior_heat_capacity_j_per_k",
+                  "interior_conductance_w_per_k", "sensor_floor_start_frac"):
+        assert getattr(new, field) == getattr(candidate, field)
+
+
+def test_the_refit_heats_no_more_than_01kwh_where_the_car_did_not_heat(refit_rows):
+    assert list(refit_rows) == list(HOLDOUT)
+    assert set(_not_heated(refit_rows)) == {"TripA17", "TripA27", "TripA29"}
+    assert all(r.model_heater_energy_kwh <= HEATED_KWH for r in _not_heated(refit_rows).values())
+
+
+def test_the_refit_heater_energy_within_080_125_on_every_heated_winter_trip_but_b38(refit_rows):
+    heated = {n: r for n, r in _heated(refit_rows).items() if n.startswith("TripB") and n != "TripB38"}
+    assert len(heated) == 5
+    assert all(0.8 <= r.heater_energy_ratio <= 1.25 for r in heated.values())
+
+
+def test_the_refit_cabin_rmse_within_3k_on_every_held_out_trip_but_a27_and_b30(refit_rows):
+    assert all(r.cabin_temp_rmse_k <= 3.0 for n, r in refit_rows.items() if n not in ("TripA27", "TripB30"))
+
+
+def test_the_refit_wins_back_the_soc_and_the_worst_energy_error_the_candidate_cabin_lost(refit_rows, rows):
+    # the candidate cabin on i3_tum's driving physics: mean SOC MAE 0.51 pp, worst |energy error| 14.6 % (B38)
+    def mean_soc(table):
+        return np.mean([r.soc_mae_pp for r in table.values()])
+
+    def worst(table):
+        return max(abs(r.energy_error_frac) for r in table.values())
+
+    assert mean_soc(refit_rows) < mean_soc(rows) and worst(refit_rows) < worst(rows)
+
+
+@pytest.mark.xfail(strict=True, reason="floor: TripA27 4.4 K (the car's A/C off for 13 min, above) and TripB30 3.4 K "
+                   "(the refit cabin: heat capacity 1.21e5 J/K, gain 605 W/K, warms the 0 degC start faster than "
+                   "the car)")
+def test_the_refit_cabin_rmse_within_3k_on_every_held_out_trip(refit_rows):
+    assert all(r.cabin_temp_rmse_k <= 3.0 for r in refit_rows.values())
+
+
+@pytest.mark.xfail(strict=True, reason="floor: TripA24 0.00 and TripA31 0.61 (summer heater bursts with the cabin at "
+                   "or above its set-point), TripB38 2.19 (sunny -0.9 degC morning: no irradiance in the data)")
+def test_the_refit_heater_energy_within_080_125_on_every_heated_held_out_trip(refit_rows):
+    assert all(0.8 <= r.heater_energy_ratio <= 1.25 for r in _heated(refit_rows).values())
+
+
+@pytest.mark.xfail(strict=True, reason="floor: mean 0.45 pp; TripB38 1.54 pp (its heater, above), the others "
+                   "0.09-0.66 pp")
+def test_the_refit_mean_soc_mae_within_03pp(refit_rows):
+    assert np.mean([r.soc_mae_pp for r in refit_rows.values()]) <= 0.3
+
+
+@pytest.mark.xfail(strict=True, reason="floor: median 6.1 %; TripB38 +12.5 %, TripA27 -9.5 %, TripB26 +8.7 %, "
+                   "TripA31 -8.5 %; a further driving-physics stage on the 13 fit trips with this cabin drawing "
+                   "the HVAC names no effect (best dBIC +4.2)")
+def test_the_refit_trip_energy_error_within_8pct_on_every_trip_and_median_within_4pct(refit_rows):
+    errors = [abs(r.energy_error_frac) for r in refit_rows.values()]
+    assert max(errors) <= 0.08 and np.median(errors) <= 0.04
