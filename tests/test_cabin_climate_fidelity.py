@@ -43,6 +43,24 @@ def _not_heated(rows):
     return {n: r for n, r in rows.items() if r.measured_heater_energy_kwh <= HEATED_KWH}
 
 
+# the issue's bounds, one predicate each, shared by both candidates' tests
+def _cabin_within_3k(rows, but=()):
+    return all(r.cabin_temp_rmse_k <= 3.0 for n, r in rows.items() if n not in but)
+
+
+def _heater_within_080_125(rows):
+    return all(0.8 <= r.heater_energy_ratio <= 1.25 for r in rows.values())
+
+
+def _mean_soc_within_03pp(rows):
+    return np.mean([r.soc_mae_pp for r in rows.values()]) <= 0.3
+
+
+def _energy_within_8pct_and_median_4pct(rows):
+    errors = [abs(r.energy_error_frac) for r in rows.values()]
+    return max(errors) <= 0.08 and np.median(errors) <= 0.04
+
+
 def test_the_band_stops_the_heating_where_the_car_did_not_heat(rows, default_rows):
     # A17 (set-point 25 degC at 15.8), A27, A29 (29 degC at 22.2): the default heats A17 and A29 above 0.1 kWh
     assert list(rows) == list(HOLDOUT)
@@ -59,41 +77,14 @@ def test_the_candidate_keeps_the_winter_trips_off_the_sensor_floor_as_the_defaul
 
 
 def test_cabin_temperature_rmse_within_3k_on_every_held_out_trip_but_a27(rows, default_rows):
-    assert all(r.cabin_temp_rmse_k <= 3.0 for n, r in rows.items() if n != "TripA27")
+    assert _cabin_within_3k(rows, but=("TripA27",))
     assert default_rows["TripB30"].cabin_temp_rmse_k > 3.0   # the default's floor start: 3.9 K
-
-
-@pytest.mark.xfail(strict=True, reason="floor: TripA27 4.3 K (the car's A/C stayed off for its first 13 min with the "
-                   "cabin at 33 degC against a 25 degC set-point; nothing in the data says when it came on)")
-def test_cabin_temperature_rmse_within_3k_on_every_held_out_trip(rows):
-    assert all(r.cabin_temp_rmse_k <= 3.0 for r in rows.values())
 
 
 def test_heater_energy_within_080_125_on_every_heated_winter_trip_but_b38(rows):
     heated = {n: r for n, r in _heated(rows).items() if n.startswith("TripB") and n != "TripB38"}
     assert len(heated) == 5
-    assert all(0.8 <= r.heater_energy_ratio <= 1.25 for r in heated.values())
-
-
-@pytest.mark.xfail(strict=True, reason="floor: TripA24 0.00 (its 0.17 kWh are heater bursts under A/C with the cabin "
-                   "4-5 K above its set-point), TripA31 0.57 (bursts up to 7 kW with the cabin at or above its "
-                   "set-point), TripB38 2.29 (sunny -0.9 degC morning: no irradiance in the data)")
-def test_heater_energy_within_080_125_on_every_heated_held_out_trip(rows):
-    assert all(0.8 <= r.heater_energy_ratio <= 1.25 for r in _heated(rows).values())
-
-
-@pytest.mark.xfail(strict=True, reason="floor: mean 0.51 pp; TripB38 1.79 pp (its heater, above), the others "
-                   "0.12-0.70 pp")
-def test_mean_soc_mae_within_03pp(rows):
-    assert np.mean([r.soc_mae_pp for r in rows.values()]) <= 0.3
-
-
-@pytest.mark.xfail(strict=True, reason="floor: median 6.2 %; TripB38 +14.6 %, TripB26 +9.3 % (driving physics: +7.3 "
-                   "% with the measured HVAC fed), TripA27 -9.2 %, TripA31 -8.8 % (summer trips under-predicted "
-                   "once the model no longer heats them)")
-def test_trip_energy_error_within_8pct_on_every_trip_and_median_within_4pct(rows):
-    errors = [abs(r.energy_error_frac) for r in rows.values()]
-    assert max(errors) <= 0.08 and np.median(errors) <= 0.04
+    assert _heater_within_080_125(heated)
 
 
 def test_the_candidate_is_the_fit_trips_best_in_its_neighbourhood_of_the_study_grid():
@@ -153,11 +144,11 @@ def test_the_refit_heats_no_more_than_01kwh_where_the_car_did_not_heat(refit_row
 def test_the_refit_heater_energy_within_080_125_on_every_heated_winter_trip_but_b38(refit_rows):
     heated = {n: r for n, r in _heated(refit_rows).items() if n.startswith("TripB") and n != "TripB38"}
     assert len(heated) == 5
-    assert all(0.8 <= r.heater_energy_ratio <= 1.25 for r in heated.values())
+    assert _heater_within_080_125(heated)
 
 
 def test_the_refit_cabin_rmse_within_3k_on_every_held_out_trip_but_a27_and_b30(refit_rows):
-    assert all(r.cabin_temp_rmse_k <= 3.0 for n, r in refit_rows.items() if n not in ("TripA27", "TripB30"))
+    assert _cabin_within_3k(refit_rows, but=("TripA27", "TripB30"))
 
 
 def test_the_refit_wins_back_the_soc_and_the_worst_energy_error_the_candidate_cabin_lost(refit_rows, rows):
@@ -171,28 +162,41 @@ def test_the_refit_wins_back_the_soc_and_the_worst_energy_error_the_candidate_ca
     assert mean_soc(refit_rows) < mean_soc(rows) and worst(refit_rows) < worst(rows)
 
 
-@pytest.mark.xfail(strict=True, reason="floor: TripA27 4.4 K (the car's A/C off for 13 min, above) and TripB30 3.4 K "
-                   "(the refit cabin: heat capacity 1.21e5 J/K, gain 605 W/K, warms the 0 degC start faster than "
-                   "the car)")
-def test_the_refit_cabin_rmse_within_3k_on_every_held_out_trip(refit_rows):
-    assert all(r.cabin_temp_rmse_k <= 3.0 for r in refit_rows.values())
+# --- the bounds neither candidate meets everywhere: strict xfails, each naming its candidate's measured floor ---
+
+CANDIDATE = {"rows": "i3_tum_climate", "refit_rows": "i3_tum_climate_refit"}
+BOUND = {
+    "cabin_rmse_within_3k_on_every_trip": _cabin_within_3k,
+    "heater_within_080_125_on_every_heated_trip": lambda rows: _heater_within_080_125(_heated(rows)),
+    "mean_soc_mae_within_03pp": _mean_soc_within_03pp,
+    "energy_error_within_8pct_on_every_trip_median_4pct": _energy_within_8pct_and_median_4pct,
+}
+FLOORS = [  # (bound, candidate's rows fixture, the measured floor)
+    ("cabin_rmse_within_3k_on_every_trip", "rows", "floor: TripA27 4.3 K (the car's A/C stayed off for its first "
+     "13 min with the cabin at 33 degC against a 25 degC set-point; nothing in the data says when it came on)"),
+    ("cabin_rmse_within_3k_on_every_trip", "refit_rows", "floor: TripA27 4.4 K (the car's A/C off for 13 min, as "
+     "for the candidate) and TripB30 3.4 K (the refit cabin, heat capacity 1.21e5 J/K and gain 605 W/K, warms the "
+     "0 degC start faster than the car)"),
+    ("heater_within_080_125_on_every_heated_trip", "rows", "floor: TripA24 0.00 (its 0.17 kWh are heater bursts "
+     "under A/C with the cabin 4-5 K above its set-point), TripA31 0.57 (bursts up to 7 kW with the cabin at or "
+     "above its set-point), TripB38 2.29 (sunny -0.9 degC morning: no irradiance in the data)"),
+    ("heater_within_080_125_on_every_heated_trip", "refit_rows", "floor: TripA24 0.00 and TripA31 0.61 (summer "
+     "heater bursts with the cabin at or above its set-point), TripB38 2.19 (sunny -0.9 degC morning)"),
+    ("mean_soc_mae_within_03pp", "rows", "floor: mean 0.51 pp; TripB38 1.79 pp (its heater, above), the others "
+     "0.12-0.70 pp"),
+    ("mean_soc_mae_within_03pp", "refit_rows", "floor: mean 0.45 pp; TripB38 1.54 pp (its heater, above), the "
+     "others 0.09-0.66 pp; 0.34 pp even with the measured HVAC fed"),
+    ("energy_error_within_8pct_on_every_trip_median_4pct", "rows", "floor: median 6.2 %; TripB38 +14.6 %, TripB26 "
+     "+9.3 % (driving physics: +7.3 % with the measured HVAC fed), TripA27 -9.2 %, TripA31 -8.8 % (summer trips "
+     "under-predicted once the model no longer heats them)"),
+    ("energy_error_within_8pct_on_every_trip_median_4pct", "refit_rows", "floor: median 6.1 % (4.6 % with the "
+     "measured HVAC fed); TripB38 +12.5 %, TripA27 -9.5 %, TripB26 +8.7 %, TripA31 -8.5 %; a further "
+     "driving-physics stage on the 13 fit trips with this cabin drawing the HVAC names no effect (best dBIC +4.2)"),
+]
 
 
-@pytest.mark.xfail(strict=True, reason="floor: TripA24 0.00 and TripA31 0.61 (summer heater bursts with the cabin at "
-                   "or above its set-point), TripB38 2.19 (sunny -0.9 degC morning: no irradiance in the data)")
-def test_the_refit_heater_energy_within_080_125_on_every_heated_held_out_trip(refit_rows):
-    assert all(0.8 <= r.heater_energy_ratio <= 1.25 for r in _heated(refit_rows).values())
-
-
-@pytest.mark.xfail(strict=True, reason="floor: mean 0.45 pp; TripB38 1.54 pp (its heater, above), the others "
-                   "0.09-0.66 pp")
-def test_the_refit_mean_soc_mae_within_03pp(refit_rows):
-    assert np.mean([r.soc_mae_pp for r in refit_rows.values()]) <= 0.3
-
-
-@pytest.mark.xfail(strict=True, reason="floor: median 6.1 %; TripB38 +12.5 %, TripA27 -9.5 %, TripB26 +8.7 %, "
-                   "TripA31 -8.5 %; a further driving-physics stage on the 13 fit trips with this cabin drawing "
-                   "the HVAC names no effect (best dBIC +4.2)")
-def test_the_refit_trip_energy_error_within_8pct_on_every_trip_and_median_within_4pct(refit_rows):
-    errors = [abs(r.energy_error_frac) for r in refit_rows.values()]
-    assert max(errors) <= 0.08 and np.median(errors) <= 0.04
+@pytest.mark.parametrize(("bound", "fixture"), [
+    pytest.param(bound, fixture, marks=pytest.mark.xfail(strict=True, reason=floor), id=f"{bound}-{CANDIDATE[fixture]}")
+    for bound, fixture, floor in FLOORS])
+def test_a_held_out_bound_not_reached(bound, fixture, request):
+    assert BOUND[bound](request.getfixturevalue(fixture))
