@@ -200,3 +200,29 @@ FLOORS = [  # (bound, candidate's rows fixture, the measured floor)
     for bound, fixture, floor in FLOORS])
 def test_a_held_out_bound_not_reached(bound, fixture, request):
     assert BOUND[bound](request.getfixturevalue(fixture))
+
+
+# --- the driving-physics floor under both candidates: the held-out trips with their measured heater and A/C fed ---
+
+def _fed_errors(config: str) -> tuple[list[float], list[float]]:
+    """Per held-out trip: |trip energy error| (fraction) and SOC MAE (pp), the measured HVAC channels fed instead
+    of the model's cabin, declared loads applied (docs/calibration.md section 11, "The floors that remain")."""
+    from ev_gym.measured.load import load_trip
+    from ev_gym.measured.replay import replay
+
+    energy, soc = [], []
+    for name in HOLDOUT:
+        rep = replay(load_trip(name), load_model(config), declared_loads=True)
+        energy.append(abs(np.sum(rep.pred["battery_power_w"]) / np.sum(rep.meas["battery_power_w"]) - 1.0))
+        soc.append(100.0 * np.mean(np.abs(rep.pred["soc"] - rep.meas["soc"])))
+    return energy, soc
+
+
+@pytest.mark.xfail(strict=True, reason="floor: with the measured heater and A/C fed the refit's driving physics "
+                   "is at a median |energy error| of 4.6 % and a mean SOC MAE of 0.34 pp on the held-out trips "
+                   "(TripA17 -7.4 %, TripB26 +6.8 %, TripB25 +6.0 %): no cabin model can reach the 4 % / 0.3 pp "
+                   "bounds; what would move it: more fit trips per season or the trip settings the data lacks "
+                   "(tyre pressure, wind, driver)")
+def test_the_driving_physics_alone_meets_the_median_and_soc_bounds_with_the_measured_hvac_fed():
+    energy, soc = _fed_errors("i3_tum_climate_refit")
+    assert np.median(energy) <= 0.04 and np.mean(soc) <= 0.3
