@@ -68,6 +68,8 @@ class TrainParams:
     vec_env: str = "auto"               # "auto" = "project" (ev_gym.make_vec, action repeat in its compiled step);
     #                                     "sb3": make_vec_env over gym.make + the ActionRepeat wrapper (the old path)
     subproc: bool = False               # sb3 only: SubprocVecEnv instead of DummyVecEnv
+    parallel_env: bool = False          # project only: the vector env steps its sub-envs on every core (numba
+    #                                     prange); each sub-env's numbers are the serial env's, so is the training
     eval_freq: int = 10_000             # env steps between held-out evaluations (0 = none)
     n_eval_episodes: int = 4            # episodes per held-out evaluation
     checkpoint_freq: int = 0            # env steps between checkpoints (0 = only the final model)
@@ -99,6 +101,11 @@ class TrainParams:
                 raise ConfigError(f"[train].{key} = {getattr(self, key)!r}: must be >= 0")
         if self.vec_env not in ("auto", "project", "sb3"):
             raise ConfigError(f"[train].vec_env = {self.vec_env!r}: allowed 'auto', 'project', 'sb3'")
+        if not isinstance(self.parallel_env, bool):
+            raise ConfigError(f"[train].parallel_env = {self.parallel_env!r}: allowed true, false")
+        if self.parallel_env and self.vec_env == "sb3":
+            raise ConfigError("[train].parallel_env = true needs vec_env = 'project' (the sb3 path steps gym.make "
+                              "envs one by one)")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -18,7 +18,7 @@ def _register() -> None:
 
 
 def make_env(env_kwargs: dict[str, Any], *, n_envs: int, seed: int, kind: str = "auto",
-             subproc: bool = False, action_repeat: int = 1) -> tuple[VecEnv, str]:
+             subproc: bool = False, action_repeat: int = 1, parallel: bool = False) -> tuple[VecEnv, str]:
     """A VecEnv of `n_envs` EVColdCycle-v0 copies and the name of the implementation used.
 
     kind: "project" (ev_gym.make_vec + SB3VecEnvAdapter, which fills SB3's `episode` info itself; action repeat
@@ -26,6 +26,7 @@ def make_env(env_kwargs: dict[str, Any], *, n_envs: int, seed: int, kind: str = 
     with action_repeat > 1, in `agents.wrappers.ActionRepeat`: the path of the agents trained before the vector
     env had action repeat) or "auto" (= "project").
     Seeds: "project" seeds its one batch generator with `seed`; "sb3" uses seed, seed+1, ... per env.
+    parallel: "project" only, the vector env's sub-envs stepped on every core (`make_vec(..., parallel=True)`).
     """
     _register()
     if kind not in ("auto", "project", "sb3"):
@@ -37,9 +38,11 @@ def make_env(env_kwargs: dict[str, Any], *, n_envs: int, seed: int, kind: str = 
 
         from .sb3_vec_env import SB3VecEnvAdapter
 
-        venv = SB3VecEnvAdapter(make_vec(n_envs, action_repeat=action_repeat, **env_kwargs))
+        venv = SB3VecEnvAdapter(make_vec(n_envs, action_repeat=action_repeat, parallel=parallel, **env_kwargs))
         venv.seed(seed)
         return venv, "project"
+    if parallel:
+        raise ConfigError("parallel = true needs the 'project' vector env")
     vec_cls = SubprocVecEnv if subproc and n_envs > 1 else DummyVecEnv
     # make_vec_env asks for render_mode="rgb_array" unless told otherwise, and only falls back on TypeError;
     # EVColdCycle-v0 has no rendering and rejects it with a ConfigError, so say None explicitly.

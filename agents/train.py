@@ -96,7 +96,7 @@ def training_env(cfg: AgentConfig):
     tp = cfg.train
     torch.set_num_threads(tp.torch_threads)
     env, vec_kind = make_env(cfg.env_kwargs(), n_envs=tp.n_envs, seed=tp.seed, kind=tp.vec_env,
-                             subproc=tp.subproc, action_repeat=tp.action_repeat)
+                             subproc=tp.subproc, action_repeat=tp.action_repeat, parallel=tp.parallel_env)
     if tp.normalize_reward:
         env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=float(cfg.algo_kwargs.get("gamma", 0.99)))
     return env, vec_kind

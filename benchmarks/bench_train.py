@@ -8,8 +8,11 @@ faster schedule, same task, same network, same action repeat, in one run, and th
 `agents.wrappers.ActionRepeat` wrapper), n_steps 256, batch 256, 10 epochs (agents/trained/<task>-ppo_s0.json
 records it). "after": configs/agents/<task>_ppo.toml as shipped (the project vector env with action repeat in
 its compiled step, over agents/sb3_vec_env.py). "1 epoch": the shipped config with one epoch of minibatches of
-4096 (the fastest schedule tried: faster, but it learns less; docs/training.md "Schedule check"). All: one torch
-thread, reward normalisation as configured, no evaluation callbacks (training cycles only: rollout + update). A
+4096 (the fastest schedule tried: faster, but it learns less; docs/training.md "Schedule check"). "par env": the
+shipped config with `parallel_env = true` (the vector env's sub-envs on every core; the same numbers, tested);
+"par+torch": that and torch on every core (`torch_threads` = CPUs): what the machine's cores give the shipped
+schedule (measure it on an idle machine: on a busy one threads contend). All others: one torch thread, reward
+normalisation as configured, no evaluation callbacks (training cycles only: rollout + update). A
 decision is one agent action (SB3's timestep); env steps = decisions x action_repeat.
 
 Per configuration the time of PPO's update (`model.train`) is measured separately; the rest is the rollout (env,
@@ -77,7 +80,7 @@ def env_alone(cfg: AgentConfig, decisions: int) -> float:
     from ev_gym import make_vec
 
     tp = cfg.train
-    venv = make_vec(tp.n_envs, action_repeat=tp.action_repeat, **cfg.env_kwargs())
+    venv = make_vec(tp.n_envs, action_repeat=tp.action_repeat, parallel=tp.parallel_env, **cfg.env_kwargs())
     venv.reset(seed=tp.seed)
     actions = np.zeros((tp.n_envs, venv.single_action_space.shape[0]), dtype=np.float32)
     venv.step(actions)
@@ -136,13 +139,17 @@ def main(argv: list[str] | None = None) -> None:
         return
     before = with_schedule(after, BEFORE_TRAIN, BEFORE_PPO)
     one_epoch = with_schedule(after, {}, ONE_EPOCH_PPO)
+    par_env = with_schedule(after, {"parallel_env": True}, {})
+    par_torch = with_schedule(after, {"parallel_env": True, "torch_threads": os.cpu_count() or 1}, {})
     repeat = after.train.action_repeat
     print(f"task {args.task}, net {after.algo_kwargs.get('policy_kwargs', {}).get('net_arch')}, action repeat "
           f"{repeat}, torch threads {after.train.torch_threads}; {os.cpu_count()} CPUs, load "
           f"{os.getloadavg()[0]:.2f} (1 min) before the run, {platform.processor() or platform.machine()}")
     rates = {}
-    for label, cfg, n in (("before", before, args.decisions_before), ("after", after, args.decisions_after),
-                          ("1 epoch", one_epoch, args.decisions_after)):
+    runs = (("before", before, args.decisions_before), ("after", after, args.decisions_after),
+            ("1 epoch", one_epoch, args.decisions_after), ("par env", par_env, args.decisions_after),
+            ("par+torch", par_torch, args.decisions_after))
+    for label, cfg, n in runs:
         rate, update_frac = measure(cfg, n)
         rates[label] = rate
         print(f"{label:>10}: {rate:10,.0f} decisions/s  {rate * repeat:12,.0f} env steps/s  {1e6 / rate:7.1f} us per "
@@ -150,8 +157,13 @@ def main(argv: list[str] | None = None) -> None:
     floor = env_alone(after, args.decisions_after)
     print(f"{'env alone':>10}: {floor:10,.0f} decisions/s  {floor * repeat:12,.0f} env steps/s  {1e6 / floor:7.1f} us "
           f"per decision (vector env, {after.train.n_envs} envs, no trainer)")
+    floor_par = env_alone(par_env, args.decisions_after)
+    print(f"{'env par':>10}: {floor_par:10,.0f} decisions/s  {floor_par * repeat:12,.0f} env steps/s  "
+          f"{1e6 / floor_par:7.1f} us per decision (the parallel vector env alone, {after.train.n_envs} envs)")
     print(f"     ratio: after / before {rates['after'] / rates['before']:.1f}x, 1 epoch / before "
-          f"{rates['1 epoch'] / rates['before']:.1f}x decisions/s (env steps/s the same ratio at equal action repeat); "
+          f"{rates['1 epoch'] / rates['before']:.1f}x, par env {rates['par env'] / rates['before']:.1f}x, "
+          f"par+torch {rates['par+torch'] / rates['before']:.1f}x "
+          f"decisions/s (env steps/s the same ratio at equal action repeat); "
           f"env alone / before {floor / rates['before']:.1f}x (no trainer exceeds it); "
           f"SB3 + torch per decision (after): {1e6 / rates['after'] - 1e6 / floor:.1f} us; load "
           f"{os.getloadavg()[0]:.2f} (1 min) after the run")

@@ -45,3 +45,31 @@ def test_training_through_the_vector_env_saves_an_agent_that_reloads_and_acts_de
     assert np.unique(a1, axis=0).shape[0] > 1          # a state-feedback law, not a constant
     metrics, _ = run_episode(loaded, make_env(cfg.env_kwargs(held_out=True)), seed=10_000 + cfg.train.seed)
     assert metrics["episode_reward"] == pytest.approx(meta["held_out_eval"]["mean_reward"], rel=1e-5)
+
+
+def test_training_on_the_parallel_vector_env_learns_exactly_what_the_serial_one_learns(tmp_path):
+    """`[train] parallel_env`: the sub-envs stepped on every core (numba prange) give each sub-env the serial
+    env's numbers, so with one torch thread the trained weights are bit for bit the serial run's."""
+    import torch
+
+    from ev_gym.envs.vector_env import _loop_parallel, _loop_serial
+    from ev_gym_agents.train import training_env
+
+    cfg = small("preheat")
+    weights = []
+    for parallel in (False, True):
+        run = replace(cfg, train=replace(cfg.train, parallel_env=parallel))
+        env, _ = training_env(run)
+        assert env.unwrapped.venv._loop is (_loop_parallel if parallel else _loop_serial)
+        env.close()
+        model, _ = train(run, out_dir=tmp_path / str(parallel), progress_bar=False)
+        weights.append([p.detach().clone() for p in model.policy.parameters()])
+    assert len(weights[0]) > 0
+    assert all(torch.equal(a, b) for a, b in zip(*weights, strict=True))
+
+
+def test_a_parallel_env_needs_the_project_vector_env():
+    from ev_gym.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="parallel_env"):
+        agent_config.TrainParams(vec_env="sb3", parallel_env=True)
