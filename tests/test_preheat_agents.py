@@ -1,7 +1,11 @@
 """configs/agents/preheat_ppo.toml trains on the project vector env at an ambient range that covers every benchmark
-temperature, and validates on temperatures of the benchmark's grid (issue 22)."""
+temperature, and validates on temperatures of the benchmark's grid; the shipped preheat-ppo agents are what it
+trains (the same config up to the seed) (issue 22)."""
 
 from __future__ import annotations
+
+import json
+from dataclasses import replace
 
 import pytest
 
@@ -9,6 +13,7 @@ pytest.importorskip("stable_baselines3")
 
 from ev_gym.benchmark import protocol  # noqa: E402
 from ev_gym_agents import config as agent_config  # noqa: E402
+from ev_gym_agents.trained import find  # noqa: E402
 
 
 def test_preheat_config_trains_over_every_benchmark_temperature():
@@ -18,3 +23,19 @@ def test_preheat_config_trains_over_every_benchmark_temperature():
     assert lo < min(temps) and hi > max(temps), (lo, hi, temps)
     assert set(cfg.train.val_temps_c) <= set(temps) and set(cfg.train.curve_temps_c) <= set(temps)
     assert cfg.train.vec_env == "project"
+
+
+SHIPPED = find().get("preheat-ppo", [])
+
+
+def test_five_preheat_seeds_are_shipped():
+    assert sorted(a.seed for a in SHIPPED) == [0, 1, 2, 3, 4]
+
+
+@pytest.mark.parametrize("agent", SHIPPED, ids=lambda a: f"s{a.seed}")
+def test_the_shipped_agent_is_what_the_config_trains(agent):
+    cfg = agent_config.load("preheat_ppo")
+    expected = replace(cfg, train=replace(cfg.train, seed=agent.seed)).to_dict()
+    assert agent.meta["config"] == json.loads(json.dumps(expected))   # tuples as the json stores them: lists
+    assert agent.meta["vec_env"] == "project"
+    assert agent.meta["env_steps"] == agent.meta["timesteps"] * cfg.train.action_repeat
