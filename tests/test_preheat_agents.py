@@ -26,6 +26,7 @@ def test_preheat_config_trains_over_every_benchmark_temperature():
 
 
 SHIPPED = find().get("preheat-ppo", [])
+LATER_TRAIN_KEYS = ("parallel_env",)   # [train] keys newer than the shipped preheat agents
 
 
 def test_five_preheat_seeds_are_shipped():
@@ -35,7 +36,13 @@ def test_five_preheat_seeds_are_shipped():
 @pytest.mark.parametrize("agent", SHIPPED, ids=lambda a: f"s{a.seed}")
 def test_the_shipped_agent_is_what_the_config_trains(agent):
     cfg = agent_config.load("preheat_ppo")
-    expected = replace(cfg, train=replace(cfg.train, seed=agent.seed)).to_dict()
-    assert agent.meta["config"] == json.loads(json.dumps(expected))   # tuples as the json stores them: lists
+    expected = json.loads(json.dumps(replace(cfg, train=replace(cfg.train, seed=agent.seed)).to_dict()))
+    # [train] keys added after these agents were trained are absent from their metadata; at their defaults they
+    # leave the training unchanged (parallel_env: the serial env's numbers, tests/test_train_vector.py)
+    defaults = agent_config.TrainParams()
+    for key in sorted(set(expected["train"]) - set(agent.meta["config"]["train"])):
+        assert key in LATER_TRAIN_KEYS and expected["train"][key] == getattr(defaults, key), key
+        del expected["train"][key]
+    assert agent.meta["config"] == expected   # tuples as the json stores them: lists
     assert agent.meta["vec_env"] == "project"
     assert agent.meta["env_steps"] == agent.meta["timesteps"] * cfg.train.action_repeat
