@@ -207,14 +207,16 @@ def test_a_held_out_bound_not_reached(bound, fixture, request):
 def _fed_errors(config: str) -> tuple[list[float], list[float]]:
     """Per held-out trip: |trip energy error| (fraction) and SOC MAE (pp), the measured HVAC channels fed instead
     of the model's cabin, declared loads applied (docs/calibration.md section 11, "The floors that remain")."""
+    from ev_gym.measured.fidelity import energy_and_soc_errors
     from ev_gym.measured.load import load_trip
     from ev_gym.measured.replay import replay
 
     energy, soc = [], []
     for name in HOLDOUT:
         rep = replay(load_trip(name), load_model(config), declared_loads=True)
-        energy.append(abs(np.sum(rep.pred["battery_power_w"]) / np.sum(rep.meas["battery_power_w"]) - 1.0))
-        soc.append(100.0 * np.mean(np.abs(rep.pred["soc"] - rep.meas["soc"])))
+        energy_error_frac, soc_mae_pp = energy_and_soc_errors(rep.pred, rep.meas)
+        energy.append(abs(energy_error_frac))
+        soc.append(soc_mae_pp)
     return energy, soc
 
 

@@ -53,6 +53,14 @@ def _rmse(a, b) -> float:
     return float(np.sqrt(np.mean((a - b) ** 2)))
 
 
+def energy_and_soc_errors(pred: dict, meas: dict) -> tuple[float, float]:
+    """(trip battery-energy error as a signed fraction of the measured, SOC mean absolute error in percentage
+    points) of a replay's predicted and measured channels."""
+    e_meas = float(np.sum(meas["battery_power_w"]))
+    return (float((np.sum(pred["battery_power_w"]) - e_meas) / e_meas),
+            float(100.0 * np.mean(np.abs(pred["soc"] - meas["soc"]))))
+
+
 def trip_fidelity(trip, model: CalibratedModel, *, declared_loads: bool = True) -> TripFidelity:
     """Replay `trip` (its HVAC channels must be withheld; with its declared extra load unless
     `declared_loads` is false) and compare with the measured channels."""
@@ -60,7 +68,7 @@ def trip_fidelity(trip, model: CalibratedModel, *, declared_loads: bool = True) 
         raise ValueError(f"{trip.name}: withhold the heater and A/C channels (the model's controller drives them)")
     rep = replay(trip, model, channels=(*CHANNELS, *CABIN_CHANNELS), declared_loads=declared_loads)
     pred, meas = rep.pred, rep.meas
-    e_meas = float(np.sum(meas["battery_power_w"]))
+    energy_error_frac, soc_mae_pp = energy_and_soc_errors(pred, meas)
     cabin = None
     if meas["cabin_temp_c"] is not None:
         cabin = _rmse(np.maximum(pred["cabin_temp_c"], CABIN_SENSOR_FLOOR_C), meas["cabin_temp_c"])
@@ -76,8 +84,7 @@ def trip_fidelity(trip, model: CalibratedModel, *, declared_loads: bool = True) 
         heater_kwh = None
     return TripFidelity(
         trip=trip.name, ambient_temp_c=float(np.mean(trip.ambient_temp_c)),
-        energy_error_frac=float((np.sum(pred["battery_power_w"]) - e_meas) / e_meas),
-        soc_mae_pp=float(100.0 * np.mean(np.abs(pred["soc"] - meas["soc"]))),
+        energy_error_frac=energy_error_frac, soc_mae_pp=soc_mae_pp,
         battery_temp_rmse_k=None if meas["battery_temp_c"] is None else _rmse(pred["battery_temp_c"],
                                                                                 meas["battery_temp_c"]),
         voltage_rmse_v=_rmse(pred["battery_voltage_v"], meas["battery_voltage_v"]),
