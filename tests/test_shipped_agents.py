@@ -1,0 +1,54 @@
+"""Every shipped agent set is what its config in configs/agents trains: the config trains on the project vector
+env at an ambient range that covers every benchmark temperature and validates on temperatures of the benchmark's
+grid, and each shipped agent's metadata holds that config up to the seed (issue 22)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from ev_gym.benchmark import protocol  # noqa: E402
+from ev_gym_agents import config as agent_config  # noqa: E402
+from ev_gym_agents.trained import find  # noqa: E402
+from ev_gym_agents.validation import validation_episodes  # noqa: E402
+
+SHIPPED_CONFIGS = {"regen_blend-ppo": "regen_blend_ppo", "preheat-ppo": "preheat_ppo", "cabin-ppo": "cabin_ppo",
+                   "all-ppo": "all_ppo"}
+LATER_TRAIN_KEYS = ("parallel_env",)   # [train] keys newer than some shipped agents
+FOUND = find()
+SHIPPED = [agent for name in SHIPPED_CONFIGS for agent in FOUND.get(name, [])]
+
+
+@pytest.mark.parametrize("config_name", sorted(SHIPPED_CONFIGS.values()))
+def test_the_config_trains_over_every_benchmark_temperature(config_name):
+    cfg = agent_config.load(config_name)
+    lo, hi = cfg.env["ambient_temp_c"]
+    temps = protocol.load().temps_c
+    assert lo < min(temps) and hi > max(temps), (lo, hi, temps)
+    assert set(cfg.train.val_temps_c) <= set(temps) and set(cfg.train.curve_temps_c) <= set(temps)
+    assert cfg.train.vec_env == "project" and cfg.train.val_freq > 0
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED_CONFIGS))
+def test_five_seeds_are_shipped(name):
+    assert sorted(a.seed for a in FOUND.get(name, [])) == [0, 1, 2, 3, 4]
+
+
+@pytest.mark.parametrize("agent", SHIPPED, ids=lambda a: f"{a.name}_s{a.seed}")
+def test_the_shipped_agent_is_what_the_config_trains(agent):
+    cfg = agent_config.load(SHIPPED_CONFIGS[agent.name])
+    expected = json.loads(json.dumps(replace(cfg, train=replace(cfg.train, seed=agent.seed)).to_dict()))
+    # [train] keys added after an agent was trained are absent from its metadata; at their defaults they
+    # leave the training unchanged (parallel_env: the serial env's numbers, tests/test_train_vector.py)
+    defaults = agent_config.TrainParams()
+    for key in sorted(set(expected["train"]) - set(agent.meta["config"]["train"])):
+        assert key in LATER_TRAIN_KEYS and expected["train"][key] == getattr(defaults, key), key
+        del expected["train"][key]
+    assert agent.meta["config"] == expected   # tuples as the json stores them: lists
+    assert agent.meta["vec_env"] == "project"
+    assert agent.meta["env_steps"] == agent.meta["timesteps"] * cfg.train.action_repeat
+    assert agent.meta["validation_selection"]["n_episodes"] == len(validation_episodes(cfg))   # selected on them
