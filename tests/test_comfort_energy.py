@@ -64,3 +64,22 @@ def test_issue_22_targets_count_the_cold_cells_the_gap_closed_and_the_warm_cells
     assert out["closed"] == [0.5, pytest.approx(-0.5 / (2.5 / 3))]
     assert out["gap_closed_median"] == pytest.approx((0.5 - 0.6) / 2)
     assert (out["warm_cells"], out["warm_worse"]) == (1, 1)
+
+
+def test_the_targets_frame_has_a_line_per_learned_policy_and_says_whether_it_meets_them():
+    from ev_gym.benchmark.table import targets_frame
+
+    rows = []
+    # one cold cell at the optimum (meets) for "good", below the heuristic by 1 for "bad"; task regen_blend
+    for policy, values in (("tuned-heuristic", [-10.0, -11.0, -12.0]), ("dp-optimum", [-6.0, -7.0, -8.5]),
+                           ("good", [-6.0, -7.0, -8.5]), ("bad", [-11.0, -12.0, -13.0])):
+        rows += [{"task": "regen_blend", "policy": policy, "cycle": "us06", "ambient_temp_c": -20.0, "seed": s,
+                  "episode_reward": r} for s, r in enumerate(values)]
+    rows += [{"task": "cabin", "policy": "orphan", "cycle": "us06", "ambient_temp_c": -20.0, "seed": 0,
+              "episode_reward": -1.0}]   # its task has no heuristic or optimum rows: left out
+    frame = targets_frame(pd.DataFrame(rows), ["bad", "good", "orphan"]).set_index("policy")
+    assert list(frame.index) == ["bad", "good"]
+    assert frame.loc["good", "cold_cells_at_heuristic"] == "1 of 1" and frame.loc["good", "meets_targets"]
+    assert frame.loc["good", "gap_closed_median"] == 1.0
+    assert frame.loc["bad", "cold_cells_at_heuristic"] == "0 of 1" and not frame.loc["bad", "meets_targets"]
+    assert frame.loc["bad", "gap_closed_median"] == pytest.approx(-1.0 / (11.0 - 7.1667), rel=1e-3)

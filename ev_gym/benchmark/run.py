@@ -441,6 +441,13 @@ def _report(summary, diff, position, equal, *, tasks, cycles, temps, seeds, wall
     if not position.empty:
         parts += ["\n## Where the learned policies sit between the tuned heuristic and the DP optimum\n",
                   table.position_markdown(position)]
+        targets = table.targets_frame(rows, sorted(position["policy"].unique()))
+        if not targets.empty:
+            parts += ["\n## Learned policies against the training targets (seed-mean reward)\n",
+                      "Cold cells (-20, 0 degC) at or above the tuned heuristic within 0.2 reward (target: 5 of 6); "
+                      "the median share of the heuristic -> optimum gap closed over the cold cells whose headroom CI "
+                      "excludes 0 (target >= 0.5); warm (25 degC) cells worse than the heuristic beyond CI "
+                      "(target 0). docs/training.md, \"Targets\".\n", _frame_md(targets)]
     return "\n".join(parts)
 
 

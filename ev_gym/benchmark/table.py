@@ -318,3 +318,27 @@ def target_table(rows: pd.DataFrame, *, learned: str, heuristic: str = "tuned-he
             out["warm_worse"] += int(paired_interval(v - h)[2] < 0)
     out["gap_closed_median"] = float(np.median(out["closed"])) if out["closed"] else float("nan")
     return out
+
+
+TARGET_COLD_CELLS_SHARE = 5 / 6   # issue 22: at the heuristic in >= 5 of 6 cold cells
+TARGET_GAP_CLOSED = 0.5           # ... closing >= half of the heuristic -> optimum gap (median, cells with headroom)
+
+
+def targets_frame(rows: pd.DataFrame, learned: list[str], **kwargs) -> pd.DataFrame:
+    """`target_table` of every learned policy on its task's rows, one line each, with whether it meets the
+    targets: cold cells at the heuristic >= 5/6 of them, median gap closed >= 0.5 (or no cell with headroom),
+    no warm cell worse beyond CI. Policies whose task lacks the heuristic or the optimum are left out."""
+    lines = []
+    for name in learned:
+        task_rows = rows[rows["task"].isin(rows.loc[rows["policy"] == name, "task"].unique())]
+        if not {"tuned-heuristic", "dp-optimum"} <= set(task_rows["policy"]):
+            continue
+        t = target_table(task_rows, learned=name, **kwargs)
+        gap = t["gap_closed_median"]
+        meets = (t["cold_at_heuristic"] >= TARGET_COLD_CELLS_SHARE * t["cold_cells"]
+                 and (math.isnan(gap) or gap >= TARGET_GAP_CLOSED) and t["warm_worse"] == 0)
+        lines.append({"task": task_rows["task"].iloc[0], "policy": name,
+                      "cold_cells_at_heuristic": f"{t['cold_at_heuristic']} of {t['cold_cells']}",
+                      "gap_closed_median": round(gap, 3), "cells_with_headroom": len(t["closed"]),
+                      "warm_cells_worse": f"{t['warm_worse']} of {t['warm_cells']}", "meets_targets": meets})
+    return pd.DataFrame(lines)
