@@ -324,16 +324,17 @@ TARGET_COLD_CELLS_SHARE = 5 / 6   # issue 22: at the heuristic in >= 5 of 6 cold
 TARGET_GAP_CLOSED = 0.5           # ... closing >= half of the heuristic -> optimum gap (median, cells with headroom)
 
 
-def targets_frame(rows: pd.DataFrame, learned: list[str], **kwargs) -> pd.DataFrame:
+def targets_frame(rows: pd.DataFrame, learned: list[str], *, heuristic: str = "tuned-heuristic",
+                  bound: str = "dp-optimum") -> pd.DataFrame:
     """`target_table` of every learned policy on its task's rows, one line each, with whether it meets the
     targets: cold cells at the heuristic >= 5/6 of them, median gap closed >= 0.5 (or no cell with headroom),
-    no warm cell worse beyond CI. Policies whose task lacks the heuristic or the optimum are left out."""
+    no warm cell worse beyond CI. Policies whose task lacks the heuristic or the bound are left out."""
     lines = []
     for name in learned:
         task_rows = rows[rows["task"].isin(rows.loc[rows["policy"] == name, "task"].unique())]
-        if not {"tuned-heuristic", "dp-optimum"} <= set(task_rows["policy"]):
+        if not {heuristic, bound} <= set(task_rows["policy"]):
             continue
-        t = target_table(task_rows, learned=name, **kwargs)
+        t = target_table(task_rows, learned=name, heuristic=heuristic, bound=bound)
         gap = t["gap_closed_median"]
         meets = (t["cold_at_heuristic"] >= TARGET_COLD_CELLS_SHARE * t["cold_cells"]
                  and (math.isnan(gap) or gap >= TARGET_GAP_CLOSED) and t["warm_worse"] == 0)
