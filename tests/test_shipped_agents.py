@@ -1,4 +1,4 @@
-"""Every shipped agent set is what its config in configs/agents trains: the config trains on the project vector
+"""Every retrained agent set is what its config in configs/agents trains: the config trains on the project vector
 env at an ambient range that covers every benchmark temperature and validates on temperatures of the benchmark's
 grid, and each shipped agent's metadata holds that config up to the seed (issue 22)."""
 
@@ -16,14 +16,16 @@ from ev_gym_agents import config as agent_config  # noqa: E402
 from ev_gym_agents.trained import find  # noqa: E402
 from ev_gym_agents.validation import validation_episodes  # noqa: E402
 
-SHIPPED_CONFIGS = {"regen_blend-ppo": "regen_blend_ppo", "preheat-ppo": "preheat_ppo", "cabin-ppo": "cabin_ppo",
-                   "all-ppo": "all_ppo"}
+SHIPPED_CONFIGS = {"regen_blend-ppo": "regen_blend_ppo", "preheat-ppo": "preheat_ppo", "cabin-ppo": "cabin_ppo"}
+# all-ppo is still the set trained on the old path at -22..10 degC: the set all_ppo.toml trains scored better on
+# validation, but 4 of its 5 seeds ran with 3-4 runs on the 2 cores (901-911 s > the 10-minute budget that
+# tests/test_agents.py checks); docs/training.md, "The all retrain"
 LATER_TRAIN_KEYS = ("parallel_env",)   # [train] keys newer than some shipped agents
 FOUND = find()
 SHIPPED = [agent for name in SHIPPED_CONFIGS for agent in FOUND.get(name, [])]
 
 
-@pytest.mark.parametrize("config_name", sorted(SHIPPED_CONFIGS.values()))
+@pytest.mark.parametrize("config_name", sorted([*SHIPPED_CONFIGS.values(), "all_ppo"]))
 def test_the_config_trains_over_every_benchmark_temperature(config_name):
     cfg = agent_config.load(config_name)
     lo, hi = cfg.env["ambient_temp_c"]
