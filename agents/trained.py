@@ -18,6 +18,7 @@ import numpy as np
 from ev_gym.envs.observation import N_OBS
 from ev_gym.errors import ConfigError
 
+from .fast_predict import DeterministicActions
 from .safe_load import load_without_unpickling
 
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
@@ -43,8 +44,9 @@ class TrainedAgent:
         return self.meta["algo"]
 
     def load(self):
-        """The SB3 model (CPU); has `predict(obs, state, episode_start, deterministic)`. Loaded as data: nothing
-        in the file is unpickled (`safe_load`); a file that needs it is refused.
+        """The SB3 model (CPU) in `DeterministicActions` (its fast deterministic `predict(obs, state,
+        episode_start, deterministic)`, SB3's result). Loaded as data: nothing in the file is unpickled
+        (`safe_load`); a file that needs it is refused.
 
         Raises:
             ConfigError: naming the zip when SB3/torch are missing or the file cannot be loaded.
@@ -67,6 +69,7 @@ class TrainedAgent:
         finally:
             task_env.close()
         n_model = model.observation_space.shape[-1]
+        model = DeterministicActions(model)   # SB3's deterministic actions without its per-call overhead
         return ObservationPrefix(model, n_model) if n_model < N_OBS else model
 
 

@@ -22,6 +22,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from ev_gym.errors import ConfigError
 
 from .config import AgentConfig
+from .fast_predict import DeterministicActions
 
 VAL_SEED_BASE = 20_000   # env seed of validation episode j: VAL_SEED_BASE + j
 
@@ -106,12 +107,13 @@ class ValidationCallback(BaseCallback):
     def _on_step(self) -> bool:
         if self.n_calls % self.every_calls:
             return True
-        rewards = self.validation.rewards(self.model)
+        policy = DeterministicActions(self.model)   # SB3's deterministic actions, without its per-call overhead
+        rewards = self.validation.rewards(policy)
         if not self.results or rewards.mean() > max(r.mean() for r in self.results):
             self.model.save(self.log_dir / "best_model.zip")
         self.timesteps.append(int(self.num_timesteps))
         self.results.append(rewards)
         if self.held_out is not None:
-            self.held_out_results.append(self.held_out.rewards(self.model))
+            self.held_out_results.append(self.held_out.rewards(policy))
         np.savez(self.log_dir / "evaluations.npz", timesteps=np.array(self.timesteps), results=np.array(self.results))
         return True

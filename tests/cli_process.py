@@ -53,7 +53,9 @@ class CliRun:
 
     def __init__(self, args: list[str], *, cwd: str | Path | None = None, module: str = "ev_gym.cli",
                  env: dict[str, str] | None = None):
-        env = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", **(env or {})}
+        # PYTHONFAULTHANDLER: a hung run dumps every thread's stack on SIGABRT (`interrupt` uses it on a timeout)
+        env = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "PYTHONFAULTHANDLER": "1",
+               **(env or {})}
         self.proc = subprocess.Popen([sys.executable, "-m", module, *args], cwd=cwd, env=env,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         self.stderr = b""
@@ -81,11 +83,18 @@ class CliRun:
             time.sleep(0.1)
         return False
 
-    def interrupt(self) -> float:
-        """SIGINT (what Ctrl-C sends); returns the seconds until the process exited."""
+    def interrupt(self, timeout_s: float = 60.0) -> float:
+        """SIGINT (what Ctrl-C sends); returns the seconds until the process exited. A process still running after
+        `timeout_s` is sent SIGABRT, and the AssertionError carries the stacks its fault handler printed."""
         start = time.monotonic()
         self.proc.send_signal(signal.SIGINT)
-        self.proc.wait(timeout=60)
+        try:
+            self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.proc.send_signal(signal.SIGABRT)
+            self.wait(30)
+            raise AssertionError(f"no exit {timeout_s:g} s after SIGINT; its stacks at SIGABRT (stderr tail):\n"
+                                 f"{self.stderr.decode(errors='replace')[-6000:]}") from None
         return time.monotonic() - start
 
     def wait(self, timeout_s: float) -> int:
