@@ -7,9 +7,12 @@ faster schedule, same task, same network, same action repeat, in one run, and th
 "before": `vec_env = "sb3"` (SB3 DummyVecEnv over 8 `gym.make` envs, each in Monitor and the
 `agents.wrappers.ActionRepeat` wrapper), n_steps 256, batch 256, 10 epochs (agents/trained/<task>-ppo_s0.json
 records it). "after": configs/agents/<task>_ppo.toml as shipped (the project vector env with action repeat in
-its compiled step, over agents/sb3_vec_env.py). "1 epoch": the shipped config with one epoch of minibatches of
-4096 (the fastest schedule tried: faster, but it learns less; docs/training.md "Schedule check"). "par env": the
-shipped config with `parallel_env = true` (the vector env's sub-envs on every core; the same numbers, tested);
+its compiled step, over agents/sb3_vec_env.py), whose schedule may be chosen for what it learns in the
+10-minute budget rather than for speed. "fast": the shipped config on the throughput schedule, 512 envs x
+n_steps 16, batch 1024 x 2 epochs (all_ppo.toml before its v4 retrain, docs/training.md). "1 epoch": "fast"
+with one epoch of minibatches of 4096 (the fastest schedule tried: faster, but it learns less; docs/training.md
+"Schedule check"). "par env": "fast" with `parallel_env = true` (the vector env's sub-envs on every core; the
+same numbers, tested);
 "par+torch": that and torch on every core (`torch_threads` = CPUs): what the machine's cores give the shipped
 schedule (measure it on an idle machine: on a busy one threads contend). All others: one torch thread, reward
 normalisation as configured, no evaluation callbacks (training cycles only: rollout + update). A
@@ -41,8 +44,11 @@ from ev_gym_agents.train import build_model, training_env
 # (network, gamma, learning rate, action repeat, env) is the shipped config's.
 BEFORE_TRAIN = {"vec_env": "sb3", "n_envs": 8}
 BEFORE_PPO = {"n_steps": 256, "batch_size": 256, "n_epochs": 10}
+# The throughput schedule: many envs, short rollouts per env, two passes in minibatches of 1024.
+FAST_TRAIN = {"n_envs": 512}
+FAST_PPO = {"n_steps": 16, "batch_size": 1024, "n_epochs": 2}
 # The schedule lever at its fastest: one pass over the rollout in large minibatches.
-ONE_EPOCH_PPO = {"batch_size": 4096, "n_epochs": 1}
+ONE_EPOCH_PPO = {**FAST_PPO, "batch_size": 4096, "n_epochs": 1}
 
 
 def with_schedule(cfg: AgentConfig, train: dict, ppo: dict) -> AgentConfig:
@@ -138,34 +144,38 @@ def main(argv: list[str] | None = None) -> None:
               f"gym.make envs) {before_s:.1f} s, after (one vector env) {after_s:.1f} s, {before_s / after_s:.1f}x")
         return
     before = with_schedule(after, BEFORE_TRAIN, BEFORE_PPO)
-    one_epoch = with_schedule(after, {}, ONE_EPOCH_PPO)
-    par_env = with_schedule(after, {"parallel_env": True}, {})
-    par_torch = with_schedule(after, {"parallel_env": True, "torch_threads": os.cpu_count() or 1}, {})
+    fast = with_schedule(after, FAST_TRAIN, FAST_PPO)
+    one_epoch = with_schedule(after, FAST_TRAIN, ONE_EPOCH_PPO)
+    par_env = with_schedule(after, {**FAST_TRAIN, "parallel_env": True}, FAST_PPO)
+    par_torch = with_schedule(after, {**FAST_TRAIN, "parallel_env": True, "torch_threads": os.cpu_count() or 1},
+                              FAST_PPO)
     repeat = after.train.action_repeat
     print(f"task {args.task}, net {after.algo_kwargs.get('policy_kwargs', {}).get('net_arch')}, action repeat "
           f"{repeat}, torch threads {after.train.torch_threads}; {os.cpu_count()} CPUs, load "
           f"{os.getloadavg()[0]:.2f} (1 min) before the run, {platform.processor() or platform.machine()}")
     rates = {}
     runs = (("before", before, args.decisions_before), ("after", after, args.decisions_after),
-            ("1 epoch", one_epoch, args.decisions_after), ("par env", par_env, args.decisions_after),
+            ("fast", fast, args.decisions_after), ("1 epoch", one_epoch, args.decisions_after),
+            ("par env", par_env, args.decisions_after),
             ("par+torch", par_torch, args.decisions_after))
     for label, cfg, n in runs:
         rate, update_frac = measure(cfg, n)
         rates[label] = rate
         print(f"{label:>10}: {rate:10,.0f} decisions/s  {rate * repeat:12,.0f} env steps/s  {1e6 / rate:7.1f} us per "
               f"decision, {update_frac:4.0%} in PPO's update   ({schedule(cfg)})", flush=True)
-    floor = env_alone(after, args.decisions_after)
+    floor = env_alone(fast, args.decisions_after)
     print(f"{'env alone':>10}: {floor:10,.0f} decisions/s  {floor * repeat:12,.0f} env steps/s  {1e6 / floor:7.1f} us "
-          f"per decision (vector env, {after.train.n_envs} envs, no trainer)")
+          f"per decision (vector env, {fast.train.n_envs} envs, no trainer)")
     floor_par = env_alone(par_env, args.decisions_after)
     print(f"{'env par':>10}: {floor_par:10,.0f} decisions/s  {floor_par * repeat:12,.0f} env steps/s  "
-          f"{1e6 / floor_par:7.1f} us per decision (the parallel vector env alone, {after.train.n_envs} envs)")
-    print(f"     ratio: after / before {rates['after'] / rates['before']:.1f}x, 1 epoch / before "
+          f"{1e6 / floor_par:7.1f} us per decision (the parallel vector env alone, {fast.train.n_envs} envs)")
+    print(f"     ratio: after / before {rates['after'] / rates['before']:.1f}x, fast / before "
+          f"{rates['fast'] / rates['before']:.1f}x, 1 epoch / before "
           f"{rates['1 epoch'] / rates['before']:.1f}x, par env {rates['par env'] / rates['before']:.1f}x, "
           f"par+torch {rates['par+torch'] / rates['before']:.1f}x "
           f"decisions/s (env steps/s the same ratio at equal action repeat); "
           f"env alone / before {floor / rates['before']:.1f}x (no trainer exceeds it); "
-          f"SB3 + torch per decision (after): {1e6 / rates['after'] - 1e6 / floor:.1f} us; load "
+          f"SB3 + torch per decision (fast): {1e6 / rates['fast'] - 1e6 / floor:.1f} us; load "
           f"{os.getloadavg()[0]:.2f} (1 min) after the run")
 
 

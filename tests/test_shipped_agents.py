@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
@@ -17,9 +18,9 @@ from ev_gym_agents.trained import find  # noqa: E402
 from ev_gym_agents.validation import validation_episodes  # noqa: E402
 
 SHIPPED_CONFIGS = {"regen_blend-ppo": "regen_blend_ppo", "preheat-ppo": "preheat_ppo", "cabin-ppo": "cabin_ppo"}
-# all-ppo is still the set trained on the old path at -22..10 degC: the set all_ppo.toml trains scored better on
-# validation, but 4 of its 5 seeds ran with 3-4 runs on the 2 cores (901-911 s > the 10-minute budget that
-# tests/test_agents.py checks); docs/training.md, "The all retrain"
+# all-ppo is still the set trained on the old path at -22..10 degC: the set all_ppo.toml trains scores better on
+# validation, but its seed 3 takes 667-686 s alone on an idle core of this 2-core machine (seeds 0-2 and 4:
+# 537-580 s), past the 10-minute budget that tests/test_agents.py checks; docs/training.md, "The all retrain"
 LATER_TRAIN_KEYS = ("parallel_env",)   # [train] keys newer than some shipped agents
 FOUND = find()
 SHIPPED = [agent for name in SHIPPED_CONFIGS for agent in FOUND.get(name, [])]
@@ -54,3 +55,23 @@ def test_the_shipped_agent_is_what_the_config_trains(agent):
     assert agent.meta["vec_env"] == "project"
     assert agent.meta["env_steps"] == agent.meta["timesteps"] * cfg.train.action_repeat
     assert agent.meta["validation_selection"]["n_episodes"] == len(validation_episodes(cfg))   # selected on them
+
+
+WARM_C = 25.0   # the benchmark's warm temperature: the heaters should stay off
+
+
+@pytest.mark.xfail(strict=True, reason="floor (docs/training.md, 'The all retrain'): at 25 degC the shipped all-ppo "
+                   "seeds heat for nothing (-21.6..-27.2 against -19.47), and so does every seed of the all_ppo.toml "
+                   "set (from the grid early in the plugged window; flat from 200k to 1 M decisions, and "
+                   "log_std_init -1 did not change it)")
+def test_the_all_agents_are_not_worse_than_the_heuristic_when_warm():
+    """The warm target on the validation episodes at 25 degC (the training cycles): the seed-mean reward of
+    all-ppo is within 0.2 of the tuned heuristic's (which is the stock controls there)."""
+    from ev_gym.benchmark.policy_catalog import HEURISTIC, builtin_policy
+    from ev_gym_agents.validation import per_episode_rewards
+
+    cfg = agent_config.load("all_ppo")
+    warm = replace(cfg, train=replace(cfg.train, val_temps_c=(WARM_C,)))
+    heuristic = per_episode_rewards(builtin_policy(HEURISTIC, cfg.task), warm).mean()
+    agents = [per_episode_rewards(agent.load(), warm).mean() for agent in FOUND["all-ppo"]]
+    assert np.mean(agents) >= heuristic - 0.2, (agents, heuristic)
