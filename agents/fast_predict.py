@@ -39,6 +39,8 @@ class DeterministicActions:
         self.observation_space, self.action_space = model.observation_space, model.action_space
 
     def __getattr__(self, name: str):
+        if name == "model" or name.startswith("__"):   # not set yet (unpickling, copying): no recursion
+            raise AttributeError(name)
         return getattr(self.model, name)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):

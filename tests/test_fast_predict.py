@@ -55,3 +55,12 @@ def test_stochastic_and_malformed_calls_go_to_sb3():
     with pytest.raises(ValueError):   # SB3's own error for an observation of the wrong shape
         fast.predict(OBS[:, :5], deterministic=True)
     assert fast.policy is model.policy   # other attributes are the model's
+
+
+def test_the_wrapper_pickles_as_a_process_pool_or_ray_would_send_it():
+    import pickle
+
+    env = gym.make("EVColdCycle-v0", task="preheat")
+    model = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [8]}, n_steps=16, batch_size=16, seed=0, device="cpu")
+    copy = pickle.loads(pickle.dumps(DeterministicActions(model)))
+    np.testing.assert_array_equal(copy.predict(OBS, deterministic=True)[0], model.predict(OBS, deterministic=True)[0])

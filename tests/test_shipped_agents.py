@@ -60,7 +60,8 @@ def test_the_shipped_agent_is_what_the_config_trains(agent):
 WARM_C = 25.0   # the benchmark's warm temperature: the heaters should stay off
 
 
-@pytest.mark.xfail(strict=True, reason="floor (docs/training.md, 'The all retrain'): at 25 degC the shipped all-ppo "
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="floor (docs/training.md, 'The all retrain'): at 25 degC the shipped all-ppo "
                    "seeds heat for nothing (-21.6..-27.2 against -19.47), and so does every seed of the all_ppo.toml "
                    "set (from the grid early in the plugged window; flat from 200k to 1 M decisions, and "
                    "log_std_init -1 did not change it)")
