@@ -12,6 +12,13 @@ import time
 from pathlib import Path
 
 PROGRESS = re.compile(rb"(\d+)/(\d+) \[")
+# Start `python -m MODULE ARGS` as a terminal's shell would: SIGINT at its default and unblocked. A child inherits
+# an ignored or blocked SIGINT from its parent (here the pytest worker, whatever an earlier test left it as), and
+# Python then never turns Ctrl-C into KeyboardInterrupt: the CI runs where a Ctrl-C test hung had its run still
+# waiting for episodes 60 s after SIGINT.
+AS_FROM_A_TERMINAL = ("import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+                      "signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT}); "
+                      "os.execv(sys.executable, [sys.executable, '-m', *sys.argv[1:]])")
 
 
 def _ppid(pid: int) -> int | None:
@@ -29,6 +36,15 @@ def alive(pid: int) -> bool:
     except OSError:
         return False
     return stat[stat.rindex(")") + 2] != "Z"
+
+
+def signal_masks(pid: int) -> str:
+    """The process's ignored, blocked and caught signal masks (Linux /proc; SIGINT is bit 1, 0x2)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text().splitlines()
+    except OSError:
+        return "gone"
+    return ", ".join(line.replace(":\t", " ") for line in status if line.startswith(("SigIgn", "SigBlk", "SigCgt")))
 
 
 def descendants(pid: int) -> set[int]:
@@ -56,7 +72,7 @@ class CliRun:
         # PYTHONFAULTHANDLER: a hung run dumps every thread's stack on SIGABRT (`interrupt` uses it on a timeout)
         env = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "PYTHONFAULTHANDLER": "1",
                **(env or {})}
-        self.proc = subprocess.Popen([sys.executable, "-m", module, *args], cwd=cwd, env=env,
+        self.proc = subprocess.Popen([sys.executable, "-c", AS_FROM_A_TERMINAL, module, *args], cwd=cwd, env=env,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         self.stderr = b""
         self.stdout = b""
@@ -91,9 +107,11 @@ class CliRun:
         try:
             self.proc.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired:
+            masks = signal_masks(self.proc.pid)
             self.proc.send_signal(signal.SIGABRT)
             self.wait(30)
-            raise AssertionError(f"no exit {timeout_s:g} s after SIGINT; its stacks at SIGABRT (stderr tail):\n"
+            raise AssertionError(f"no exit {timeout_s:g} s after SIGINT ({masks}; this process: "
+                                 f"{signal_masks(os.getpid())}); its stacks at SIGABRT (stderr tail):\n"
                                  f"{self.stderr.decode(errors='replace')[-6000:]}") from None
         return time.monotonic() - start
 
