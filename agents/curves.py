@@ -42,7 +42,6 @@ from ev_gym.errors import ConfigError, EvGymError
 from ev_gym.outputs import check_dir, default_dir
 
 from .config import AgentConfig, load
-from .fast_predict import DeterministicActions
 from .held_out import HeldOut
 from .train import build_model, parse_seeds, training_env
 
@@ -92,7 +91,7 @@ def curve_one_seed(cfg: AgentConfig, held_out: HeldOut, refs: dict[str, float], 
     rows, start = [], time.perf_counter()
     for decisions in evaluation_points(tp.total_timesteps, scale, points, rollout):
         model.learn(total_timesteps=decisions - model.num_timesteps, reset_num_timesteps=False)
-        reward = held_out.mean_reward(DeterministicActions(model))
+        reward = held_out.mean_reward(model)
         rows.append({"task": cfg.task, "seed": tp.seed, "decisions": int(model.num_timesteps),
                      "env_steps": int(model.num_timesteps) * tp.action_repeat,
                      "budget_frac": model.num_timesteps / tp.total_timesteps, "held_out_reward": reward,

@@ -6,7 +6,9 @@ to return its mode. `DeterministicActions.predict(obs, deterministic=True)` comp
 features -> actor latent -> `action_net` -> tanh when the policy squashes (gSDE with squash_output), then SB3's
 own rescaling (`unscale_action`) or clip to the action space, the same torch operations in the same order, so the
 actions are bit for bit SB3's (tests/test_fast_predict.py). Anything else (stochastic actions, other policy
-classes, non-Box spaces) goes to the model's own `predict`.
+classes, non-Box spaces) goes to the model's own `predict`. `deterministic_actions(policy)` is what the episode
+scorers (agents/validation.py, agents/held_out.py) and the agent loader call: the wrapper for an eligible SB3
+model, anything else (rules, wrapped models) unchanged.
 """
 
 from __future__ import annotations
@@ -36,7 +38,6 @@ class DeterministicActions:
 
     def __init__(self, model):
         self.model, self.fast = model, _eligible(model)
-        self.observation_space, self.action_space = model.observation_space, model.action_space
 
     def __getattr__(self, name: str):
         if name == "model" or name.startswith("__"):   # not set yet (unpickling, copying): no recursion
@@ -69,3 +70,9 @@ class DeterministicActions:
         else:
             actions = np.clip(actions, policy.action_space.low, policy.action_space.high)
         return (actions if vectorized else actions.squeeze(axis=0)), None
+
+
+def deterministic_actions(policy):
+    """`DeterministicActions(policy)` for an eligible SB3 model; any other policy (a rule, a wrapped model) as it
+    is."""
+    return policy if isinstance(policy, DeterministicActions) or not _eligible(policy) else DeterministicActions(policy)

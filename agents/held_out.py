@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import AgentConfig
+from .fast_predict import deterministic_actions
 from .validation import VectorEpisodes
 
 
@@ -45,6 +46,7 @@ class HeldOut:
         through gym.make and the benchmark's run_episode."""
         from ev_gym.benchmark.episodes import make_env, run_episode
 
+        policy = deterministic_actions(policy)
         rewards = []
         for kwargs in self.episodes:
             env = make_env(kwargs)

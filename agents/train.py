@@ -41,7 +41,6 @@ from ev_gym.resources import portable_source
 
 from .config import AgentConfig, algo_class, default_config_name, load
 from .envs import make_env
-from .fast_predict import DeterministicActions
 from .held_out import HeldOut
 from .validation import ValidationCallback, VectorValidation
 
@@ -145,11 +144,11 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     selection = curve_record = None
     if curve_env is not None:   # the curve's last point: the final model, before any selection
         curve_record = held_out_curve(val_cb, curve, final_timesteps=int(model.num_timesteps),
-                                      final_rewards=curve_env.rewards(DeterministicActions(model)))
+                                      final_rewards=curve_env.rewards(model))
         curve_env.close()
     if val_cb is not None:
         # the final model is a candidate too: scored on the same validation episodes
-        final_r = float(val_cb.validation.rewards(DeterministicActions(model)).mean())
+        final_r = float(val_cb.validation.rewards(model).mean())
         # a run shorter than val_freq has no validation evaluation: the final model is the only candidate
         means = [float(r.mean()) for r in val_cb.results]
         best_i = max(range(len(means)), key=means.__getitem__) if means else -1
@@ -167,8 +166,7 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
                              selected_val_mean_reward=final_r)
         val_cb.validation.close()
     model.save(model_path)
-    mean_r, std_r = evaluate_policy(DeterministicActions(model), eval_env, n_eval_episodes=tp.n_eval_episodes,
-                                    deterministic=True)
+    mean_r, std_r = evaluate_policy(model, eval_env, n_eval_episodes=tp.n_eval_episodes, deterministic=True)
     env.close()
     eval_env.close()
     meta = {

@@ -18,7 +18,7 @@ import numpy as np
 from ev_gym.envs.observation import N_OBS
 from ev_gym.errors import ConfigError
 
-from .fast_predict import DeterministicActions
+from .fast_predict import deterministic_actions
 from .safe_load import load_without_unpickling
 
 TRAINED_DIR = Path(__file__).resolve().parent / "trained"
@@ -69,7 +69,7 @@ class TrainedAgent:
         finally:
             task_env.close()
         n_model = model.observation_space.shape[-1]
-        model = DeterministicActions(model)   # SB3's deterministic actions without its per-call overhead
+        model = deterministic_actions(model)   # SB3's deterministic actions without its per-call overhead
         return ObservationPrefix(model, n_model) if n_model < N_OBS else model
 
 

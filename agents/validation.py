@@ -22,7 +22,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from ev_gym.errors import ConfigError
 
 from .config import AgentConfig
-from .fast_predict import DeterministicActions
+from .fast_predict import deterministic_actions
 
 VAL_SEED_BASE = 20_000   # env seed of validation episode j: VAL_SEED_BASE + j
 
@@ -74,7 +74,7 @@ class VectorEpisodes:
         for all episodes; a sub-env's steps after its episode ended are not counted)."""
         from ev_gym.benchmark.episodes import run_batch_episodes
 
-        return run_batch_episodes(policy, self.venv, self.starts)[0]
+        return run_batch_episodes(deterministic_actions(policy), self.venv, self.starts)[0]
 
     def close(self) -> None:
         self.venv.close()
@@ -107,13 +107,12 @@ class ValidationCallback(BaseCallback):
     def _on_step(self) -> bool:
         if self.n_calls % self.every_calls:
             return True
-        policy = DeterministicActions(self.model)   # SB3's deterministic actions, without its per-call overhead
-        rewards = self.validation.rewards(policy)
+        rewards = self.validation.rewards(self.model)
         if not self.results or rewards.mean() > max(r.mean() for r in self.results):
             self.model.save(self.log_dir / "best_model.zip")
         self.timesteps.append(int(self.num_timesteps))
         self.results.append(rewards)
         if self.held_out is not None:
-            self.held_out_results.append(self.held_out.rewards(policy))
+            self.held_out_results.append(self.held_out.rewards(self.model))
         np.savez(self.log_dir / "evaluations.npz", timesteps=np.array(self.timesteps), results=np.array(self.results))
         return True

@@ -10,7 +10,7 @@ pytest.importorskip("stable_baselines3")
 from stable_baselines3 import PPO  # noqa: E402
 
 from ev_gym.envs.observation import N_OBS  # noqa: E402
-from ev_gym_agents.fast_predict import DeterministicActions  # noqa: E402
+from ev_gym_agents.fast_predict import DeterministicActions, deterministic_actions  # noqa: E402
 from ev_gym_agents.trained import find  # noqa: E402
 
 OBS = np.random.default_rng(3).uniform(-1.5, 1.5, size=(64, N_OBS)).astype(np.float32)  # beyond the box too
@@ -64,3 +64,14 @@ def test_the_wrapper_pickles_as_a_process_pool_or_ray_would_send_it():
     model = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [8]}, n_steps=16, batch_size=16, seed=0, device="cpu")
     copy = pickle.loads(pickle.dumps(DeterministicActions(model)))
     np.testing.assert_array_equal(copy.predict(OBS, deterministic=True)[0], model.predict(OBS, deterministic=True)[0])
+
+
+def test_the_scorers_wrap_sb3_models_once_and_leave_rules_alone():
+    from ev_gym.benchmark.policy_catalog import builtin_policy
+
+    env = gym.make("EVColdCycle-v0", task="preheat")
+    model = PPO("MlpPolicy", env, policy_kwargs={"net_arch": [8]}, n_steps=16, batch_size=16, seed=0, device="cpu")
+    wrapped = deterministic_actions(model)
+    assert isinstance(wrapped, DeterministicActions) and deterministic_actions(wrapped) is wrapped
+    rule = builtin_policy("tuned-heuristic", "preheat")
+    assert deterministic_actions(rule) is rule
