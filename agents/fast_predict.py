@@ -4,7 +4,8 @@ The benchmark and the validation episodes ask a policy for an action every secon
 module to set eval mode and builds the action distribution on each call (~1.4 ms for 20 observations with gSDE),
 to return its mode. `DeterministicActions.predict(obs, deterministic=True)` computes that mode directly:
 features -> actor latent -> `action_net` -> tanh when the policy squashes (gSDE with squash_output), then SB3's
-own rescaling (`unscale_action`) or clip to the action space, the same torch operations in the same order, so the
+own rescaling (`unscale_action`) or clip to the action space, the same torch operations in the same order (the
+project's BoundedMeanPolicy keeps its bound inside `action_net`), so the
 actions are bit for bit SB3's (tests/test_fast_predict.py). Anything else (stochastic actions, other policy
 classes, non-Box spaces) goes to the model's own `predict`. `deterministic_actions(policy)` is what the episode
 scorers (agents/validation.py, agents/held_out.py) and the agent loader call: the wrapper for an eligible SB3
@@ -25,8 +26,10 @@ def _eligible(model) -> bool:
     from stable_baselines3.common.policies import ActorCriticPolicy
     from stable_baselines3.common.torch_layers import FlattenExtractor
 
+    from .bounded_policy import BoundedMeanPolicy
+
     policy = getattr(model, "policy", None)
-    return (type(policy) is ActorCriticPolicy and isinstance(policy.action_space, spaces.Box)
+    return (type(policy) in (ActorCriticPolicy, BoundedMeanPolicy) and isinstance(policy.action_space, spaces.Box)
             and isinstance(policy.observation_space, spaces.Box) and len(policy.observation_space.shape) == 1
             and isinstance(policy.action_dist, DiagGaussianDistribution | StateDependentNoiseDistribution)
             and isinstance(policy.pi_features_extractor, FlattenExtractor))

@@ -3,7 +3,8 @@
 An SB3 zip holds a JSON `data` file, whose non-JSON fields (policy class, spaces, schedules, rollout state) are
 cloudpickled, and `.pth` tensors. `cls.load` would unpickle those fields, running whatever a file from
 someone else carries. Here every pickled field is replaced through SB3's own `custom_objects` before SB3 reads
-it: the policy class by the algorithm's `MlpPolicy` (the recorded class must be SB3's own), the observation and
+it: the policy class by the algorithm's `MlpPolicy` (the recorded class must be SB3's own) or by the project's
+`BoundedMeanPolicy` (recorded from its module, agents/bounded_policy.py), the observation and
 action spaces rebuilt from the task's env (the recorded shapes, read from the JSON text, must fit), constant
 schedules by the value in their JSON text, the rollout state (last observations, episode buffers, buffer
 classes) by None. A pickled field of any other name, or one that does not fit, is refused with a ConfigError
@@ -52,6 +53,22 @@ def _shape(name: str, item: dict) -> tuple[int, ...]:
         raise ConfigError(f"{name} has no readable shape in its JSON ('_shape')") from err
 
 
+def _policy_class(item: dict, algo_cls):
+    """The class for a recorded `policy_class`: the algorithm's MlpPolicy for SB3's own module, the project's
+    BoundedMeanPolicy for its module; ConfigError for any other."""
+    from .bounded_policy import BoundedMeanPolicy
+
+    sb3_policy = algo_cls.policy_aliases["MlpPolicy"]
+    known = {sb3_policy.__module__: sb3_policy}
+    if issubclass(BoundedMeanPolicy, sb3_policy):   # an actor-critic algorithm (PPO, A2C)
+        known[BoundedMeanPolicy.__module__] = BoundedMeanPolicy
+    module = item.get("__module__")
+    if module not in known:
+        raise ConfigError(f"policy_class from module {module!r}; only SB3's own {sb3_policy.__module__} "
+                          f"policies and {BoundedMeanPolicy.__module__}.BoundedMeanPolicy are loaded")
+    return known[module]
+
+
 def safe_custom_objects(zip_path: Path, algo_cls, observation_space, action_space) -> dict[str, Any]:
     """SB3 `custom_objects` replacing every pickled field of `zip_path` (see the module docstring); ConfigError
     if one cannot be replaced safely. `observation_space`/`action_space`: the task's env spaces."""
@@ -60,11 +77,7 @@ def safe_custom_objects(zip_path: Path, algo_cls, observation_space, action_spac
     custom: dict[str, Any] = {}
     for name, item in pickled_fields(zip_path).items():
         if name == "policy_class":
-            policy = algo_cls.policy_aliases["MlpPolicy"]
-            if item.get("__module__") != policy.__module__:
-                raise ConfigError(f"policy_class from module {item.get('__module__')!r}; only SB3's "
-                                  f"own {policy.__module__} policies are loaded")
-            custom[name] = policy
+            custom[name] = _policy_class(item, algo_cls)
         elif name == "observation_space":
             shape = _shape(name, item)
             if len(shape) != 1 or shape[0] > observation_space.shape[0]:

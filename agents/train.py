@@ -39,6 +39,7 @@ from ev_gym.errors import ConfigError, EvGymError
 from ev_gym.outputs import check_dir, default_dir
 from ev_gym.resources import portable_source
 
+from .bounded_policy import PROJECT_POLICIES
 from .config import AgentConfig, algo_class, default_config_name, load
 from .envs import make_env
 from .held_out import HeldOut
@@ -79,6 +80,7 @@ def versions() -> dict[str, str]:
 def build_model(cfg: AgentConfig, env, *, seed: int, tensorboard_log: str | None = None, verbose: int = 0):
     """The SB3 model of a config: `cfg.algo_kwargs` map 1:1 onto the constructor."""
     kwargs: dict[str, Any] = {"policy": "MlpPolicy", "device": "cpu", **cfg.algo_kwargs}
+    kwargs["policy"] = PROJECT_POLICIES.get(kwargs["policy"], kwargs["policy"])   # the project's own, by name
     try:
         return algo_class(cfg.algo)(env=env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose,
                                     **kwargs)
