@@ -61,7 +61,8 @@ def _policy_class(item: dict, algo_cls):
     sb3_policy = algo_cls.policy_aliases["MlpPolicy"]
     known = {sb3_policy.__module__: sb3_policy}
     if issubclass(BoundedMeanPolicy, sb3_policy):   # an actor-critic algorithm (PPO, A2C)
-        known[BoundedMeanPolicy.__module__] = BoundedMeanPolicy
+        # installed as ev_gym_agents; `python -m agents.train` from the repository root records agents.*
+        known.update(dict.fromkeys((BoundedMeanPolicy.__module__, "agents.bounded_policy"), BoundedMeanPolicy))
     module = item.get("__module__")
     if module not in known:
         raise ConfigError(f"policy_class from module {module!r}; only SB3's own {sb3_policy.__module__} "

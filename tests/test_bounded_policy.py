@@ -127,3 +127,25 @@ def test_an_agent_config_naming_it_trains_saves_and_reloads_through_the_agent_lo
     assert loaded.policy.mean_bound == 1.5 and loaded.policy.min_std == 0.2
     np.testing.assert_array_equal(loaded.predict(OBS[:, :N_OBS], deterministic=True)[0],
                                   model.predict(OBS[:, :N_OBS], deterministic=True)[0])
+
+
+def test_a_model_trained_from_the_repository_root_loads_too(tmp_path):
+    """`python -m agents.train` records the policy class's module as agents.bounded_policy."""
+    import json
+    import zipfile
+
+    model = _model()
+    model.save(tmp_path / "installed.zip")
+    with zipfile.ZipFile(tmp_path / "installed.zip") as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    data = json.loads(members["data"])
+    assert data["policy_class"]["__module__"] == "ev_gym_agents.bounded_policy"
+    data["policy_class"]["__module__"] = "agents.bounded_policy"
+    members["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(tmp_path / "repo.zip", "w") as archive:
+        for name, blob in members.items():
+            archive.writestr(name, blob)
+    env = gym.make("EVColdCycle-v0", task="all")
+    safe = load_without_unpickling(tmp_path / "repo.zip", PPO, env.observation_space, env.action_space)
+    assert type(safe.policy) is BoundedMeanPolicy
+    np.testing.assert_array_equal(safe.predict(OBS, deterministic=True)[0], model.predict(OBS, deterministic=True)[0])
