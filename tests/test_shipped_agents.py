@@ -17,16 +17,14 @@ from ev_gym_agents import config as agent_config  # noqa: E402
 from ev_gym_agents.trained import find  # noqa: E402
 from ev_gym_agents.validation import validation_episodes  # noqa: E402
 
-SHIPPED_CONFIGS = {"regen_blend-ppo": "regen_blend_ppo", "preheat-ppo": "preheat_ppo", "cabin-ppo": "cabin_ppo"}
-# all-ppo is still the set trained on the old path at -22..10 degC: the set all_ppo.toml trains scores better on
-# validation, but its seed 3 takes 667-686 s alone on an idle core of this 2-core machine (seeds 0-2 and 4:
-# 537-580 s), past the 10-minute budget that tests/test_agents.py checks; docs/training.md, "The all retrain"
+SHIPPED_CONFIGS = {"regen_blend-ppo": "regen_blend_ppo", "preheat-ppo": "preheat_ppo", "cabin-ppo": "cabin_ppo",
+                   "all-ppo": "all_ppo"}
 LATER_TRAIN_KEYS = ("parallel_env",)   # [train] keys newer than some shipped agents
 FOUND = find()
 SHIPPED = [agent for name in SHIPPED_CONFIGS for agent in FOUND.get(name, [])]
 
 
-@pytest.mark.parametrize("config_name", sorted([*SHIPPED_CONFIGS.values(), "all_ppo"]))
+@pytest.mark.parametrize("config_name", sorted(SHIPPED_CONFIGS.values()))
 def test_the_config_trains_over_every_benchmark_temperature(config_name):
     cfg = agent_config.load(config_name)
     lo, hi = cfg.env["ambient_temp_c"]
@@ -61,10 +59,10 @@ WARM_C = 25.0   # the benchmark's warm temperature: the heaters should stay off
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="floor (docs/training.md, 'The all retrain'): at 25 degC the shipped all-ppo "
-                   "seeds heat for nothing (-21.6..-27.2 against -19.47), and so does every seed of the all_ppo.toml "
-                   "set (from the grid early in the plugged window; flat from 200k to 1 M decisions, and "
-                   "log_std_init -1 did not change it)")
+                   reason="floor (docs/training.md, 'The all retrain' and 'A bounded mean against the "
+                   "heat-for-nothing floor'): at 25 degC every all-ppo seed heats from the grid early in the "
+                   "plugged window; the critic credits battery heat at every ambient, and neither a bounded-mean "
+                   "policy nor a 256 x 256 critic removed it")
 def test_the_all_agents_are_not_worse_than_the_heuristic_when_warm():
     """The warm target on the validation episodes at 25 degC (the training cycles): the seed-mean reward of
     all-ppo is within 0.2 of the tuned heuristic's (which is the stock controls there)."""
