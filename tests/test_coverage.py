@@ -35,6 +35,15 @@ def test_the_shipped_trip_floor_is_what_the_study_measures():
     assert 20.0 < np.sqrt(again["cov"][0][0]) < 80.0       # kg: tens of kilograms from trip to trip
 
 
+def test_the_battery_capacity_floor_is_measured_and_is_what_the_study_measures():
+    # a coulomb-counted SOC drift: single-trip capacity fits scatter by percent, not by their block SE's tenths
+    shipped = load_floors()["floors"]["battery_capacity"]
+    again = cs.measure_floors(load_model(), sets=[("battery_capacity",)])["battery_capacity"]
+    np.testing.assert_allclose(again["cov"], shipped["cov"], rtol=1e-6)
+    assert 0.02 < np.sqrt(again["cov"][0][0]) < 0.15
+    assert "battery_resistance" in load_floors()["floors"]
+
+
 def test_floor_and_coverage_trips_are_disjoint():
     assert not set(cs.FLOOR_TRIPS) & set(cs.COVERAGE_TRIPS)
     assert set(cs.REDUCED["trips"]) <= set(cs.COVERAGE_TRIPS)

@@ -46,6 +46,8 @@ CASES = {
     ("auxiliary_load",): ((300.0,), (800.0,)),
     ("rolling_resistance",): ((0.002,), (0.004,)),
     ("extra_mass", "drivetrain_efficiency"): ((150.0, -0.03), (250.0, -0.05)),
+    ("battery_capacity",): ((0.95,), (0.90,)),       # a worn pack: the SOC drifts faster than the Ah say
+    ("battery_resistance",): ((1.3,), (1.6,)),       # an aged or colder pack: more sag per ampere
 }
 REDUCED = {"trips": ("TripA27", "TripA31", "TripB26", "TripB35"), "magnitude": 1}   # the CI subset
 FLOORS_FILE = "trip_floors.json"
