@@ -5,12 +5,12 @@ cloudpickled, and `.pth` tensors. `cls.load` would unpickle those fields, runnin
 someone else carries. Here every pickled field is replaced through SB3's own `custom_objects` before SB3 reads
 it: the policy class by the algorithm's `MlpPolicy` (the recorded class must be SB3's own) or by the project's
 `BoundedMeanPolicy` (recorded from its module, agents/bounded_policy.py), the observation and
-action spaces rebuilt from the task's env (the recorded shapes, read from the JSON text, must fit), constant
-schedules by the value in their JSON text, the rollout state (last observations, episode buffers, buffer
-classes) by None. A pickled field of any other name, or one that does not fit, is refused with a ConfigError
-naming the field (the caller names the file). The tensors are read by SB3 with `torch.load(weights_only=True)`, which
-unpickles tensors and plain containers only. A model loaded this way predicts; it is not set up to resume
-training (its rollout state is gone).
+action spaces rebuilt from the task's env (the recorded shapes, read from the JSON text, must fit), schedules
+from their JSON text (a constant by its value, SB3's LinearSchedule rebuilt from its numbers), the rollout state
+(last observations, episode buffers, buffer classes) by None. A pickled field of any other name, or one that
+does not fit, is refused with a ConfigError naming the field (the caller names the file). The tensors are read
+by SB3 with `torch.load(weights_only=True)`, which unpickles tensors and plain containers only. A model loaded
+this way predicts; it is not set up to resume training (its rollout state is gone).
 """
 
 from __future__ import annotations
@@ -31,6 +31,10 @@ RUNTIME_FIELDS = frozenset({"_last_obs", "_last_episode_starts", "_last_original
                             "ep_success_buffer", "rollout_buffer_class", "replay_buffer_class", "action_noise"})
 SCHEDULE_FIELDS = frozenset({"lr_schedule", "clip_range", "clip_range_vf"})
 _CONSTANT = re.compile(r"^ConstantSchedule\(val=(?P<val>[-+0-9.eE]+)\)$")
+_NUM = r"[-+0-9.eE]+"
+_LINEAR = re.compile(rf"^LinearSchedule\(start=(?P<start>{_NUM}), end=(?P<end>{_NUM}), "
+                     rf"end_fraction=(?P<frac>{_NUM})\)$")
+_LINEAR_TYPE = "<class 'stable_baselines3.common.utils.LinearSchedule'>"
 
 
 def pickled_fields(zip_path: Path) -> dict[str, dict]:
@@ -92,17 +96,37 @@ def safe_custom_objects(zip_path: Path, algo_cls, observation_space, action_spac
                                   f"{action_space.shape}")
             custom[name] = action_space
         elif name in SCHEDULE_FIELDS:
-            match = _CONSTANT.match(str(item.get("value_schedule", "")))
-            if match is None:
-                raise ConfigError(f"{name} is a pickled schedule that is not a constant "
-                                  f"({item.get('value_schedule')!r}); refused (loading it would run its code)")
-            custom[name] = float(match["val"])
+            custom[name] = _schedule(name, str(item.get("value_schedule", "")))
+        elif name in ("learning_rate", "clip_range") and item.get(":type:") == _LINEAR_TYPE:
+            custom[name] = _linear(name, item.get("start"), item.get("end"), item.get("end_fraction"))
         elif name in RUNTIME_FIELDS:
             custom[name] = None
         else:
             raise ConfigError(f"field {name!r} is pickled ({item.get(':type:')}); agent files are "
                               "loaded without unpickling and ev_gym has no safe value for it")
     return custom
+
+
+def _linear(name: str, start, end, end_fraction):
+    """SB3's own LinearSchedule rebuilt from the numbers in the JSON text (ConfigError if they are not numbers)."""
+    from stable_baselines3.common.utils import LinearSchedule
+
+    try:
+        return LinearSchedule(float(start), float(end), float(end_fraction))
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} is a pickled LinearSchedule whose numbers do not read "
+                          f"({start!r}, {end!r}, {end_fraction!r}); refused") from None
+
+
+def _schedule(name: str, text: str):
+    """A schedule field from the text of its value: a constant (its float) or SB3's LinearSchedule (rebuilt);
+    anything else is refused, since loading it would run its code."""
+    if (match := _CONSTANT.match(text)) is not None:
+        return float(match["val"])
+    if (match := _LINEAR.match(text)) is not None:
+        return _linear(name, match["start"], match["end"], match["frac"])
+    raise ConfigError(f"{name} is a pickled schedule that is neither a constant nor SB3's LinearSchedule "
+                      f"({text!r}); refused (loading it would run its code)")
 
 
 def load_without_unpickling(zip_path: Path, algo_cls, observation_space, action_space):

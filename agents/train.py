@@ -77,9 +77,37 @@ def versions() -> dict[str, str]:
             "ev_gym": getattr(ev_gym, "__version__", "0.1.0"), "platform": platform.platform()}
 
 
+SCHEDULED_KWARGS = ("learning_rate", "clip_range")
+
+
+def with_schedules(kwargs: dict[str, Any], where: str = "") -> dict[str, Any]:
+    """`kwargs` with RL Zoo's linear schedules resolved: "lin_<x>" for learning_rate or clip_range decays linearly
+    from x at the start of a `learn` call to 0 at its end (SB3's picklable `LinearSchedule`, on SB3's remaining
+    progress of that call: one call in `train`; a learning curve's segments each restart it); other values
+    unchanged. `where` names the config table in errors."""
+    from stable_baselines3.common.utils import LinearSchedule
+
+    out = dict(kwargs)
+    for key in SCHEDULED_KWARGS:
+        value = out.get(key)
+        if isinstance(value, str):
+            head, _, number = value.partition("_")
+            try:
+                start = float(number)
+            except ValueError:
+                start = float("nan")
+            if head != "lin" or not start > 0.0:
+                raise ConfigError(f"{where}: {key} = {value!r}: a number or 'lin_<positive number>' (linear decay "
+                                  "to 0 over training)")
+            out[key] = LinearSchedule(start, 0.0, 1.0)
+    return out
+
+
 def build_model(cfg: AgentConfig, env, *, seed: int, tensorboard_log: str | None = None, verbose: int = 0):
-    """The SB3 model of a config: `cfg.algo_kwargs` map 1:1 onto the constructor."""
-    kwargs: dict[str, Any] = {"policy": "MlpPolicy", "device": "cpu", **cfg.algo_kwargs}
+    """The SB3 model of a config: `cfg.algo_kwargs` map 1:1 onto the constructor ("lin_<x>" learning rates and
+    clip ranges as linear schedules, `with_schedules`)."""
+    kwargs: dict[str, Any] = with_schedules({"policy": "MlpPolicy", "device": "cpu", **cfg.algo_kwargs},
+                                              f"{cfg.source} [{cfg.algo}]")
     kwargs["policy"] = PROJECT_POLICIES.get(kwargs["policy"], kwargs["policy"])   # the project's own, by name
     try:
         return algo_class(cfg.algo)(env=env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose,

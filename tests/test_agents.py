@@ -183,6 +183,25 @@ def test_training_on_the_project_vector_env(tmp_path):
     assert meta["vec_env"] == "project" and meta["timesteps"] >= 256
 
 
+def test_linear_schedules_decay_to_zero_over_training_and_bad_ones_are_errors(tmp_path):
+    """"lin_<x>" (RL Zoo's spelling) for the learning rate and clip range: x at the start of the learn call, 0 at
+    its end; the trained model's optimiser ends there; a malformed one is an error naming the key."""
+    from ev_gym_agents.train import with_schedules
+
+    kw = with_schedules({"learning_rate": "lin_0.0003", "clip_range": "lin_0.2", "gamma": 0.99})
+    assert kw["learning_rate"](1.0) == pytest.approx(3e-4) and kw["learning_rate"](0.25) == pytest.approx(7.5e-5)
+    assert kw["clip_range"](0.5) == pytest.approx(0.1) and kw["gamma"] == 0.99
+    for bad in ("lin_", "lin_-1", "exp_0.1", "0.0003"):
+        with pytest.raises(ConfigError, match="learning_rate"):
+            with_schedules({"learning_rate": bad}, "x.toml [ppo]")
+    cfg = tiny("regen_blend", "ppo")
+    cfg = replace(cfg, train=replace(cfg.train, n_envs=4, vec_env="project", eval_freq=0, checkpoint_freq=0),
+                  algo_kwargs={**cfg.algo_kwargs, "learning_rate": "lin_0.001"})
+    model, _ = train(cfg, out_dir=tmp_path, progress_bar=False)
+    lr = model.policy.optimizer.param_groups[0]["lr"]
+    assert 0.0 <= lr < 0.001 * 0.5          # decayed: the last update ran late in the call
+
+
 def test_reward_normalisation_is_training_only(tmp_path):
     """normalize_reward wraps the training env in VecNormalize (rewards only): the saved policy acts on raw
     observations, and the held-out evaluation reports the raw reward, the one the benchmark scores."""

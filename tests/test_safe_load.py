@@ -86,6 +86,36 @@ def test_an_unknown_pickled_field_is_refused_naming_it_and_never_runs(tmp_path):
     assert not marker.exists()
 
 
+def test_linear_schedules_load_as_sb3s_own_rebuilt_from_their_numbers_and_never_run(tmp_path):
+    """An agent trained with "lin_<x>" (agents.train.with_schedules) stores SB3's LinearSchedule pickled: it is
+    rebuilt from the numbers in the JSON text, its pickle never runs; a schedule of another shape is refused."""
+    from stable_baselines3.common.utils import LinearSchedule
+
+    marker = tmp_path / "payload_ran"
+    payload = _pickled(Payload(marker))[":serialized:"]
+    linear = {":type:": "<class 'stable_baselines3.common.utils.LinearSchedule'>", ":serialized:": payload,
+              "start": 0.0003, "end": 0.0, "end_fraction": 1.0}
+
+    def lin(data):
+        data["learning_rate"] = linear
+        data["lr_schedule"] = {":type:": "<class 'stable_baselines3.common.utils.FloatSchedule'>",
+                               ":serialized:": payload,
+                               "value_schedule": "LinearSchedule(start=0.0003, end=0.0, end_fraction=1.0)"}
+
+    model, _ = TrainedAgents(directory=_copy_agent(tmp_path, edit_data=lin)).load(AGENT, 0)
+    assert not marker.exists()
+    assert isinstance(model.learning_rate, LinearSchedule) and model.learning_rate(0.5) == pytest.approx(1.5e-4)
+
+    def other(data):
+        lin(data)
+        data["lr_schedule"]["value_schedule"] = "ExpSchedule(start=0.0003)"
+
+    (tmp_path / "b").mkdir()
+    with pytest.raises(ConfigError, match="neither a constant nor SB3's LinearSchedule"):
+        TrainedAgents(directory=_copy_agent(tmp_path / "b", edit_data=other)).load(AGENT, 0)
+    assert not marker.exists()
+
+
 def test_a_foreign_policy_class_is_refused(tmp_path):
     def foreign(data):
         data["policy_class"]["__module__"] = "evil.policies"
