@@ -53,7 +53,8 @@ def test_replay_command_says_the_declared_load_is_applied(capsys):
 
 def test_excess_interval_hand_computed():
     floor = noise_floor(np.array([-10.0, 10.0, 30.0]))      # mean 10, SD 20
-    assert floor == {"n": 3, "baseline_kg": 10.0, "floor_kg": 20.0}
+    assert floor == {"n": 3, "baseline_kg": 10.0, "floor_kg": 20.0,
+                     "source": "the 3 trips of this check without a declared load"}
     r = excess_interval(110.0, 15.0, floor, 2)
     se = np.sqrt(15.0**2 + 20.0**2 * (1 / 2 + 1 / 3))        # 23.45 kg
     half = stats.t.ppf(0.975, 2) * se                          # t(2) = 4.303
@@ -87,3 +88,30 @@ def test_joint_estimate_of_the_declared_passengers_holds_the_declared_mean():
     misses = [r["trip"] for r in res["trips"]
               if r["declared_kg"] == 0 and not r["interval_kg"][0] <= 0.0 <= r["interval_kg"][1]]
     assert len(misses) <= 2, misses
+
+
+def test_mass_check_on_a_few_trips_takes_the_shipped_floor_and_says_so(capsys):
+    """Two trips without a declared load give a floor of 1 degree of freedom (intervals of +-300 kg); on the
+    shipped default with every channel fed, mass-check takes the floor the coverage study measured on 11 trips
+    instead: interval t(10) * sqrt(se_block^2 + floor^2 (1 + 1/11)) around the fit minus that floor's baseline."""
+    from ev_gym.measured.mass import shipped_floor
+    from ev_gym.measured.uncertainty import load_floors
+
+    base = load_model()
+    fl = shipped_floor(base)
+    raw = load_floors()["floors"]["extra_mass"]
+    assert fl["n"] == 11 and fl["floor_kg"] == pytest.approx(np.sqrt(raw["cov_raw"][0][0]), rel=1e-12)
+    assert shipped_floor(load_model("i3_tum_climate")) is None          # measured on another model: not used
+    trips = [load_trip(n) for n in ("TripA02", "TripA04", "TripB23")]
+    res = mass_check(trips, base, fallback=fl)
+    assert res["noise_floor"]["source"].startswith("the shipped floor: 11 trips")
+    r = res["trips"][2]
+    half = stats.t.ppf(0.975, 10) * np.sqrt(r["stderr_block_kg"] ** 2 + fl["floor_kg"] ** 2 * (1 + 1 / 11))
+    assert r["excess_kg"] == pytest.approx(r["fitted_kg"] - fl["baseline_kg"], rel=1e-12)
+    assert r["half_width_kg"] == pytest.approx(half, rel=1e-12)
+    assert r["interval_kg"][0] <= r["declared_kg"] <= r["interval_kg"][1]     # B23: '+60 kg'
+    # the command: shipped floor with every channel fed, the given trips' own floor with a channel withheld
+    assert main(["mass-check", "TripA02", "TripA04", "TripB23"]) == 0
+    assert "forced fits on the shipped floor: 11 trips of i3_tum" in capsys.readouterr().out
+    assert main(["mass-check", "TripA02", "TripA04", "TripB23", "--withhold", "heater"]) == 0
+    assert "forced fits on the 2 trips of this check without a declared load" in capsys.readouterr().out

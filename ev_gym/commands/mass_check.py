@@ -1,6 +1,8 @@
 """`ev-gym mass-check TRIP [TRIP ...] --config calibrated.json [--withhold ...] [--report mass.json]`:
 forced single-trip extra_mass fits, trips with a declared extra load ('+70 kg' notes) vs trips without, each
-beside the measured noise floor; `--group B22,B23,...` fits a shared load jointly."""
+beside the measured noise floor (of the given trips without a declared load; the shipped floor when there are
+fewer than five of them and the base is the shipped default with every channel fed); `--group B22,B23,...` fits a
+shared load jointly."""
 
 from __future__ import annotations
 
@@ -34,7 +36,7 @@ def run(args) -> int:
     from ev_gym.commands.common import withhold_channels
     from ev_gym.measured.calibrated_model import load_model
     from ev_gym.measured.load import load_trip
-    from ev_gym.measured.mass import format_table, mass_check
+    from ev_gym.measured.mass import format_table, mass_check, shipped_floor
     from ev_gym.measured.plausibility import check_distinct
     from ev_gym.outputs import OutputSet, check_file
 
@@ -47,7 +49,8 @@ def run(args) -> int:
         print(f"warning: {w}", file=sys.stderr)
     groups = [tuple(t.name for t in trips if t.meta.extra_mass_kg > 0) if g == "declared"
               else tuple(_trip_names(g, trips)) for g in args.group]
-    res = mass_check(trips, base, groups=groups)
+    # the shipped floor was measured with every channel fed: it does not apply to a check with channels withheld
+    res = mass_check(trips, base, groups=groups, fallback=None if withhold else shipped_floor(base))
     print(format_table(res))
     if report:
         with OutputSet() as outputs:

@@ -6,7 +6,9 @@ extra_mass effect (docs/calibration.md section 3).
 Noise floor: a single trip's fit scatters far more from trip to trip than its own standard error says (wind,
 tyres, driver and grade errors are constant within a trip, so no resampling inside one trip sees them). The
 floor is MEASURED: the standard deviation of the forced fits on the trips with no declared load (the
-baseline trips; their mean is the baseline). A trip's extra load is its fit minus the baseline, with the
+baseline trips; their mean is the baseline); with fewer than MIN_BASELINE_TRIPS of them, `ev-gym mass-check` on
+the shipped default (channels fed) takes the shipped floor (`shipped_floor`: the same fits on the 11 floor trips
+of `studies.coverage_study`). A trip's extra load is its fit minus the baseline, with the
 interval t * sqrt(se_block^2 + floor^2 (1 + 1/n_baseline)); a group of n trips fitted jointly has
 t * sqrt(se_block^2 + floor^2 (1/n + 1/n_baseline)), t of Student with n_baseline - 1 degrees of freedom.
 """
@@ -32,12 +34,33 @@ def welch(a: np.ndarray, b: np.ndarray, level: float = LEVEL) -> dict:
     return {"diff": diff, "se": se, "df": df, "ci": [diff - half, diff + half], "level": level}
 
 
+# With fewer trips than this without a declared load, mass-check takes the shipped floor when it applies
+MIN_BASELINE_TRIPS = 5
+
+
 def noise_floor(fitted_kg: np.ndarray) -> dict:
     """Baseline (mean, kg) and noise floor (SD, kg) of forced fits on trips with no declared load; None
     values with fewer than two such trips."""
     n = int(fitted_kg.size)
     return {"n": n, "baseline_kg": float(fitted_kg.mean()) if n else None,
-            "floor_kg": float(fitted_kg.std(ddof=1)) if n > 1 else None}
+            "floor_kg": float(fitted_kg.std(ddof=1)) if n > 1 else None,
+            "source": f"the {n} trips of this check without a declared load"}
+
+
+def shipped_floor(base: CalibratedModel) -> dict | None:
+    """The extra_mass floor measured on the shipped floor trips (`uncertainty.load_floors`, channels fed) in
+    mass-check's terms: the mean and the raw SD (kg) of their forced fits; None unless `base` is the model it
+    was measured on."""
+    from ev_gym.measured.uncertainty import load_floors
+
+    rec = load_floors()
+    f = rec.get("floors", {}).get("extra_mass")
+    if f is None or base.config.name != rec.get("base"):
+        return None
+    n = int(f["n_trips"])
+    return {"n": n, "baseline_kg": float(f["mean"][0]), "floor_kg": float(np.sqrt(f["cov_raw"][0][0])),
+            "source": f"the shipped floor: {n} trips of {rec['base']} without a declared load "
+                      "(ev_gym/data/calibration/trip_floors.json)"}
 
 
 def excess_interval(fitted_kg: float, se_block_kg: float, floor: dict, n_trips: int, level: float = LEVEL) -> dict:
@@ -51,12 +74,14 @@ def excess_interval(fitted_kg: float, se_block_kg: float, floor: dict, n_trips: 
             "interval_kg": [float(excess - half), float(excess + half)]}
 
 
-def mass_check(trips, base: CalibratedModel, *, groups=()) -> dict:
+def mass_check(trips, base: CalibratedModel, *, groups=(), fallback: dict | None = None) -> dict:
     """Per trip: fitted extra mass (kg) +- SE (Jacobian and block sandwich) and the declared extra mass, and
     its excess over the baseline with the noise floor's interval; per group (declared > 0 or not): mean and
     SD of the fitted values; the noted-minus-unnoted difference (Welch CI) against the mean declared extra
     mass (needs at least two trips in each group); per trip group in `groups` (tuples of trip names): the
-    joint fit of one extra mass on all its trips, its excess and interval, and its trips' mean declared load."""
+    joint fit of one extra mass on all its trips, its excess and interval, and its trips' mean declared load.
+    `fallback` (`shipped_floor`): the floor used when fewer than MIN_BASELINE_TRIPS trips have no declared load
+    (the report's noise_floor.source says which floor)."""
     rows = []
     for t in trips:
         f = fit_single([t], base, "extra_mass")
@@ -67,6 +92,8 @@ def mass_check(trips, base: CalibratedModel, *, groups=()) -> dict:
     plain = np.array([r["fitted_kg"] for r in rows if r["declared_kg"] <= 0])
     declared = np.array([r["declared_kg"] for r in rows if r["declared_kg"] > 0])
     floor = noise_floor(plain)
+    if floor["n"] < MIN_BASELINE_TRIPS and fallback is not None:
+        floor = dict(fallback)
     for r in rows:
         r.update(excess_interval(r["fitted_kg"], r["stderr_block_kg"], floor, 1))
 
@@ -116,8 +143,8 @@ def format_table(res: dict) -> str:
     lines += ["", f"noted trips (n={n['n']}): mean {_kg(n['mean_kg'])} (SD {_kg(n['sd_kg'])}); "
               f"un-noted (n={u['n']}): mean {_kg(u['mean_kg'])} (SD {_kg(u['sd_kg'])}); declared mean "
               f"{_kg(res['declared_mean_kg'])}",
-              f"noise floor: SD {_kg(fl['floor_kg'])} of the forced fits on the {fl['n']} trips without a declared "
-              f"load (baseline {_kg(fl['baseline_kg'])}), beside each trip's own SE"]
+              f"noise floor: SD {_kg(fl['floor_kg'])} of the forced fits on {fl['source']} (baseline "
+              f"{_kg(fl['baseline_kg'])}), beside each trip's own SE"]
     if not d:
         lines.append("noted - un-noted: not computed (needs at least two trips with a declared extra load "
                      "and two without)")
