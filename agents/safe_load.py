@@ -97,7 +97,7 @@ def safe_custom_objects(zip_path: Path, algo_cls, observation_space, action_spac
             custom[name] = action_space
         elif name in SCHEDULE_FIELDS:
             custom[name] = _schedule(name, str(item.get("value_schedule", "")))
-        elif name in ("learning_rate", "clip_range") and item.get(":type:") == _LINEAR_TYPE:
+        elif name == "learning_rate" and item.get(":type:") == _LINEAR_TYPE:   # the raw "lin_<x>" of a config
             custom[name] = _linear(name, item.get("start"), item.get("end"), item.get("end_fraction"))
         elif name in RUNTIME_FIELDS:
             custom[name] = None

@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import re
 import sys
 import time
 from dataclasses import replace
@@ -78,6 +79,7 @@ def versions() -> dict[str, str]:
 
 
 SCHEDULED_KWARGS = ("learning_rate", "clip_range")
+_LINEAR_SPEC = re.compile(r"lin_(?P<start>[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?)")
 
 
 def with_schedules(kwargs: dict[str, Any], where: str = "") -> dict[str, Any]:
@@ -90,16 +92,13 @@ def with_schedules(kwargs: dict[str, Any], where: str = "") -> dict[str, Any]:
     out = dict(kwargs)
     for key in SCHEDULED_KWARGS:
         value = out.get(key)
-        if isinstance(value, str):
-            head, _, number = value.partition("_")
-            try:
-                start = float(number)
-            except ValueError:
-                start = float("nan")
-            if head != "lin" or not start > 0.0:
-                raise ConfigError(f"{where}: {key} = {value!r}: a number or 'lin_<positive number>' (linear decay "
-                                  "to 0 over training)")
-            out[key] = LinearSchedule(start, 0.0, 1.0)
+        if not isinstance(value, str):
+            continue
+        match = _LINEAR_SPEC.fullmatch(value)
+        if match is None or not float(match["start"]) > 0.0:
+            raise ConfigError(f"{where}: {key} = {value!r}: a number or 'lin_<positive number>' (linear decay to 0 "
+                              "over training)")
+        out[key] = LinearSchedule(float(match["start"]), 0.0, 1.0)
     return out
 
 
