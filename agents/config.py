@@ -85,6 +85,14 @@ class TrainParams:
     # The learning curve, scoring only: at every validation evaluation and for the final model the policy is also
     # scored on the held-out cycles x `curve_temps_c` (agents/held_out.py); never used to select (() = none).
     curve_temps_c: tuple[float, ...] = ()
+    # Residual agent (agents/residual.py): "" = plain agent; "tuned-heuristic" = the learned action is a correction
+    # to the benchmark's tuned heuristic, env action = clip(heuristic + residual_scale x agent, -1, 1).
+    residual_on: str = ""
+    residual_scale: float = 2.0
+    residual_penalty: float = 0.0      # training reward - residual_penalty x sum(agent action^2) per decision
+    # Critic warm-up (agents/residual.py, CriticWarmup): for the first `critic_warmup` decisions only the value
+    # function learns (0 = none).
+    critic_warmup: int = 0
 
     def __post_init__(self) -> None:
         for key in ("total_timesteps", "n_envs", "n_eval_episodes", "action_repeat", "torch_threads"):
@@ -92,11 +100,18 @@ class TrainParams:
                 raise ConfigError(f"[train].{key} = {getattr(self, key)!r}: must be >= 1")
         object.__setattr__(self, "val_temps_c", tuple(float(x) for x in self.val_temps_c))
         object.__setattr__(self, "curve_temps_c", tuple(float(x) for x in self.curve_temps_c))
+        if self.residual_on not in ("", "tuned-heuristic"):
+            raise ConfigError(f"[train].residual_on = {self.residual_on!r}: allowed '' (a plain agent) or "
+                              "'tuned-heuristic'")
+        if not (isinstance(self.residual_scale, int | float) and 0.0 < float(self.residual_scale) <= 2.0):
+            raise ConfigError(f"[train].residual_scale = {self.residual_scale!r}: must be in (0, 2]")
+        if not (isinstance(self.residual_penalty, int | float) and 0.0 <= float(self.residual_penalty) < 10.0):
+            raise ConfigError(f"[train].residual_penalty = {self.residual_penalty!r}: must be in [0, 10)")
         if not self.val_temps_c:
             raise ConfigError("[train].val_temps_c: needs at least one temperature")
         if not 0.0 < float(self.val_initial_soc) <= 1.0:
             raise ConfigError(f"[train].val_initial_soc = {self.val_initial_soc!r}: must be in (0, 1]")
-        for key in ("eval_freq", "checkpoint_freq", "val_freq"):
+        for key in ("eval_freq", "checkpoint_freq", "val_freq", "critic_warmup"):
             if int(getattr(self, key)) < 0:
                 raise ConfigError(f"[train].{key} = {getattr(self, key)!r}: must be >= 0")
         if self.vec_env not in ("auto", "project", "sb3"):

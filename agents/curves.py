@@ -43,7 +43,7 @@ from ev_gym.outputs import check_dir, default_dir
 
 from .config import AgentConfig, load
 from .held_out import HeldOut
-from .train import build_model, parse_seeds, training_env
+from .train import acting_policy, build_model, parse_seeds, residual_of, training_env
 
 DEFAULT_OUT = "out/curves"   # under the current directory, created with its parents; the shipped docs/curves/ by --out
 YARDSTICKS = ("optimum", "heuristic")
@@ -87,11 +87,12 @@ def curve_one_seed(cfg: AgentConfig, held_out: HeldOut, refs: dict[str, float], 
     tp = cfg.train
     env, _ = training_env(cfg)
     model = build_model(cfg, env, seed=tp.seed)
+    residual = residual_of(cfg)
     rollout = tp.n_envs * int(cfg.algo_kwargs.get("n_steps", 1))
     rows, start = [], time.perf_counter()
     for decisions in evaluation_points(tp.total_timesteps, scale, points, rollout):
         model.learn(total_timesteps=decisions - model.num_timesteps, reset_num_timesteps=False)
-        reward = held_out.mean_reward(model)
+        reward = held_out.mean_reward(acting_policy(model, cfg, residual))
         rows.append({"task": cfg.task, "seed": tp.seed, "decisions": int(model.num_timesteps),
                      "env_steps": int(model.num_timesteps) * tp.action_repeat,
                      "budget_frac": model.num_timesteps / tp.total_timesteps, "held_out_reward": reward,

@@ -115,9 +115,27 @@ def build_model(cfg: AgentConfig, env, *, seed: int, tensorboard_log: str | None
         raise ConfigError(f"{cfg.source}: {err}") from err
 
 
+def residual_of(cfg: AgentConfig) -> dict | None:
+    """The residual record of a residual config (`[train].residual_on`, agents/residual.py), None for a plain
+    agent."""
+    from .residual import residual_record
+
+    tp = cfg.train
+    return residual_record(cfg.task, tp.residual_on, tp.residual_scale) if tp.residual_on else None
+
+
+def acting_policy(model, cfg: AgentConfig, record: dict | None = None):
+    """What acts in the env: the model, or for a residual config the base rule plus the model's correction."""
+    from .residual import ResidualPolicy
+
+    record = residual_of(cfg) if record is None else record
+    return model if record is None else ResidualPolicy(model, cfg.task, record)
+
+
 def training_env(cfg: AgentConfig):
     """(training VecEnv, implementation name) of a config, torch threads set: the [train] vector env with its
-    action repeat, in VecNormalize when `normalize_reward` (rewards only: the policy sees raw observations, so
+    action repeat (for a residual config under `ResidualVecEnv`: the agent's actions correct the base rule's),
+    in VecNormalize when `normalize_reward` (rewards only: the policy sees raw observations, so
     the saved model needs no normalisation statistics at inference and is scored on the raw reward)."""
     import torch
     from stable_baselines3.common.vec_env import VecNormalize
@@ -126,6 +144,11 @@ def training_env(cfg: AgentConfig):
     torch.set_num_threads(tp.torch_threads)
     env, vec_kind = make_env(cfg.env_kwargs(), n_envs=tp.n_envs, seed=tp.seed, kind=tp.vec_env,
                              subproc=tp.subproc, action_repeat=tp.action_repeat, parallel=tp.parallel_env)
+    record = residual_of(cfg)
+    if record is not None:
+        from .residual import ResidualVecEnv
+
+        env = ResidualVecEnv(env, cfg.task, record, penalty=tp.residual_penalty)
     if tp.normalize_reward:
         env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=float(cfg.algo_kwargs.get("gamma", 0.99)))
     return env, vec_kind
@@ -145,17 +168,27 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     env, vec_kind = training_env(cfg)
     # held-out evaluation at every env step, exactly as the benchmark runs the agent
     eval_env, _ = make_env(cfg.env_kwargs(held_out=True), n_envs=1, seed=10_000 + tp.seed, kind="sb3")
+    residual = residual_of(cfg)
+    if residual is not None:
+        from .residual import ResidualVecEnv
+
+        eval_env = ResidualVecEnv(eval_env, cfg.task, residual)
     if tp.normalize_reward:  # EvalCallback syncs normalisation stats: same wrapper, raw rewards, no updates
         eval_env = VecNormalize(eval_env, norm_obs=False, norm_reward=False, training=False)
     model = build_model(cfg, env, seed=tp.seed, tensorboard_log=tensorboard_log, verbose=verbose)
     callbacks = []
+    if tp.critic_warmup:
+        from .residual import CriticWarmup
+
+        callbacks.append(CriticWarmup(tp.critic_warmup).as_callback())
     work = out_dir / f"{stem}_work"
     val_cb = None
     curve = HeldOut.build(cfg, temps_c=list(tp.curve_temps_c), cycles=None) if tp.curve_temps_c else None
     curve_env = curve.vector() if curve else None
     if tp.val_freq:
         val_cb = ValidationCallback(VectorValidation(cfg), every_calls=max(tp.val_freq // tp.n_envs, 1),
-                                    log_dir=work / "validation", held_out=curve_env)
+                                    log_dir=work / "validation", held_out=curve_env,
+                                    acting=lambda m: acting_policy(m, cfg, residual))
         callbacks.append(val_cb)
     if tp.eval_freq:
         callbacks.append(EvalCallback(eval_env, n_eval_episodes=tp.n_eval_episodes,
@@ -173,11 +206,11 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     selection = curve_record = None
     if curve_env is not None:   # the curve's last point: the final model, before any selection
         curve_record = held_out_curve(val_cb, curve, final_timesteps=int(model.num_timesteps),
-                                      final_rewards=curve_env.rewards(model))
+                                      final_rewards=curve_env.rewards(acting_policy(model, cfg, residual)))
         curve_env.close()
     if val_cb is not None:
         # the final model is a candidate too: scored on the same validation episodes
-        final_r = float(val_cb.validation.rewards(model).mean())
+        final_r = float(val_cb.validation.rewards(acting_policy(model, cfg, residual)).mean())
         # a run shorter than val_freq has no validation evaluation: the final model is the only candidate
         means = [float(r.mean()) for r in val_cb.results]
         best_i = max(range(len(means)), key=means.__getitem__) if means else -1
@@ -210,6 +243,7 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
         "held_out_eval": {"n_episodes": tp.n_eval_episodes, "mean_reward": float(mean_r),
                           "std_reward": float(std_r)},
         "validation_selection": selection,
+        "residual": residual,
         "held_out_curve": curve_record,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }

@@ -45,7 +45,8 @@ class TrainedAgent:
 
     def load(self):
         """The SB3 model (CPU) in `DeterministicActions` (its fast deterministic `predict(obs, state,
-        episode_start, deterministic)`, SB3's result). Loaded as data: nothing in the file is unpickled
+        episode_start, deterministic)`, SB3's result); a residual agent (metadata `residual`) in
+        `ResidualPolicy` (its base rule plus the model's correction). Loaded as data: nothing in the file is unpickled
         (`safe_load`); a file that needs it is refused.
 
         Raises:
@@ -70,6 +71,13 @@ class TrainedAgent:
             task_env.close()
         n_model = model.observation_space.shape[-1]
         model = deterministic_actions(model)   # SB3's deterministic actions without its per-call overhead
+        if self.meta.get("residual") is not None:   # a residual agent: its base rule plus its correction
+            from .residual import ResidualPolicy
+
+            try:
+                return ResidualPolicy(model, self.task, self.meta["residual"])
+            except (ConfigError, KeyError, TypeError, ValueError) as err:
+                raise ConfigError(f"{self.zip_path.with_suffix('.json')}: residual record: {err}") from err
         return ObservationPrefix(model, n_model) if n_model < N_OBS else model
 
 

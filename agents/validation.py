@@ -92,11 +92,13 @@ class ValidationCallback(BaseCallback):
     """Every `every_calls` training env steps: score the model on `validation`, save the best one as
     `<log_dir>/best_model.zip` and the log as `<log_dir>/evaluations.npz` (timesteps, results: one row of episode
     rewards per evaluation; EvalCallback's layout). With `held_out`, the same model is also scored on those
-    episodes (the learning curve, `held_out_results`), after the selection and never used by it."""
+    episodes (the learning curve, `held_out_results`), after the selection and never used by it. `acting(model)` is
+    what acts in the env (a residual agent: the base rule plus the model's correction; default the model)."""
 
     def __init__(self, validation: VectorValidation, *, every_calls: int, log_dir: Path,
-                 held_out: VectorEpisodes | None = None):
+                 held_out: VectorEpisodes | None = None, acting=None):
         super().__init__()
+        self.acting = acting if acting is not None else (lambda model: model)
         self.validation, self.every_calls, self.log_dir = validation, every_calls, log_dir
         self.held_out = held_out
         self.timesteps: list[int] = []
@@ -107,12 +109,12 @@ class ValidationCallback(BaseCallback):
     def _on_step(self) -> bool:
         if self.n_calls % self.every_calls:
             return True
-        rewards = self.validation.rewards(self.model)
+        rewards = self.validation.rewards(self.acting(self.model))
         if not self.results or rewards.mean() > max(r.mean() for r in self.results):
             self.model.save(self.log_dir / "best_model.zip")
         self.timesteps.append(int(self.num_timesteps))
         self.results.append(rewards)
         if self.held_out is not None:
-            self.held_out_results.append(self.held_out.rewards(self.model))
+            self.held_out_results.append(self.held_out.rewards(self.acting(self.model)))
         np.savez(self.log_dir / "evaluations.npz", timesteps=np.array(self.timesteps), results=np.array(self.results))
         return True
