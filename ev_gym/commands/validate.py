@@ -3,7 +3,8 @@
 Each trip is replayed with its heater and A/C channels withheld (the model's own cabin climate controller
 draws the HVAC load) and its declared extra load (unless --no-declared-loads); one row per trip: trip-energy
 error, SOC MAE, battery temperature RMSE, pack voltage RMSE, cabin temperature RMSE, heater correlation and
-energy ratio (ev_gym/measured/fidelity.py). `--config configs/i3_tum_climate.toml`: the candidate climate logic
+energy ratio (ev_gym/measured/fidelity.py); then the acceptance bounds on them, each with the trips that miss it
+(ev_gym/measured/fidelity_bounds.py). `--config configs/i3_tum_climate.toml`: the candidate climate logic
 (a mild-weather set-point band, the cabin start below a sensor floor; docs/calibration.md section 11).
 """
 
@@ -21,9 +22,12 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     from ev_gym.measured.calibrated_model import load_model
     from ev_gym.measured.fidelity import HOLDOUT, fidelity_table, format_table
+    from ev_gym.measured.fidelity_bounds import check_bounds, format_bounds
 
     model = load_model(args.config)
     rows = fidelity_table(model, args.trips or HOLDOUT, declared_loads=not args.no_declared_loads)
     print(f"model: {model.config.name}")
     print(format_table(rows))
+    print()
+    print(format_bounds(check_bounds(rows)))
     return 0
