@@ -91,17 +91,38 @@ def curve_one_seed(cfg: AgentConfig, held_out: HeldOut, refs: dict[str, float], 
     rollout = tp.n_envs * int(cfg.algo_kwargs.get("n_steps", 1))
     rows, start = [], time.perf_counter()
     for decisions in evaluation_points(tp.total_timesteps, scale, points, rollout):
-        model.learn(total_timesteps=decisions - model.num_timesteps, reset_num_timesteps=False)
-        reward = held_out.mean_reward(acting_policy(model, cfg, residual))
+        finite = learn_until_diverged(model, decisions - model.num_timesteps)
+        reward = held_out.mean_reward(acting_policy(model, cfg, residual)) if finite else float("nan")
         rows.append({"task": cfg.task, "seed": tp.seed, "decisions": int(model.num_timesteps),
                      "env_steps": int(model.num_timesteps) * tp.action_repeat,
                      "budget_frac": model.num_timesteps / tp.total_timesteps, "held_out_reward": reward,
                      "share_of_gain": share_of_gain(reward, refs["stock"], refs["yardstick"]),
-                     "wall_s": round(time.perf_counter() - start, 1)})
+                     "diverged": not finite, "wall_s": round(time.perf_counter() - start, 1)})
+        if not finite:
+            print(f"{cfg.name} seed {tp.seed}: diverged (policy parameters not finite) by {rows[-1]['env_steps']:,} "
+                  f"env steps; its curve ends there ({rows[-1]['wall_s']:.0f} s)", flush=True)
+            break
         print(f"{cfg.name} seed {tp.seed}: {rows[-1]['env_steps']:,} env steps, held-out reward {reward:.3f}, share "
               f"{rows[-1]['share_of_gain']:.3f} ({rows[-1]['wall_s']:.0f} s)", flush=True)
     env.close()
     return rows
+
+
+def _finite(model) -> bool:
+    return all(bool(p.isfinite().all()) for p in model.policy.parameters())
+
+
+def learn_until_diverged(model, decisions: int) -> bool:
+    """`model.learn` for `decisions` more; False when training diverged (a policy parameter is no longer finite:
+    torch's distribution check raises ValueError on the next rollout, or the last update left a NaN), True
+    otherwise. Any other error is raised."""
+    try:
+        model.learn(total_timesteps=decisions, reset_num_timesteps=False)
+    except ValueError:
+        if _finite(model):
+            raise
+        return False
+    return _finite(model)
 
 
 def summarise(rows: pd.DataFrame) -> pd.DataFrame:
@@ -122,6 +143,10 @@ def plot(summary: pd.DataFrame, refs: dict[str, float], cfg: AgentConfig, path: 
     ax.plot(x, summary["share_mean"], marker="o", label=f"{cfg.name}: mean over {int(summary['share_count'].max())} "
                                                           "seeds")
     ax.fill_between(x, summary["share_min"], summary["share_max"], alpha=0.25, label="min-max over seeds")
+    lost = summary[summary["share_mean"].isna()]   # every seed's run diverged by then (a `diverged` row)
+    if not lost.empty:
+        ax.plot(lost["env_steps"], np.full(len(lost), min(0.0, float(summary["share_min"].min()))), "rx",
+                markersize=9, label="diverged (parameters not finite)")
     ax.axhline(0.0, color="k", lw=0.8, label="stock")
     ax.axhline(share_of_gain(refs["tuned_heuristic"], refs["stock"], refs["yardstick"]), color="C2", ls="--",
                label="tuned heuristic")

@@ -57,3 +57,32 @@ def test_a_missing_parent_of_the_given_curves_folder_is_an_error_before_any_trai
     err = capsys.readouterr().err
     assert "--out" in err and "does not exist" in err and "no_such_parent" in err
     assert not (tmp_path / "no_such_parent").exists()
+
+
+def test_a_run_whose_policy_went_nan_is_reported_as_diverged_not_raised():
+    import gymnasium as gym
+    import torch as th
+    from stable_baselines3 import PPO
+
+    from ev_gym_agents.curves import learn_until_diverged
+
+    env = gym.make("EVColdCycle-v0", task="preheat", cycle="us06", ambient_temp_c=-10.0, preconditioning_s=60.0)
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=16, n_epochs=1, seed=0, device="cpu", use_sde=True,
+                policy_kwargs={"net_arch": [8]})
+    assert learn_until_diverged(model, 32) is True and model.num_timesteps == 32
+    with th.no_grad():
+        model.policy.log_std.fill_(float("nan"))   # what the all run showed past 4x its budget
+    assert learn_until_diverged(model, 32) is False
+
+
+def test_the_plot_marks_a_point_every_seed_diverged_by(tmp_path):
+    from ev_gym_agents.config import load
+
+    rows = pd.DataFrame({"task": "all", "seed": 0, "decisions": [10, 20, 40], "env_steps": [300, 600, 1200],
+                         "budget_frac": [0.5, 1.0, 2.0], "held_out_reward": [-40.0, -35.0, np.nan],
+                         "share_of_gain": [0.5, 0.8, np.nan]})
+    summary = curves.summarise(rows)
+    assert summary["share_count"].tolist() == [1, 1, 0] and math.isnan(summary["share_mean"].iloc[2])
+    curves.plot(summary, {"stock": -50.0, "tuned_heuristic": -36.0, "yardstick": -30.0}, load("all_ppo"),
+                tmp_path / "c.png", "optimum")
+    assert (tmp_path / "c.png").stat().st_size > 10_000
