@@ -19,7 +19,8 @@ from ev_gym_agents.validation import validation_episodes  # noqa: E402
 
 SHIPPED_CONFIGS = {"regen_blend-ppo": "regen_blend_ppo", "preheat-ppo": "preheat_ppo", "cabin-ppo": "cabin_ppo",
                    "all-ppo": "all_ppo"}
-LATER_TRAIN_KEYS = ("parallel_env", "residual_on", "residual_scale", "residual_penalty", "critic_warmup")   # [train] keys newer than some shipped agents
+# [train] keys newer than some shipped agents
+LATER_TRAIN_KEYS = ("parallel_env", "residual_on", "residual_scale", "residual_penalty", "critic_warmup")
 FOUND = find()
 SHIPPED = [agent for name in SHIPPED_CONFIGS for agent in FOUND.get(name, [])]
 
