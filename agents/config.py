@@ -57,6 +57,9 @@ RESERVED_ALGO_KEYS = ("env", "seed", "tensorboard_log", "verbose", "_init_setup_
 NONE_STRINGS = ("none", "None")
 
 
+RESIDUAL_BASES = ("tuned-heuristic",)   # rules a residual agent can correct (agents/residual.py)
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class TrainParams:
     """The [train] table: run length, vector env, callbacks. Steps are agent decisions summed over envs
@@ -87,7 +90,7 @@ class TrainParams:
     curve_temps_c: tuple[float, ...] = ()
     # Residual agent (agents/residual.py): "" = plain agent; "tuned-heuristic" = the learned action is a correction
     # to the benchmark's tuned heuristic, env action = clip(heuristic + residual_scale x agent, -1, 1).
-    residual_on: str = ""
+    residual_on: str = ""              # "" or one of RESIDUAL_BASES
     residual_scale: float = 2.0
     residual_penalty: float = 0.0      # training reward - residual_penalty x sum(agent action^2) per decision
     # Critic warm-up (agents/residual.py, CriticWarmup): for the first `critic_warmup` decisions only the value
@@ -100,9 +103,9 @@ class TrainParams:
                 raise ConfigError(f"[train].{key} = {getattr(self, key)!r}: must be >= 1")
         object.__setattr__(self, "val_temps_c", tuple(float(x) for x in self.val_temps_c))
         object.__setattr__(self, "curve_temps_c", tuple(float(x) for x in self.curve_temps_c))
-        if self.residual_on not in ("", "tuned-heuristic"):
-            raise ConfigError(f"[train].residual_on = {self.residual_on!r}: allowed '' (a plain agent) or "
-                              "'tuned-heuristic'")
+        if self.residual_on not in ("", *RESIDUAL_BASES):
+            raise ConfigError(f"[train].residual_on = {self.residual_on!r}: allowed '' (a plain agent) or one of "
+                              f"{list(RESIDUAL_BASES)}")
         if not (isinstance(self.residual_scale, int | float) and 0.0 < float(self.residual_scale) <= 2.0):
             raise ConfigError(f"[train].residual_scale = {self.residual_scale!r}: must be in (0, 2]")
         if not (isinstance(self.residual_penalty, int | float) and 0.0 <= float(self.residual_penalty) < 10.0):

@@ -85,14 +85,14 @@ def curve_one_seed(cfg: AgentConfig, held_out: HeldOut, refs: dict[str, float], 
                    points: int) -> list[dict]:
     """Train one seed to scale x the budget, scoring the policy at `evaluation_points`."""
     tp = cfg.train
-    env, _ = training_env(cfg)
-    model = build_model(cfg, env, seed=tp.seed)
     residual = residual_of(cfg)
+    env, _ = training_env(cfg, residual)
+    model = build_model(cfg, env, seed=tp.seed)
     rollout = tp.n_envs * int(cfg.algo_kwargs.get("n_steps", 1))
     rows, start = [], time.perf_counter()
     for decisions in evaluation_points(tp.total_timesteps, scale, points, rollout):
         finite = learn_until_diverged(model, decisions - model.num_timesteps)
-        reward = held_out.mean_reward(acting_policy(model, cfg, residual)) if finite else float("nan")
+        reward = held_out.mean_reward(acting_policy(model, cfg.task, residual)) if finite else float("nan")
         rows.append({"task": cfg.task, "seed": tp.seed, "decisions": int(model.num_timesteps),
                      "env_steps": int(model.num_timesteps) * tp.action_repeat,
                      "budget_frac": model.num_timesteps / tp.total_timesteps, "held_out_reward": reward,

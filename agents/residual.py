@@ -21,9 +21,8 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from ev_gym.errors import ConfigError
 
+from .config import RESIDUAL_BASES as BASES
 from .fast_predict import deterministic_actions
-
-BASES = ("tuned-heuristic",)
 
 
 def residual_record(task: str, base: str, scale: float) -> dict[str, Any]:

@@ -124,19 +124,20 @@ def residual_of(cfg: AgentConfig) -> dict | None:
     return residual_record(cfg.task, tp.residual_on, tp.residual_scale) if tp.residual_on else None
 
 
-def acting_policy(model, cfg: AgentConfig, record: dict | None = None):
-    """What acts in the env: the model, or for a residual config the base rule plus the model's correction."""
+def acting_policy(model, task: str, record: dict | None):
+    """What acts in the env: the model, or for a residual record (`residual_of`) the base rule plus the model's
+    correction."""
     from .residual import ResidualPolicy
 
-    record = residual_of(cfg) if record is None else record
-    return model if record is None else ResidualPolicy(model, cfg.task, record)
+    return model if record is None else ResidualPolicy(model, task, record)
 
 
-def training_env(cfg: AgentConfig):
+def training_env(cfg: AgentConfig, residual: dict | None = None):
     """(training VecEnv, implementation name) of a config, torch threads set: the [train] vector env with its
     action repeat (for a residual config under `ResidualVecEnv`: the agent's actions correct the base rule's),
     in VecNormalize when `normalize_reward` (rewards only: the policy sees raw observations, so
-    the saved model needs no normalisation statistics at inference and is scored on the raw reward)."""
+    the saved model needs no normalisation statistics at inference and is scored on the raw reward). `residual`:
+    the run's residual record when the caller has read it already (default: `residual_of(cfg)`)."""
     import torch
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -144,7 +145,7 @@ def training_env(cfg: AgentConfig):
     torch.set_num_threads(tp.torch_threads)
     env, vec_kind = make_env(cfg.env_kwargs(), n_envs=tp.n_envs, seed=tp.seed, kind=tp.vec_env,
                              subproc=tp.subproc, action_repeat=tp.action_repeat, parallel=tp.parallel_env)
-    record = residual_of(cfg)
+    record = residual if residual is not None else residual_of(cfg)
     if record is not None:
         from .residual import ResidualVecEnv
 
@@ -165,10 +166,10 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     tp = cfg.train
     out_dir.mkdir(exist_ok=True)
     stem = f"{cfg.name}_s{tp.seed}"
-    env, vec_kind = training_env(cfg)
+    residual = residual_of(cfg)   # read once: the training env, every evaluation and the json use this record
+    env, vec_kind = training_env(cfg, residual)
     # held-out evaluation at every env step, exactly as the benchmark runs the agent
     eval_env, _ = make_env(cfg.env_kwargs(held_out=True), n_envs=1, seed=10_000 + tp.seed, kind="sb3")
-    residual = residual_of(cfg)
     if residual is not None:
         from .residual import ResidualVecEnv
 
@@ -188,7 +189,7 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     if tp.val_freq:
         val_cb = ValidationCallback(VectorValidation(cfg), every_calls=max(tp.val_freq // tp.n_envs, 1),
                                     log_dir=work / "validation", held_out=curve_env,
-                                    acting=lambda m: acting_policy(m, cfg, residual))
+                                    acting=lambda m: acting_policy(m, cfg.task, residual))
         callbacks.append(val_cb)
     if tp.eval_freq:
         callbacks.append(EvalCallback(eval_env, n_eval_episodes=tp.n_eval_episodes,
@@ -206,11 +207,11 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     selection = curve_record = None
     if curve_env is not None:   # the curve's last point: the final model, before any selection
         curve_record = held_out_curve(val_cb, curve, final_timesteps=int(model.num_timesteps),
-                                      final_rewards=curve_env.rewards(acting_policy(model, cfg, residual)))
+                                      final_rewards=curve_env.rewards(acting_policy(model, cfg.task, residual)))
         curve_env.close()
     if val_cb is not None:
         # the final model is a candidate too: scored on the same validation episodes
-        final_r = float(val_cb.validation.rewards(acting_policy(model, cfg, residual)).mean())
+        final_r = float(val_cb.validation.rewards(acting_policy(model, cfg.task, residual)).mean())
         # a run shorter than val_freq has no validation evaluation: the final model is the only candidate
         means = [float(r.mean()) for r in val_cb.results]
         best_i = max(range(len(means)), key=means.__getitem__) if means else -1

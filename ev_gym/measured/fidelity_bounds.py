@@ -15,7 +15,12 @@ import numpy as np
 
 from ev_gym.measured.fidelity import TripFidelity
 
-HEATED_KWH = 0.1            # a trip on which the car heated: more than this from the measured heater channel
+HEATED_KWH = 0.1                 # a trip on which the car heated: more than this from the measured heater channel
+CABIN_RMSE_MAX_K = 3.0           # cabin temperature RMSE, every trip with a cabin sensor
+HEATER_RATIO_RANGE = (0.8, 1.25)  # model / measured heater energy, trips where the car heated
+ENERGY_ERROR_MAX_FRAC = 0.08     # |trip energy error|, every trip
+ENERGY_MEDIAN_MAX_FRAC = 0.04    # median |trip energy error|
+SOC_MAE_MEAN_MAX_PP = 0.3        # mean SOC MAE over the trips
 FLOORS_DOC = "docs/calibration.md section 11 (the summer cabin): the measured floors and what would move them"
 
 
@@ -39,28 +44,30 @@ def check_bounds(rows: list[TripFidelity]) -> list[BoundCheck]:
     heated = [r for r in rows if r.measured_heater_energy_kwh is not None and r.measured_heater_energy_kwh > HEATED_KWH]
     unheated = [r for r in rows if r.measured_heater_energy_kwh is not None
                 and r.measured_heater_energy_kwh <= HEATED_KWH]
-    errors = np.abs([r.energy_error_frac for r in rows])
     soc = float(np.mean([r.soc_mae_pp for r in rows]))
+    lo, hi = HEATER_RATIO_RANGE
     checks = [
-        ("cabin temperature RMSE <= 3 K on every trip", cabin, lambda r: r.cabin_temp_rmse_k, lambda v: v > 3.0,
-         lambda v: f"{v:.2f} K"),
-        (f"heater energy model / measured 0.8-1.25 where the car heated (> {HEATED_KWH} kWh)", heated,
-         lambda r: r.heater_energy_ratio, lambda v: v is None or not 0.8 <= v <= 1.25,
+        (f"cabin temperature RMSE <= {CABIN_RMSE_MAX_K:g} K on every trip", cabin, lambda r: r.cabin_temp_rmse_k,
+         lambda v: v > CABIN_RMSE_MAX_K, lambda v: f"{v:.2f} K"),
+        (f"heater energy model / measured {lo:g}-{hi:g} where the car heated (> {HEATED_KWH} kWh)", heated,
+         lambda r: r.heater_energy_ratio, lambda v: v is None or not lo <= v <= hi,
          lambda v: "-" if v is None else f"{v:.2f}"),
         (f"model heater energy <= {HEATED_KWH} kWh where the car did not heat", unheated,
          lambda r: r.model_heater_energy_kwh, lambda v: v > HEATED_KWH, lambda v: f"{v:.2f} kWh"),
-        ("|energy error| <= 8 % on every trip", rows, lambda r: abs(r.energy_error_frac), lambda v: v > 0.08,
-         lambda v: f"{100 * v:.1f} %"),
+        (f"|energy error| <= {100 * ENERGY_ERROR_MAX_FRAC:g} % on every trip", rows, lambda r: abs(r.energy_error_frac),
+         lambda v: v > ENERGY_ERROR_MAX_FRAC, lambda v: f"{100 * v:.1f} %"),
     ]
     out = []
     for bound, subset, value, bad, fmt in checks:
         misses = _misses(subset, value, bad, fmt)
         out.append(BoundCheck(bound, f"{len(subset) - len(misses)} of {len(subset)} trips", not misses, misses))
-    median = float(np.median(errors))
-    out.append(BoundCheck("median |energy error| <= 4 %", f"{100 * median:.1f} %", median <= 0.04, ()))
+    median = float(np.median(np.abs([r.energy_error_frac for r in rows])))
+    out.append(BoundCheck(f"median |energy error| <= {100 * ENERGY_MEDIAN_MAX_FRAC:g} %", f"{100 * median:.1f} %",
+                          median <= ENERGY_MEDIAN_MAX_FRAC, ()))
     worst = max(rows, key=lambda r: r.soc_mae_pp)
-    out.append(BoundCheck("mean SOC MAE <= 0.3 pp", f"{soc:.2f} pp", soc <= 0.3,
-                          () if soc <= 0.3 else (f"worst {worst.trip} {worst.soc_mae_pp:.2f} pp",)))
+    met = soc <= SOC_MAE_MEAN_MAX_PP
+    out.append(BoundCheck(f"mean SOC MAE <= {SOC_MAE_MEAN_MAX_PP:g} pp", f"{soc:.2f} pp", met,
+                          () if met else (f"worst {worst.trip} {worst.soc_mae_pp:.2f} pp",)))
     return out
 
 
