@@ -19,6 +19,10 @@ ambient_temp_c = [-22.0, 25.0]
 learning_rate = 3e-4
 [ppo.policy_kwargs]
 net_arch = [64, 64]
+
+[imitation]                 # optional (ImitationParams, agents/imitation.py): before any RL, the policy is
+episodes = 80               # fitted to the DP optimum's actions on training-cycle episodes; with
+                            # [train].total_timesteps = 0 that fit is the agent
 ```
 
 The HELD-OUT evaluation env (EvalCallback, the metadata's held_out_eval) is not in this file: it is the
@@ -50,7 +54,7 @@ from ev_gym.strict_tables import check_known_keys, dataclass_from_table
 
 CONFIG_DIR = agent_configs_dir()
 ALGOS = ("ppo", "sac")
-TOP_LEVEL = ("name", "task", "algo", "train", "env", *ALGOS)
+TOP_LEVEL = ("name", "task", "algo", "train", "env", "imitation", *ALGOS)
 # SB3 constructor arguments the training script sets itself.
 RESERVED_ALGO_KEYS = ("env", "seed", "tensorboard_log", "verbose", "_init_setup_model")
 # TOML has no None: these strings in an [algo] table mean None.
@@ -98,7 +102,10 @@ class TrainParams:
     critic_warmup: int = 0
 
     def __post_init__(self) -> None:
-        for key in ("total_timesteps", "n_envs", "n_eval_episodes", "action_repeat", "torch_threads"):
+        if int(self.total_timesteps) < 0:
+            raise ConfigError(f"[train].total_timesteps = {self.total_timesteps!r}: must be >= 0 (0 only with an "
+                              "[imitation] table: the fit to the DP optimum is the agent)")
+        for key in ("n_envs", "n_eval_episodes", "action_repeat", "torch_threads"):
             if int(getattr(self, key)) < 1:
                 raise ConfigError(f"[train].{key} = {getattr(self, key)!r}: must be >= 1")
         object.__setattr__(self, "val_temps_c", tuple(float(x) for x in self.val_temps_c))
@@ -126,6 +133,36 @@ class TrainParams:
                               "envs one by one)")
 
 
+IMITATION_SOURCES = ("dp-optimum",)   # experts an [imitation] table can clone (agents/imitation.py)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ImitationParams:
+    """The [imitation] table: behaviour cloning of the hindsight DP optimum before any RL (agents/imitation.py).
+    Demonstrations are training-cycle episodes only; the fit is selected on the validation episodes."""
+
+    source: str = "dp-optimum"         # one of IMITATION_SOURCES
+    episodes: int = 80                 # demonstration episodes (each one DP solve, ~0.3-5 s)
+    epochs: int = 30                   # passes over the (observation, action) pairs
+    batch_size: int = 2048             # pairs per gradient step
+    learning_rate: float = 1e-3        # Adam step size
+    eval_every_epochs: int = 6         # validation score every this many epochs (and after the last)
+    bound_target: float = 1.25         # a DP action at a bound (+-1: heater off, full regen) is fitted at +-this,
+    #                                    so the policy's mean, clipped to the action space, is exactly the bound
+
+    def __post_init__(self) -> None:
+        if self.source not in IMITATION_SOURCES:
+            raise ConfigError(f"[imitation].source = {self.source!r}: allowed {list(IMITATION_SOURCES)}")
+        for key in ("episodes", "epochs", "batch_size", "eval_every_epochs"):
+            value = getattr(self, key)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ConfigError(f"[imitation].{key} = {value!r}: must be an integer >= 1")
+        if not (isinstance(self.learning_rate, int | float) and 0.0 < float(self.learning_rate) < 1.0):
+            raise ConfigError(f"[imitation].learning_rate = {self.learning_rate!r}: must be in (0, 1)")
+        if not (isinstance(self.bound_target, int | float) and 1.0 <= float(self.bound_target) <= 2.0):
+            raise ConfigError(f"[imitation].bound_target = {self.bound_target!r}: must be in [1, 2]")
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class AgentConfig:
     """A whole agent file; `algo_kwargs` go to the SB3 constructor unchanged (after None mapping). `env` is the
@@ -138,6 +175,7 @@ class AgentConfig:
     env: dict[str, Any] = field(default_factory=dict)
     eval_env: dict[str, Any] = field(default_factory=dict)
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
+    imitation: ImitationParams | None = None   # the [imitation] table, None without one
     source: str = "<dict>"
     protocol_source: str = ""           # the benchmark config the env tables came from
 
@@ -149,7 +187,8 @@ class AgentConfig:
         """The file's content as plain data (for the metadata json shipped beside an agent)."""
         return {"name": self.name, "task": self.task, "algo": self.algo,
                 "train": dataclasses.asdict(self.train), "env": dict(self.env),
-                "eval_env": dict(self.eval_env), self.algo: dict(self.algo_kwargs)}
+                "eval_env": dict(self.eval_env), self.algo: dict(self.algo_kwargs),
+                **({"imitation": dataclasses.asdict(self.imitation)} if self.imitation else {})}
 
 
 def algo_class(algo: str):
@@ -197,6 +236,12 @@ def config_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> AgentCo
     if other:
         raise ConfigError(f"{origin}: table [{other[0]}] given but algo = {algo!r}")
     train = dataclass_from_table(TrainParams, data.get("train", {}), origin=origin, label="[train]")
+    imitation = (dataclass_from_table(ImitationParams, data["imitation"], origin=origin, label="[imitation]")
+                 if "imitation" in data else None)
+    if imitation is not None and algo != "ppo":
+        raise ConfigError(f"{origin}: [imitation] clones into a PPO policy; algo = {algo!r}")
+    if imitation is None and train.total_timesteps == 0:
+        raise ConfigError(f"{origin}: [train].total_timesteps = 0 trains nothing without an [imitation] table")
     algo_kwargs = _none_mapped(dict(data.get(algo, {})))
     _check_algo_kwargs(algo, algo_kwargs, origin)
     if "task" in data.get("env", {}):
@@ -206,7 +251,7 @@ def config_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> AgentCo
     eval_env = {k: v for k, v in protocol.held_out_env_kwargs(task).items() if k != "task"}
     return AgentConfig(name=str(data["name"]), task=task, algo=algo, train=train,
                        env={**env, **data.get("env", {})}, eval_env=eval_env, algo_kwargs=algo_kwargs,
-                       source=origin, protocol_source=protocol.source)
+                       imitation=imitation, source=origin, protocol_source=protocol.source)
 
 
 def available() -> list[str]:

@@ -8,6 +8,10 @@
 (`held_out_curve`, `[train].curve_temps_c`: the same held-out episodes scored at every validation evaluation and
 for the final model, scoring only, never selecting) and writes the same files.
 
+An imitation config (`[imitation]`, `[train].total_timesteps = 0`, e.g. `--config all_dp_bc`) has a curve over
+demonstrations instead: per seed, a fresh policy fitted to the first n of its DP demonstrations (agents/imitation.py),
+n at the same points of the shipped count (`[imitation].episodes`) and of `scale` x it.
+
 One run per seed trains the task's agent config (configs/agents/<task>_ppo.toml, the new vector-env path) for
 `scale` x its shipped budget (`[train].total_timesteps` decisions) and scores the current policy every
 1/`points` of the SHIPPED budget up to it, then on a log-spaced grid up to `scale` x. PPO's learning rate and clip
@@ -126,10 +130,47 @@ def learn_until_diverged(model, decisions: int) -> bool:
 
 
 def summarise(rows: pd.DataFrame) -> pd.DataFrame:
-    """Mean, std, min, max of the score over seeds at each evaluation point."""
-    grouped = rows.groupby(["task", "decisions", "env_steps", "budget_frac"])
+    """Mean, std, min, max of the score over seeds at each evaluation point (an imitation curve's points are its
+    demonstration counts: the seeds' demonstrations differ in env steps, whose mean is kept)."""
+    by_demos = "demo_episodes" in rows
+    grouped = rows.groupby(["task", "demo_episodes", "budget_frac"] if by_demos
+                           else ["task", "decisions", "env_steps", "budget_frac"])
     out = grouped["share_of_gain"].agg(["mean", "std", "min", "max", "count"]).add_prefix("share_")
-    return out.join(grouped["held_out_reward"].mean().rename("held_out_reward_mean")).reset_index()
+    out = out.join(grouped["held_out_reward"].mean().rename("held_out_reward_mean"))
+    if by_demos:
+        out = out.join(grouped["env_steps"].mean().round().astype(int))
+    return out.reset_index()
+
+
+def imitation_curve_one_seed(cfg: AgentConfig, held_out: HeldOut, refs: dict[str, float], *, scale: float,
+                             points: int) -> list[dict]:
+    """An [imitation] config's curve for one seed: a fresh policy fitted (agents/imitation.py, selected on the
+    validation episodes) to the first n of the seed's demonstrations, n at `evaluation_points` of the shipped
+    count up to scale x it; each fit scored on `held_out`."""
+    from .imitation import clone, demonstrations
+    from .validation import VectorValidation
+
+    tp, params = cfg.train, cfg.imitation
+    counts = evaluation_points(params.episodes, scale, points, 1)
+    start = time.perf_counter()
+    demos = demonstrations(cfg, max(counts), tp.seed)
+    validation, rows = VectorValidation(cfg), []
+    env, _ = training_env(cfg)
+    for n in counts:
+        model = build_model(cfg, env, seed=tp.seed)
+        clone(model.policy, demos.first(n), params, seed=tp.seed,
+              score=lambda _, m=model: float(validation.rewards(m).mean()))
+        reward = held_out.mean_reward(model)
+        rows.append({"task": cfg.task, "seed": tp.seed, "demo_episodes": n, "decisions": 0,
+                     "env_steps": demos.first(n).n_pairs, "budget_frac": n / params.episodes,
+                     "held_out_reward": reward,
+                     "share_of_gain": share_of_gain(reward, refs["stock"], refs["yardstick"]),
+                     "diverged": False, "wall_s": round(time.perf_counter() - start, 1)})
+        print(f"{cfg.name} seed {tp.seed}: {n} demonstrations, held-out reward {reward:.3f}, share "
+              f"{rows[-1]['share_of_gain']:.3f} ({rows[-1]['wall_s']:.0f} s)", flush=True)
+    env.close()
+    validation.close()
+    return rows
 
 
 def plot(summary: pd.DataFrame, refs: dict[str, float], cfg: AgentConfig, path: Path, yardstick: str) -> None:
@@ -139,7 +180,8 @@ def plot(summary: pd.DataFrame, refs: dict[str, float], cfg: AgentConfig, path: 
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    x = summary["env_steps"]
+    by_demos = "demo_episodes" in summary
+    x = summary["demo_episodes" if by_demos else "env_steps"]
     ax.plot(x, summary["share_mean"], marker="o", label=f"{cfg.name}: mean over {int(summary['share_count'].max())} "
                                                           "seeds")
     ax.fill_between(x, summary["share_min"], summary["share_max"], alpha=0.25, label="min-max over seeds")
@@ -150,9 +192,10 @@ def plot(summary: pd.DataFrame, refs: dict[str, float], cfg: AgentConfig, path: 
     ax.axhline(0.0, color="k", lw=0.8, label="stock")
     ax.axhline(share_of_gain(refs["tuned_heuristic"], refs["stock"], refs["yardstick"]), color="C2", ls="--",
                label="tuned heuristic")
-    ax.axvline(cfg.train.total_timesteps * cfg.train.action_repeat, color="grey", ls=":", label="shipped budget")
+    ax.axvline(cfg.imitation.episodes if by_demos else cfg.train.total_timesteps * cfg.train.action_repeat,
+               color="grey", ls=":", label="shipped budget")
     ax.set_xscale("log")
-    ax.set_xlabel("env steps (1 s each)")
+    ax.set_xlabel("demonstrations (DP optima of training episodes)" if by_demos else "env steps (1 s each)")
     ax.set_ylabel(f"share of the {'DP optimum' if yardstick == 'optimum' else 'tuned heuristic'}'s gain over stock")
     ax.set_title(f"{cfg.task}: held-out learning curve")
     ax.legend(fontsize=7)
@@ -171,9 +214,11 @@ def run(cfg: AgentConfig, *, seeds: list[int], scale: float, points: int, temps_
     held_out = HeldOut.build(cfg, temps_c=temps_c, cycles=cycles)
     refs = reference_rewards(cfg.task, held_out, yardstick)
     rows = []
+    one_seed = imitation_curve_one_seed if cfg.imitation is not None and not cfg.train.total_timesteps \
+        else curve_one_seed
     for seed in seeds:
-        rows += curve_one_seed(replace(cfg, train=replace(cfg.train, seed=seed)), held_out, refs, scale=scale,
-                               points=points)
+        rows += one_seed(replace(cfg, train=replace(cfg.train, seed=seed)), held_out, refs, scale=scale,
+                         points=points)
     return write(cfg, rows, refs, yardstick=yardstick, out_dir=out_dir)
 
 
@@ -196,6 +241,9 @@ def recorded_rows(cfg: AgentConfig, agents_dir: Path, held_out: HeldOut, refs: d
                               f"not the asked {held_out.labels} (env seed {held_out.env_seed}): give --temps/--cycles "
                               "as the run recorded them")
         budget, repeat = meta["config"]["train"]["total_timesteps"], meta["config"]["train"]["action_repeat"]
+        if not budget:
+            raise ConfigError(f"{path}: an imitation agent (no RL) records one held-out point, not a curve; its "
+                              "curve is over demonstrations: run without --from-agents")
         for steps, reward in zip(rec["timesteps"], rec["mean_reward"], strict=True):
             rows.append({"task": cfg.task, "seed": meta["seed"], "decisions": int(steps),
                          "env_steps": int(steps) * repeat, "budget_frac": steps / budget,

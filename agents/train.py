@@ -200,8 +200,18 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
                                             save_path=str(work / "checkpoints"), name_prefix=stem))
     model_config = model_config_record(cfg.env_kwargs())   # the file the envs were built from, before training
     start = time.perf_counter()
-    model.learn(total_timesteps=tp.total_timesteps, callback=CallbackList(callbacks), progress_bar=progress_bar,
-                tb_log_name=stem)
+    imitation = None
+    if cfg.imitation is not None:   # the fit to the DP optimum first (agents/imitation.py), then any RL
+        from .imitation import imitate
+
+        score = (lambda policy: float(val_cb.validation.rewards(acting_policy(model, cfg.task, residual)).mean())) \
+            if val_cb is not None else None
+        imitation = imitate(model, cfg, score=score)
+        if val_cb is not None:
+            val_cb.record(model, 0)   # a selection candidate like any checkpoint, at 0 decisions
+    if tp.total_timesteps:
+        model.learn(total_timesteps=tp.total_timesteps, callback=CallbackList(callbacks), progress_bar=progress_bar,
+                    tb_log_name=stem)
     wall_s = time.perf_counter() - start
     model_path = out_dir / f"{stem}.zip"
     selection = curve_record = None
@@ -245,6 +255,7 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
                           "std_reward": float(std_r)},
         "validation_selection": selection,
         "residual": residual,
+        "imitation": imitation,
         "held_out_curve": curve_record,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }

@@ -107,14 +107,18 @@ class ValidationCallback(BaseCallback):
         log_dir.mkdir(parents=True, exist_ok=True)
 
     def _on_step(self) -> bool:
-        if self.n_calls % self.every_calls:
-            return True
-        rewards = self.validation.rewards(self.acting(self.model))
+        if self.n_calls % self.every_calls == 0:
+            self.record(self.model, int(self.num_timesteps))
+        return True
+
+    def record(self, model, timesteps: int) -> None:
+        """Score `model` as an evaluation at `timesteps` decisions (a candidate for the selection; e.g. the fit to
+        the DP optimum before any RL, at 0)."""
+        rewards = self.validation.rewards(self.acting(model))
         if not self.results or rewards.mean() > max(r.mean() for r in self.results):
-            self.model.save(self.log_dir / "best_model.zip")
-        self.timesteps.append(int(self.num_timesteps))
+            model.save(self.log_dir / "best_model.zip")
+        self.timesteps.append(int(timesteps))
         self.results.append(rewards)
         if self.held_out is not None:
-            self.held_out_results.append(self.held_out.rewards(self.acting(self.model)))
+            self.held_out_results.append(self.held_out.rewards(self.acting(model)))
         np.savez(self.log_dir / "evaluations.npz", timesteps=np.array(self.timesteps), results=np.array(self.results))
-        return True

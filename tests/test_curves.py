@@ -86,3 +86,24 @@ def test_the_plot_marks_a_point_every_seed_diverged_by(tmp_path):
     curves.plot(summary, {"stock": -50.0, "tuned_heuristic": -36.0, "yardstick": -30.0}, load("all_ppo"),
                 tmp_path / "c.png", "optimum")
     assert (tmp_path / "c.png").stat().st_size > 10_000
+
+
+def test_an_imitation_curve_fits_each_point_on_a_prefix_of_the_same_demonstrations(tmp_path):
+    from dataclasses import replace
+
+    from ev_gym_agents import config as agent_config
+
+    cfg = agent_config.load("preheat_dp_bc")
+    short = {"cycle": "udds", "ambient_temp_c": -15.0, "preconditioning_s": 600.0}
+    cfg = replace(cfg, env={**cfg.env, **short}, imitation=replace(cfg.imitation, episodes=2, epochs=1),
+                  train=replace(cfg.train, val_temps_c=(-20.0,)))
+    paths = curves.run(cfg, seeds=[0], scale=2.0, points=1, temps_c=[-10.0], cycles=["us06"], yardstick="heuristic",
+                       out_dir=tmp_path / "c")
+    rows = pd.read_csv(paths["rows"])
+    assert rows["demo_episodes"].tolist() == [2, 4] and rows["budget_frac"].tolist() == [1.0, 2.0]
+    assert rows["env_steps"].tolist() == [2 * (600 + 1369), 4 * (600 + 1369)]   # one pair per second
+    assert (rows["decisions"] == 0).all() and paths["plot"].stat().st_size > 0
+    summary = pd.read_csv(paths["summary"])
+    np.testing.assert_allclose(summary["share_mean"], rows["share_of_gain"], rtol=1e-12)
+    assert curves.main(["--task", "preheat", "--config", "preheat_dp_bc", "--from-agents", str(tmp_path),
+                        "--out", str(tmp_path / "d")]) == 2   # no recorded agents there: an error, not a traceback
