@@ -153,7 +153,8 @@ def test_every_shipped_agent_was_trained_on_the_model_the_env_runs_now():
         digests = {hashlib.sha256(t.encode()).hexdigest() for t in (text, before_renames(text))}
         assert record["sha256"] in digests, agent.name   # the same bytes, or the same up to the key renames
     seeds = {name: sorted(a.seed for a in group) for name, group in find().items()}
-    for name in ("cabin-ppo", "all-ppo", "preheat-ppo", "regen_blend-ppo"):
+    for name in ("cabin-ppo", "all-ppo", "preheat-ppo", "regen_blend-ppo", "cabin-dp-bc", "all-dp-bc", "preheat-dp-bc",
+                 "regen_blend-dp-bc"):
         assert seeds.get(name) == [0, 1, 2, 3, 4], name
 
 

@@ -48,7 +48,8 @@ def test_the_machine_path_pattern_finds_what_it_is_for():
 def test_shipped_agents_name_their_configs_relative_to_the_package():
     for meta in (ROOT / "agents" / "trained").glob("*.json"):
         data = json.loads(meta.read_text())
-        assert data["config_source"] == f"configs/agents/{data['task']}_{data['algo']}.toml", meta.name
+        # the config named as the agent: all-ppo <- all_ppo.toml, all-dp-bc <- all_dp_bc.toml
+        assert data["config_source"] == f"configs/agents/{data['name'].replace('-', '_')}.toml", meta.name
         assert data["protocol_source"] == "configs/benchmark.toml", meta.name
 
 

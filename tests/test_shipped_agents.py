@@ -13,12 +13,14 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from ev_gym.benchmark import protocol  # noqa: E402
+from ev_gym.envs.env import CYCLE_SPLITS  # noqa: E402
 from ev_gym_agents import config as agent_config  # noqa: E402
 from ev_gym_agents.trained import find  # noqa: E402
 from ev_gym_agents.validation import validation_episodes  # noqa: E402
 
 SHIPPED_CONFIGS = {"regen_blend-ppo": "regen_blend_ppo", "preheat-ppo": "preheat_ppo", "cabin-ppo": "cabin_ppo",
-                   "all-ppo": "all_ppo"}
+                   "all-ppo": "all_ppo", "regen_blend-dp-bc": "regen_blend_dp_bc", "preheat-dp-bc": "preheat_dp_bc",
+                   "cabin-dp-bc": "cabin_dp_bc", "all-dp-bc": "all_dp_bc"}
 # [train] keys newer than some shipped agents
 LATER_TRAIN_KEYS = ("parallel_env", "residual_on", "residual_scale", "residual_penalty", "critic_warmup")
 FOUND = find()
@@ -54,6 +56,11 @@ def test_the_shipped_agent_is_what_the_config_trains(agent):
     assert agent.meta["vec_env"] == "project"
     assert agent.meta["env_steps"] == agent.meta["timesteps"] * cfg.train.action_repeat
     assert agent.meta["validation_selection"]["n_episodes"] == len(validation_episodes(cfg))   # selected on them
+    if cfg.imitation is not None:   # no RL: the fit to the seed's own DP demonstrations, of training cycles only
+        record = agent.meta["imitation"]
+        assert agent.meta["timesteps"] == 0 and record["n_episodes"] == cfg.imitation.episodes
+        assert {e["cycle"] for e in record["episodes"]} == set(CYCLE_SPLITS["train"])
+        assert [e["env_seed"] for e in record["episodes"]][:1] == [30_000 + 1000 * agent.seed]
 
 
 WARM_C = 25.0   # the benchmark's warm temperature: the heaters should stay off
@@ -74,4 +81,17 @@ def test_the_all_agents_are_not_worse_than_the_heuristic_when_warm():
     warm = replace(cfg, train=replace(cfg.train, val_temps_c=(WARM_C,)))
     heuristic = per_episode_rewards(builtin_policy(HEURISTIC, cfg.task), warm).mean()
     agents = [per_episode_rewards(agent.load(), warm).mean() for agent in FOUND["all-ppo"]]
+    assert np.mean(agents) >= heuristic - 0.2, (agents, heuristic)
+
+
+def test_the_imitation_agents_are_not_worse_than_the_heuristic_when_warm():
+    """The warm target on the validation episodes at 25 degC (the training cycles), as above, for all-dp-bc: the
+    clipped mean reproduces the DP's heaters off (bound_target), so nothing heats for nothing."""
+    from ev_gym.benchmark.policy_catalog import HEURISTIC, builtin_policy
+    from ev_gym_agents.validation import per_episode_rewards
+
+    cfg = agent_config.load("all_dp_bc")
+    warm = replace(cfg, train=replace(cfg.train, val_temps_c=(WARM_C,)))
+    heuristic = per_episode_rewards(builtin_policy(HEURISTIC, cfg.task), warm).mean()
+    agents = [per_episode_rewards(agent.load(), warm).mean() for agent in FOUND["all-dp-bc"]]
     assert np.mean(agents) >= heuristic - 0.2, (agents, heuristic)
