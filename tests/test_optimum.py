@@ -55,7 +55,8 @@ def test_the_oracle_shortcut_picks_what_trying_every_candidate_at_every_step_pic
 
 
 @pytest.mark.parametrize(("task", "cycle", "ambient_c", "seed"), [
-    ("preheat", "us06", -20.0, 0), ("cabin", "munich_urban", 0.0, 1), ("regen_blend", "cadc_urban", -20.0, 2),
+    ("preheat", "us06", -20.0, 0), ("cabin", "munich_urban", 0.0, 1), ("cabin", "cadc_urban", -20.0, 1),
+    ("regen_blend", "cadc_urban", -20.0, 2),
     ("regen_blend", "us06", -20.0, 0), ("regen_blend", "us06", -20.0, 1)])
 def test_halving_every_grid_moves_the_optimum_by_less_than_its_tolerance(task, cycle, ambient_c, seed):
     env = _env(task, cycle, ambient_c)

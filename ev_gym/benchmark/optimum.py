@@ -81,7 +81,7 @@ TASK_GRIDS = {
     "regen_blend": DPGrid(value_scales=REGEN_VALUE_SCALES, regen_band_k=1.0, refine_passes=3),
     "preheat": DPGrid(battery_points=33),
     "both": DPGrid(battery_points=33, value_scales=REGEN_VALUE_SCALES, refine_passes=3),
-    "cabin": DPGrid(),
+    "cabin": DPGrid(cabin_points=33, min_spacing_k=0.125),   # 17 x 0.25 K: 0.35 off its halving (cadc_urban -20)
     "all": DPGrid(battery_points=7, cabin_points=11, battery_heater_shares=(0.0, 1.0),
                   cabin_heater_shares=(0.0, 0.25, 0.5, 0.75, 1.0)),
 }
