@@ -95,3 +95,23 @@ def test_the_imitation_agents_are_not_worse_than_the_heuristic_when_warm():
     heuristic = per_episode_rewards(builtin_policy(HEURISTIC, cfg.task), warm).mean()
     agents = [per_episode_rewards(agent.load(), warm).mean() for agent in FOUND["all-dp-bc"]]
     assert np.mean(agents) >= heuristic - 0.2, (agents, heuristic)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="floor (docs/training.md, 'Imitating the DP optimum', Preheat): at 0 degC, where the DP's "
+                   "pre-heating depends on the trip to come, the MSE fit under-heats (14 Wh of battery heat before "
+                   "us06 against the heuristic's 282); 10x the demonstrations do not move it")
+def test_the_preheat_imitation_agents_reach_the_heuristic_before_us06_at_0_degc():
+    """The cold-cell target on the held-out cell that decides preheat-dp-bc's miss (us06, 0 degC, benchmark seed
+    0): the seed-mean reward within 0.2 of the tuned heuristic's."""
+    from ev_gym.benchmark.episodes import SEED_BASE, make_env, run_episode
+    from ev_gym.benchmark.policy_catalog import HEURISTIC, builtin_policy
+
+    kwargs = {**protocol.load().held_out_env_kwargs("preheat"), "cycle": "us06", "ambient_temp_c": 0.0}
+
+    def reward(policy) -> float:
+        return run_episode(policy, make_env(kwargs), seed=SEED_BASE)[0]["episode_reward"]
+
+    heuristic = reward(builtin_policy(HEURISTIC, "preheat"))
+    agents = [reward(agent.load()) for agent in FOUND["preheat-dp-bc"]]
+    assert np.mean(agents) >= heuristic - 0.2, (agents, heuristic)
