@@ -240,6 +240,9 @@ def config_from_dict(data: dict[str, Any], *, origin: str = "<dict>") -> AgentCo
                  if "imitation" in data else None)
     if imitation is not None and algo != "ppo":
         raise ConfigError(f"{origin}: [imitation] clones into a PPO policy; algo = {algo!r}")
+    if imitation is not None and train.residual_on:
+        raise ConfigError(f"{origin}: [imitation] fits env actions, a residual agent outputs corrections to "
+                          f"[train].residual_on = {train.residual_on!r}: use one or the other")
     if imitation is None and train.total_timesteps == 0:
         raise ConfigError(f"{origin}: [train].total_timesteps = 0 trains nothing without an [imitation] table")
     algo_kwargs = _none_mapped(dict(data.get(algo, {})))

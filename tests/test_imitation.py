@@ -166,4 +166,7 @@ def test_no_rl_without_imitation_and_imitation_only_into_ppo_are_config_errors()
         agent_config.config_from_dict(base)
     with pytest.raises(ConfigError, match=r"\[imitation\] clones into a PPO policy"):
         agent_config.config_from_dict({**base, "algo": "sac", "imitation": {}})
+    with pytest.raises(ConfigError, match="residual agent outputs corrections"):
+        agent_config.config_from_dict({**base, "imitation": {},
+                                       "train": {"total_timesteps": 0, "residual_on": "tuned-heuristic"}})
     assert agent_config.config_from_dict({**base, "imitation": {}}).imitation.episodes == 80
