@@ -157,12 +157,12 @@ def imitation_curve_one_seed(cfg: AgentConfig, held_out: HeldOut, refs: dict[str
     validation, rows = VectorValidation(cfg), []
     env, _ = training_env(cfg)
     for n in counts:
-        model = build_model(cfg, env, seed=tp.seed)
-        clone(model.policy, demos.first(n), params, seed=tp.seed,
+        model, subset = build_model(cfg, env, seed=tp.seed), demos.first(n)
+        clone(model.policy, subset, params, seed=tp.seed,
               score=lambda _, m=model: float(validation.rewards(m).mean()))
         reward = held_out.mean_reward(model)
         rows.append({"task": cfg.task, "seed": tp.seed, "demo_episodes": n, "decisions": 0,
-                     "env_steps": demos.first(n).n_pairs, "budget_frac": n / params.episodes,
+                     "env_steps": subset.n_pairs, "budget_frac": n / params.episodes,
                      "held_out_reward": reward,
                      "share_of_gain": share_of_gain(reward, refs["stock"], refs["yardstick"]),
                      "diverged": False, "wall_s": round(time.perf_counter() - start, 1)})

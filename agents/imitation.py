@@ -26,8 +26,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ev_gym.errors import ConfigError
-
 from .config import AgentConfig, ImitationParams
 
 DEMO_SEED_BASE = 30_000   # env seed of demonstration j of training seed s: DEMO_SEED_BASE + 1000 s + j
@@ -58,15 +56,13 @@ class Demonstrations:
 
 def demonstration_episodes(cfg: AgentConfig, n: int, seed: int) -> list[tuple[dict, int]]:
     """(gym.make kwargs, env seed) of the `n` demonstration episodes of training seed `seed` (module docstring)."""
-    from ev_gym.envs.env import CYCLE_SPLITS
+    from ev_gym.envs.env import EnvOptions
 
+    from .validation import training_cycles
+
+    names = training_cycles(cfg, "[imitation] (DP demonstrations)")
     kwargs = cfg.env_kwargs()
-    cycle = kwargs.get("cycle", "train")
-    names = list(cycle) if isinstance(cycle, list | tuple) else list(CYCLE_SPLITS.get(cycle, (cycle,)))
-    if set(names) & set(CYCLE_SPLITS["test"]):
-        raise ConfigError(f"{cfg.source}: [imitation] would solve held-out cycles "
-                          f"{sorted(set(names) & set(CYCLE_SPLITS['test']))}; train on the 'train' split")
-    ambient = kwargs.get("ambient_temp_c", 0.0)
+    ambient = kwargs.get("ambient_temp_c", EnvOptions().ambient_temp_c)   # the env's own default when unset
     lo, hi = (float(ambient[0]), float(ambient[1])) if isinstance(ambient, list | tuple) else (float(ambient),) * 2
     rng = np.random.default_rng(DEMO_SEED_BASE + seed)
     temps = rng.uniform(lo, hi, size=n)

@@ -204,7 +204,8 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     if cfg.imitation is not None:   # the fit to the DP optimum first (agents/imitation.py), then any RL
         from .imitation import imitate
 
-        score = (lambda policy: float(val_cb.validation.rewards(acting_policy(model, cfg.task, residual)).mean())) \
+        # `clone` fits model.policy in place: score the model it belongs to
+        score = (lambda _: float(val_cb.validation.rewards(acting_policy(model, cfg.task, residual)).mean())) \
             if val_cb is not None else None
         imitation = imitate(model, cfg, score=score)
         if val_cb is not None:

@@ -27,19 +27,25 @@ from .fast_predict import deterministic_actions
 VAL_SEED_BASE = 20_000   # env seed of validation episode j: VAL_SEED_BASE + j
 
 
-def validation_episodes(cfg: AgentConfig) -> list[dict[str, Any]]:
-    """gym.make kwargs of the fixed validation episodes: every TRAINING cycle x `val_temps_c`, initial SOC
-    `val_initial_soc`, the rest of the training [env] table (reward weights, ...). Never the held-out split."""
+def training_cycles(cfg: AgentConfig, purpose: str) -> list[str]:
+    """The cycle names of the config's TRAINING [env] (a split name, one cycle or a list); a ConfigError naming
+    `purpose` if any of them is a held-out cycle."""
     from ev_gym.envs.env import CYCLE_SPLITS
 
-    train_kwargs = cfg.env_kwargs()
-    cycle = train_kwargs.get("cycle", "train")
+    cycle = cfg.env_kwargs().get("cycle", "train")
     names = list(cycle) if isinstance(cycle, list | tuple) else list(CYCLE_SPLITS.get(cycle, (cycle,)))
     held_out = set(CYCLE_SPLITS["test"])
     if held_out & set(names):
-        raise ConfigError(f"{cfg.source}: validation (best-checkpoint selection) would use held-out cycles "
-                          f"{sorted(held_out & set(names))}; train on the 'train' split")
-    return [{**train_kwargs, "cycle": name, "ambient_temp_c": temp, "initial_soc": cfg.train.val_initial_soc}
+        raise ConfigError(f"{cfg.source}: {purpose} would use held-out cycles {sorted(held_out & set(names))}; "
+                          "train on the 'train' split")
+    return names
+
+
+def validation_episodes(cfg: AgentConfig) -> list[dict[str, Any]]:
+    """gym.make kwargs of the fixed validation episodes: every TRAINING cycle x `val_temps_c`, initial SOC
+    `val_initial_soc`, the rest of the training [env] table (reward weights, ...). Never the held-out split."""
+    names = training_cycles(cfg, "validation (best-checkpoint selection)")
+    return [{**cfg.env_kwargs(), "cycle": name, "ambient_temp_c": temp, "initial_soc": cfg.train.val_initial_soc}
             for name in names for temp in cfg.train.val_temps_c]
 
 
