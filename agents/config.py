@@ -100,6 +100,9 @@ class TrainParams:
     # Critic warm-up (agents/residual.py, CriticWarmup): for the first `critic_warmup` decisions only the value
     # function learns (0 = none).
     critic_warmup: int = 0
+    # Observation entries the agent is not shown (agents/hidden_observations.py: read as 0 in training, in the DP
+    # demonstrations and wherever the agent acts); names of ev_gym.envs.observation.OBS_NAMES.
+    hide_observations: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if int(self.total_timesteps) < 0:
@@ -110,6 +113,13 @@ class TrainParams:
                 raise ConfigError(f"[train].{key} = {getattr(self, key)!r}: must be >= 1")
         object.__setattr__(self, "val_temps_c", tuple(float(x) for x in self.val_temps_c))
         object.__setattr__(self, "curve_temps_c", tuple(float(x) for x in self.curve_temps_c))
+        if isinstance(self.hide_observations, str):
+            raise ConfigError(f"[train].hide_observations = {self.hide_observations!r}: must be a list of names")
+        object.__setattr__(self, "hide_observations", tuple(self.hide_observations))
+        if self.hide_observations:
+            from .hidden_observations import hidden_indices
+
+            hidden_indices(self.hide_observations)   # every name an observation entry, none twice
         if self.residual_on not in ("", *RESIDUAL_BASES):
             raise ConfigError(f"[train].residual_on = {self.residual_on!r}: allowed '' (a plain agent) or one of "
                               f"{list(RESIDUAL_BASES)}")

@@ -96,7 +96,7 @@ def curve_one_seed(cfg: AgentConfig, held_out: HeldOut, refs: dict[str, float], 
     rows, start = [], time.perf_counter()
     for decisions in evaluation_points(tp.total_timesteps, scale, points, rollout):
         finite = learn_until_diverged(model, decisions - model.num_timesteps)
-        reward = held_out.mean_reward(acting_policy(model, cfg.task, residual)) if finite else float("nan")
+        reward = held_out.mean_reward(acting_policy(model, cfg, residual)) if finite else float("nan")
         rows.append({"task": cfg.task, "seed": tp.seed, "decisions": int(model.num_timesteps),
                      "env_steps": int(model.num_timesteps) * tp.action_repeat,
                      "budget_frac": model.num_timesteps / tp.total_timesteps, "held_out_reward": reward,
@@ -159,8 +159,8 @@ def imitation_curve_one_seed(cfg: AgentConfig, held_out: HeldOut, refs: dict[str
     for n in counts:
         model, subset = build_model(cfg, env, seed=tp.seed), demos.first(n)
         clone(model.policy, subset, params, seed=tp.seed,
-              score=lambda _, m=model: float(validation.rewards(m).mean()))
-        reward = held_out.mean_reward(model)
+              score=lambda _, m=model: float(validation.rewards(acting_policy(m, cfg, None)).mean()))
+        reward = held_out.mean_reward(acting_policy(model, cfg, None))
         rows.append({"task": cfg.task, "seed": tp.seed, "demo_episodes": n, "decisions": 0,
                      "env_steps": subset.n_pairs, "budget_frac": n / params.episodes,
                      "held_out_reward": reward,

@@ -90,10 +90,14 @@ def demonstrate(env_kwargs: dict, env_seed: int) -> tuple[np.ndarray, np.ndarray
 
 
 def demonstrations(cfg: AgentConfig, n: int, seed: int) -> Demonstrations:
-    """Every demonstration of training seed `seed`, solved one after the other in this process."""
+    """Every demonstration of training seed `seed`, solved one after the other in this process; the observations
+    as the config's agent sees them (`[train].hide_observations` hidden)."""
+    from .hidden_observations import hide
+    from .train import hidden_of
+
     episodes = demonstration_episodes(cfg, n, seed)
     runs = [demonstrate(kwargs, env_seed) for kwargs, env_seed in episodes]
-    return Demonstrations(observations=np.concatenate([r[0] for r in runs]),
+    return Demonstrations(observations=hide(np.concatenate([r[0] for r in runs]), hidden_of(cfg)),
                           actions=np.concatenate([r[1] for r in runs]),
                           episode_rewards=np.array([r[2] for r in runs]),
                           episode_pairs=tuple(len(r[0]) for r in runs),

@@ -124,12 +124,26 @@ def residual_of(cfg: AgentConfig) -> dict | None:
     return residual_record(cfg.task, tp.residual_on, tp.residual_scale) if tp.residual_on else None
 
 
-def acting_policy(model, task: str, record: dict | None):
-    """What acts in the env: the model, or for a residual record (`residual_of`) the base rule plus the model's
-    correction."""
+def acting_policy(model, cfg: AgentConfig, record: dict | None):
+    """What acts in the env: the model (passed the observation with `[train].hide_observations` hidden), or for a
+    residual record (`residual_of`) the base rule (the whole observation) plus the model's correction."""
     from .residual import ResidualPolicy
 
-    return model if record is None else ResidualPolicy(model, task, record)
+    hidden = hidden_of(cfg)
+    if hidden:
+        from .hidden_observations import HiddenObservationsPolicy
+
+        model = HiddenObservationsPolicy(model, hidden)
+    return model if record is None else ResidualPolicy(model, cfg.task, record)
+
+
+def hidden_of(cfg: AgentConfig) -> tuple[int, ...]:
+    """Observation indices the config's agent is not shown (`[train].hide_observations`)."""
+    if not cfg.train.hide_observations:
+        return ()
+    from .hidden_observations import hidden_indices
+
+    return hidden_indices(cfg.train.hide_observations)
 
 
 def training_env(cfg: AgentConfig, residual: dict | None = None):
@@ -150,9 +164,21 @@ def training_env(cfg: AgentConfig, residual: dict | None = None):
         from .residual import ResidualVecEnv
 
         env = ResidualVecEnv(env, cfg.task, record, penalty=tp.residual_penalty)
+    env = hidden_view(env, cfg)
     if tp.normalize_reward:
         env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=float(cfg.algo_kwargs.get("gamma", 0.99)))
     return env, vec_kind
+
+
+def hidden_view(env, cfg: AgentConfig):
+    """`env` as the config's agent sees it: under `HiddenObservationsVecEnv` when it hides entries (above a
+    residual wrapper, whose base reads the whole observation)."""
+    hidden = hidden_of(cfg)
+    if not hidden:
+        return env
+    from .hidden_observations import HiddenObservationsVecEnv
+
+    return HiddenObservationsVecEnv(env, hidden)
 
 
 def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None,
@@ -174,6 +200,7 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
         from .residual import ResidualVecEnv
 
         eval_env = ResidualVecEnv(eval_env, cfg.task, residual)
+    eval_env = hidden_view(eval_env, cfg)
     if tp.normalize_reward:  # EvalCallback syncs normalisation stats: same wrapper, raw rewards, no updates
         eval_env = VecNormalize(eval_env, norm_obs=False, norm_reward=False, training=False)
     model = build_model(cfg, env, seed=tp.seed, tensorboard_log=tensorboard_log, verbose=verbose)
@@ -189,7 +216,7 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     if tp.val_freq:
         val_cb = ValidationCallback(VectorValidation(cfg), every_calls=max(tp.val_freq // tp.n_envs, 1),
                                     log_dir=work / "validation", held_out=curve_env,
-                                    acting=lambda m: acting_policy(m, cfg.task, residual))
+                                    acting=lambda m: acting_policy(m, cfg, residual))
         callbacks.append(val_cb)
     if tp.eval_freq:
         callbacks.append(EvalCallback(eval_env, n_eval_episodes=tp.n_eval_episodes,
@@ -205,7 +232,7 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
         from .imitation import imitate
 
         # `clone` fits model.policy in place: score the model it belongs to
-        score = (lambda _: float(val_cb.validation.rewards(acting_policy(model, cfg.task, residual)).mean())) \
+        score = (lambda _: float(val_cb.validation.rewards(acting_policy(model, cfg, residual)).mean())) \
             if val_cb is not None else None
         imitation = imitate(model, cfg, score=score)
         if val_cb is not None:
@@ -218,11 +245,11 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
     selection = curve_record = None
     if curve_env is not None:   # the curve's last point: the final model, before any selection
         curve_record = held_out_curve(val_cb, curve, final_timesteps=int(model.num_timesteps),
-                                      final_rewards=curve_env.rewards(acting_policy(model, cfg.task, residual)))
+                                      final_rewards=curve_env.rewards(acting_policy(model, cfg, residual)))
         curve_env.close()
     if val_cb is not None:
         # the final model is a candidate too: scored on the same validation episodes
-        final_r = float(val_cb.validation.rewards(acting_policy(model, cfg.task, residual)).mean())
+        final_r = float(val_cb.validation.rewards(acting_policy(model, cfg, residual)).mean())
         # a run shorter than val_freq has no validation evaluation: the final model is the only candidate
         means = [float(r.mean()) for r in val_cb.results]
         best_i = max(range(len(means)), key=means.__getitem__) if means else -1
@@ -256,6 +283,7 @@ def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None
                           "std_reward": float(std_r)},
         "validation_selection": selection,
         "residual": residual,
+        "hidden_observations": list(tp.hide_observations),   # the loader shows the agent the same view
         "imitation": imitation,
         "held_out_curve": curve_record,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

@@ -46,8 +46,9 @@ class TrainedAgent:
     def load(self):
         """The SB3 model (CPU) in `DeterministicActions` (its fast deterministic `predict(obs, state,
         episode_start, deterministic)`, SB3's result); a residual agent (metadata `residual`) in
-        `ResidualPolicy` (its base rule plus the model's correction). Loaded as data: nothing in the file is unpickled
-        (`safe_load`); a file that needs it is refused.
+        `ResidualPolicy` (its base rule plus the model's correction); an agent trained with hidden observation
+        entries (metadata `hidden_observations`) in `HiddenObservationsPolicy`. Loaded as data: nothing in the file
+        is unpickled (`safe_load`); a file that needs it is refused.
 
         Raises:
             ConfigError: naming the zip when SB3/torch are missing or the file cannot be loaded.
@@ -71,6 +72,14 @@ class TrainedAgent:
             task_env.close()
         n_model = model.observation_space.shape[-1]
         model = deterministic_actions(model)   # SB3's deterministic actions without its per-call overhead
+        hidden = self.meta.get("hidden_observations") or []
+        if hidden:   # the agent was trained without these entries: it is shown the same view
+            from .hidden_observations import HiddenObservationsPolicy, hidden_indices
+
+            where = f"{self.zip_path.with_suffix('.json')}: hidden_observations"
+            if not isinstance(hidden, list):
+                raise ConfigError(f"{where} = {hidden!r}: must be a list of observation names")
+            model = HiddenObservationsPolicy(model, hidden_indices(hidden, where))
         if self.meta.get("residual") is not None:   # a residual agent: its base rule plus its correction
             from .residual import ResidualPolicy
 

@@ -16,8 +16,10 @@ pytest.importorskip("stable_baselines3")
 
 from stable_baselines3 import PPO  # noqa: E402
 
+from ev_gym.envs.observation import OBS  # noqa: E402
 from ev_gym.errors import ConfigError  # noqa: E402
 from ev_gym_agents import config as agent_config  # noqa: E402
+from ev_gym_agents.hidden_observations import hide  # noqa: E402
 from ev_gym_agents.imitation import (  # noqa: E402
     DEMO_SEED_BASE,
     SQUASHED_TARGET_MAX,
@@ -146,8 +148,10 @@ def test_an_imitation_config_trains_records_the_fit_and_reloads_as_the_same_poli
     for suffix in (".zip", ".json"):
         shutil.copy(tmp_path / f"preheat-bc-test_s0{suffix}", agents / f"preheat-bc-test_s0{suffix}")
     loaded, _ = TrainedAgents(directory=agents).load("preheat-bc-test", 0)   # what the benchmark calls
+    assert saved["hidden_observations"] == ["progress_frac"]   # the config hides it: the loader does too
     obs = np.stack([gym.make("EVColdCycle-v0", task="preheat", **SHORT).reset(seed=s)[0] for s in range(6)])
-    expected = model.predict(obs, deterministic=True)[0]
+    obs[:, OBS.progress_frac] = np.linspace(0.0, 1.0, len(obs))
+    expected = model.predict(hide(obs, (OBS.progress_frac,)), deterministic=True)[0]
     np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], expected)
     np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], expected)   # deterministic
 

@@ -22,7 +22,8 @@ SHIPPED_CONFIGS = {"regen_blend-ppo": "regen_blend_ppo", "preheat-ppo": "preheat
                    "all-ppo": "all_ppo", "regen_blend-dp-bc": "regen_blend_dp_bc", "preheat-dp-bc": "preheat_dp_bc",
                    "cabin-dp-bc": "cabin_dp_bc", "all-dp-bc": "all_dp_bc"}
 # [train] keys newer than some shipped agents
-LATER_TRAIN_KEYS = ("parallel_env", "residual_on", "residual_scale", "residual_penalty", "critic_warmup")
+LATER_TRAIN_KEYS = ("parallel_env", "residual_on", "residual_scale", "residual_penalty", "critic_warmup",
+                    "hide_observations")
 FOUND = find()
 SHIPPED = [agent for name in SHIPPED_CONFIGS for agent in FOUND.get(name, [])]
 
@@ -97,13 +98,11 @@ def test_the_imitation_agents_are_not_worse_than_the_heuristic_when_warm():
     assert np.mean(agents) >= heuristic - 0.2, (agents, heuristic)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="floor (docs/training.md, 'Imitating the DP optimum', Preheat): at 0 degC, where the DP's "
-                   "pre-heating depends on the trip to come, the MSE fit under-heats (14 Wh of battery heat before "
-                   "us06 against the heuristic's 282); 10x the demonstrations do not move it")
 def test_the_preheat_imitation_agents_reach_the_heuristic_before_us06_at_0_degc():
-    """The cold-cell target on the held-out cell that decides preheat-dp-bc's miss (us06, 0 degC, benchmark seed
-    0): the seed-mean reward within 0.2 of the tuned heuristic's."""
+    """The cold-cell target on the held-out cell that decided the first preheat-dp-bc set's miss (us06, 0 degC,
+    benchmark seed 0): the seed-mean reward within 0.2 of the tuned heuristic's. That set saw progress_frac and
+    heated before us06 what the DP heats before hwfet, the training cycle of about its length (nothing); the
+    shipped set does not see it (`[train].hide_observations`)."""
     from ev_gym.benchmark.episodes import SEED_BASE, make_env, run_episode
     from ev_gym.benchmark.policy_catalog import HEURISTIC, builtin_policy
 
