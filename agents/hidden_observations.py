@@ -5,8 +5,8 @@ over the SB3 vector env), in the DP demonstrations it is fitted to (agents/imita
 (`HiddenObservationsPolicy`: validation, learning curves, the benchmark's loader reads the names from the agent's
 json). Why: `progress_frac` tells an agent how long the episode is before it departs (steps done / episode steps,
 the plugged window included), so a policy fitted on the four training cycles can tell them apart by their length
-and learns a per-cycle heating that does not transfer (docs/training.md, "What the observation lets an agent
-learn"). Rules and references (the tuned heuristic, a residual agent's base) see the whole observation.
+and learns a per-cycle heating that does not transfer (docs/training.md, "Imitating the DP optimum"). Rules and
+references (the tuned heuristic, a residual agent's base) see the whole observation.
 """
 
 from __future__ import annotations

@@ -51,7 +51,9 @@ def test_the_shipped_agent_is_what_the_config_trains(agent):
     # leave the training unchanged (parallel_env: the serial env's numbers, tests/test_train_vector.py)
     defaults = agent_config.TrainParams()
     for key in sorted(set(expected["train"]) - set(agent.meta["config"]["train"])):
-        assert key in LATER_TRAIN_KEYS and expected["train"][key] == getattr(defaults, key), key
+        default = getattr(defaults, key)
+        default = list(default) if isinstance(default, tuple) else default   # as the json stores it
+        assert key in LATER_TRAIN_KEYS and expected["train"][key] == default, key
         del expected["train"][key]
     assert agent.meta["config"] == expected   # tuples as the json stores them: lists
     assert agent.meta["vec_env"] == "project"
@@ -99,18 +101,21 @@ def test_the_imitation_agents_are_not_worse_than_the_heuristic_when_warm():
 
 
 def test_the_preheat_imitation_agents_reach_the_heuristic_before_us06_at_0_degc():
-    """The cold-cell target on the held-out cell that decided the first preheat-dp-bc set's miss (us06, 0 degC,
-    benchmark seed 0): the seed-mean reward within 0.2 of the tuned heuristic's. That set saw progress_frac and
-    heated before us06 what the DP heats before hwfet, the training cycle of about its length (nothing); the
-    shipped set does not see it (`[train].hide_observations`)."""
+    """The cold-cell target on the held-out cell that decided the first preheat-dp-bc set's miss (us06, 0 degC),
+    scored as the quick grid scores it: benchmark seed i runs agent seed i on env seed SEED_BASE + i (i < 3), and
+    the seed-mean reward is within 0.2 of the tuned heuristic's. The first set saw progress_frac and heated before
+    us06 what the DP heats before hwfet, the training cycle of about its length (nothing: 1.0 below the
+    heuristic); the shipped set does not see it (`[train].hide_observations`)."""
     from ev_gym.benchmark.episodes import SEED_BASE, make_env, run_episode
     from ev_gym.benchmark.policy_catalog import HEURISTIC, builtin_policy
+    from ev_gym.benchmark.protocol import QUICK_GRID
 
     kwargs = {**protocol.load().held_out_env_kwargs("preheat"), "cycle": "us06", "ambient_temp_c": 0.0}
 
-    def reward(policy) -> float:
-        return run_episode(policy, make_env(kwargs), seed=SEED_BASE)[0]["episode_reward"]
+    def reward(policy, seed: int) -> float:
+        return run_episode(policy, make_env(kwargs), seed=SEED_BASE + seed)[0]["episode_reward"]
 
-    heuristic = reward(builtin_policy(HEURISTIC, "preheat"))
-    agents = [reward(agent.load()) for agent in FOUND["preheat-dp-bc"]]
-    assert np.mean(agents) >= heuristic - 0.2, (agents, heuristic)
+    seeds = range(QUICK_GRID[1])
+    heuristic = [reward(builtin_policy(HEURISTIC, "preheat"), i) for i in seeds]
+    agents = [reward(FOUND["preheat-dp-bc"][i].load(), i) for i in seeds]
+    assert np.mean(agents) >= np.mean(heuristic) - 0.2, (agents, heuristic)
