@@ -33,6 +33,11 @@ def hidden_indices(names, where: str = "[train].hide_observations") -> tuple[int
     return tuple(out)
 
 
+def hidden_of(cfg) -> tuple[int, ...]:
+    """Observation indices an agent config's agent is not shown (`[train].hide_observations`)."""
+    return hidden_indices(cfg.train.hide_observations) if cfg.train.hide_observations else ()
+
+
 def hide(observations, indices: tuple[int, ...]) -> np.ndarray:
     """A float32 copy of `observations` (..., observation size) with the entries `indices` at HIDDEN_VALUE."""
     out = np.array(observations, dtype=np.float32, copy=True)

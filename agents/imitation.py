@@ -92,8 +92,7 @@ def demonstrate(env_kwargs: dict, env_seed: int) -> tuple[np.ndarray, np.ndarray
 def demonstrations(cfg: AgentConfig, n: int, seed: int) -> Demonstrations:
     """Every demonstration of training seed `seed`, solved one after the other in this process; the observations
     as the config's agent sees them (`[train].hide_observations` hidden)."""
-    from .hidden_observations import hide
-    from .train import hidden_of
+    from .hidden_observations import hidden_of, hide
 
     episodes = demonstration_episodes(cfg, n, seed)
     runs = [demonstrate(kwargs, env_seed) for kwargs, env_seed in episodes]

@@ -127,6 +127,7 @@ def residual_of(cfg: AgentConfig) -> dict | None:
 def acting_policy(model, cfg: AgentConfig, record: dict | None):
     """What acts in the env: the model (passed the observation with `[train].hide_observations` hidden), or for a
     residual record (`residual_of`) the base rule (the whole observation) plus the model's correction."""
+    from .hidden_observations import hidden_of
     from .residual import ResidualPolicy
 
     hidden = hidden_of(cfg)
@@ -135,15 +136,6 @@ def acting_policy(model, cfg: AgentConfig, record: dict | None):
 
         model = HiddenObservationsPolicy(model, hidden)
     return model if record is None else ResidualPolicy(model, cfg.task, record)
-
-
-def hidden_of(cfg: AgentConfig) -> tuple[int, ...]:
-    """Observation indices the config's agent is not shown (`[train].hide_observations`)."""
-    if not cfg.train.hide_observations:
-        return ()
-    from .hidden_observations import hidden_indices
-
-    return hidden_indices(cfg.train.hide_observations)
 
 
 def training_env(cfg: AgentConfig, residual: dict | None = None):
@@ -173,10 +165,11 @@ def training_env(cfg: AgentConfig, residual: dict | None = None):
 def hidden_view(env, cfg: AgentConfig):
     """`env` as the config's agent sees it: under `HiddenObservationsVecEnv` when it hides entries (above a
     residual wrapper, whose base reads the whole observation)."""
+    from .hidden_observations import HiddenObservationsVecEnv, hidden_of
+
     hidden = hidden_of(cfg)
     if not hidden:
         return env
-    from .hidden_observations import HiddenObservationsVecEnv
 
     return HiddenObservationsVecEnv(env, hidden)
 

@@ -14,6 +14,7 @@ pytest.importorskip("stable_baselines3", reason="stable-baselines3 not installed
 
 from ev_gym.envs.observation import N_OBS  # noqa: E402
 from ev_gym.errors import ConfigError  # noqa: E402
+from ev_gym_agents.hidden_observations import hidden_indices, hide  # noqa: E402
 from ev_gym_agents.trained import TRAINED_DIR, TrainedAgents, find  # noqa: E402
 
 AGENT = "preheat-ppo"
@@ -61,8 +62,10 @@ def test_shipped_agents_load_without_unpickling_and_act_as_sb3s_own_load():
         safe = group[0].load()
         trusted = PPO.load(group[0].zip_path, device="cpu")  # shipped files: trusted, the reference
         assert safe.observation_space == trusted.observation_space and safe.action_space == trusted.action_space
+        # an agent trained with hidden entries is shown them hidden (agents/hidden_observations.py)
+        seen = hide(obs, hidden_indices(group[0].meta.get("hidden_observations") or []))
         np.testing.assert_array_equal(safe.predict(obs, deterministic=True)[0],
-                                      trusted.predict(obs, deterministic=True)[0], err_msg=name)
+                                      trusted.predict(seen, deterministic=True)[0], err_msg=name)
 
 
 def test_a_pickle_payload_in_an_agent_file_never_runs(tmp_path):
