@@ -127,14 +127,11 @@ def residual_of(cfg: AgentConfig) -> dict | None:
 def acting_policy(model, cfg: AgentConfig, record: dict | None):
     """What acts in the env: the model (passed the observation with `[train].hide_observations` hidden), or for a
     residual record (`residual_of`) the base rule (the whole observation) plus the model's correction."""
-    from .hidden_observations import hidden_of
+    from .hidden_observations import HiddenObservationsPolicy, hidden_of
     from .residual import ResidualPolicy
 
     hidden = hidden_of(cfg)
-    if hidden:
-        from .hidden_observations import HiddenObservationsPolicy
-
-        model = HiddenObservationsPolicy(model, hidden)
+    model = HiddenObservationsPolicy(model, hidden) if hidden else model
     return model if record is None else ResidualPolicy(model, cfg.task, record)
 
 
@@ -168,10 +165,7 @@ def hidden_view(env, cfg: AgentConfig):
     from .hidden_observations import HiddenObservationsVecEnv, hidden_of
 
     hidden = hidden_of(cfg)
-    if not hidden:
-        return env
-
-    return HiddenObservationsVecEnv(env, hidden)
+    return HiddenObservationsVecEnv(env, hidden) if hidden else env
 
 
 def train(cfg: AgentConfig, *, out_dir: Path, tensorboard_log: str | None = None,
