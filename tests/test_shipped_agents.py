@@ -69,6 +69,17 @@ def test_the_shipped_agent_is_what_the_config_trains(agent):
 WARM_C = 25.0   # the benchmark's warm temperature: the heaters should stay off
 
 
+def _warm_validation_rewards(config_name: str, agent_name: str) -> tuple[list[float], float]:
+    """(each shipped seed's mean reward, the tuned heuristic's) on the config's validation episodes at WARM_C."""
+    from ev_gym.benchmark.policy_catalog import HEURISTIC, builtin_policy
+    from ev_gym_agents.validation import per_episode_rewards
+
+    cfg = agent_config.load(config_name)
+    warm = replace(cfg, train=replace(cfg.train, val_temps_c=(WARM_C,)))
+    heuristic = per_episode_rewards(builtin_policy(HEURISTIC, cfg.task), warm).mean()
+    return [per_episode_rewards(agent.load(), warm).mean() for agent in FOUND[agent_name]], heuristic
+
+
 @pytest.mark.xfail(strict=True, raises=AssertionError,
                    reason="floor (docs/training.md, 'The all retrain' and 'A bounded mean against the "
                    "heat-for-nothing floor'): at 25 degC every all-ppo seed heats from the grid early in the "
@@ -77,26 +88,14 @@ WARM_C = 25.0   # the benchmark's warm temperature: the heaters should stay off
 def test_the_all_agents_are_not_worse_than_the_heuristic_when_warm():
     """The warm target on the validation episodes at 25 degC (the training cycles): the seed-mean reward of
     all-ppo is within 0.2 of the tuned heuristic's (which is the stock controls there)."""
-    from ev_gym.benchmark.policy_catalog import HEURISTIC, builtin_policy
-    from ev_gym_agents.validation import per_episode_rewards
-
-    cfg = agent_config.load("all_ppo")
-    warm = replace(cfg, train=replace(cfg.train, val_temps_c=(WARM_C,)))
-    heuristic = per_episode_rewards(builtin_policy(HEURISTIC, cfg.task), warm).mean()
-    agents = [per_episode_rewards(agent.load(), warm).mean() for agent in FOUND["all-ppo"]]
+    agents, heuristic = _warm_validation_rewards("all_ppo", "all-ppo")
     assert np.mean(agents) >= heuristic - 0.2, (agents, heuristic)
 
 
 def test_the_imitation_agents_are_not_worse_than_the_heuristic_when_warm():
     """The warm target on the validation episodes at 25 degC (the training cycles), as above, for all-dp-bc: the
     clipped mean reproduces the DP's heaters off (bound_target), so nothing heats for nothing."""
-    from ev_gym.benchmark.policy_catalog import HEURISTIC, builtin_policy
-    from ev_gym_agents.validation import per_episode_rewards
-
-    cfg = agent_config.load("all_dp_bc")
-    warm = replace(cfg, train=replace(cfg.train, val_temps_c=(WARM_C,)))
-    heuristic = per_episode_rewards(builtin_policy(HEURISTIC, cfg.task), warm).mean()
-    agents = [per_episode_rewards(agent.load(), warm).mean() for agent in FOUND["all-dp-bc"]]
+    agents, heuristic = _warm_validation_rewards("all_dp_bc", "all-dp-bc")
     assert np.mean(agents) >= heuristic - 0.2, (agents, heuristic)
 
 

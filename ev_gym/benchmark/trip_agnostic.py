@@ -61,23 +61,36 @@ def choices(window_s: float, step_s: float = HEAT_STEP_S, *, with_drive_rule: bo
     return list(itertools.product(heats, (False, True) if with_drive_rule else (False,)))
 
 
-def sweep(cycles: list[str], temps_c, seeds, options: list[tuple[float, bool]]) -> tuple[np.ndarray, list]:
-    """Episode rewards (option x episode) of every option on the episodes cycle x ambient x benchmark seed of the
-    protocol's preheat task (env seed SEED_BASE + seed), and the episode keys (ambient, seed, cycle)."""
+def episode_batch(cycles: list[str], temps_c, seeds) -> tuple[object, list[dict], list]:
+    """(vector env, starts, keys) of the episodes cycle x ambient x benchmark seed of the protocol's preheat task
+    (env seed SEED_BASE + seed; `episodes.batch_env`), keys (ambient, seed, cycle)."""
     from ev_gym.benchmark import protocol
-    from ev_gym.benchmark.episodes import SEED_BASE, batch_env, run_batch_episodes
-    from ev_gym.benchmark.references import tuned_heuristic
+    from ev_gym.benchmark.episodes import SEED_BASE, batch_env
 
     keys = [(float(t), int(s), c) for t in temps_c for s in seeds for c in cycles]
     kwargs = protocol.load().env_kwargs("preheat")
     venv, starts = batch_env([{**kwargs, "cycle": c, "ambient_temp_c": t} for t, _, c in keys],
                              [SEED_BASE + s for _, s, _ in keys])
-    try:
-        rewards = np.array([run_batch_episodes(HeatBeforeDeparture(h, tuned_heuristic("preheat") if d else None),
-                                               venv, starts)[0] for h, d in options])
-    finally:
-        venv.close()
-    return rewards, keys
+    return venv, starts, keys
+
+
+def plugged_window_s(*starts: list[dict]) -> float:
+    """The plugged window (s) every episode starts with (their reset infos; the protocol's preheat task has one
+    fixed window); a ValueError when the windows differ (heat_s would not mean the same in each)."""
+    windows = {float(start["preconditioning_s"]) for group in starts for start in group}
+    if len(windows) != 1:
+        raise ValueError(f"trip_agnostic: the preheat episodes' plugged windows differ ({sorted(windows)} s); the "
+                         "heating family needs one window")
+    return windows.pop()
+
+
+def sweep(venv, starts: list[dict], options: list[tuple[float, bool]]) -> np.ndarray:
+    """Episode rewards (option x episode) of every option on the batch's episodes (`episode_batch`)."""
+    from ev_gym.benchmark.episodes import run_batch_episodes
+    from ev_gym.benchmark.references import tuned_heuristic
+
+    return np.array([run_batch_episodes(HeatBeforeDeparture(h, tuned_heuristic("preheat") if d else None), venv,
+                                        starts)[0] for h, d in options])
 
 
 def pooled_choice(rewards: np.ndarray, keys: list, ambient_c: float, seed: int) -> int:
@@ -107,10 +120,14 @@ def floor_rows(held_out: list[str], training: list[str], temps_c, seeds, step_s:
                with_drive_rule: bool = True) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(episode rows of the references and the three choices on the held-out episodes, the choices made: one row
     per (ambient, seed) with heat_s and drive rule of each pool)."""
-    options = choices(plugged_window_s(held_out + training, temps_c, seeds), step_s,
-                      with_drive_rule=with_drive_rule)
-    held, keys = sweep(held_out, temps_c, seeds, options)
-    train, train_keys = sweep(training, temps_c, seeds, options)
+    (held_env, held_starts, keys), (train_env, train_starts, train_keys) = (
+        episode_batch(cycles, temps_c, seeds) for cycles in (held_out, training))
+    try:
+        options = choices(plugged_window_s(held_starts, train_starts), step_s, with_drive_rule=with_drive_rule)
+        held, train = sweep(held_env, held_starts, options), sweep(train_env, train_starts, options)
+    finally:
+        held_env.close()
+        train_env.close()
     rows, made = reference_rows(keys), []
     for t, s in itertools.product((float(x) for x in temps_c), (int(x) for x in seeds)):
         picks = {"pooled on training": pooled_choice(train, train_keys, t, s),
@@ -121,23 +138,6 @@ def floor_rows(held_out: list[str], training: list[str], temps_c, seeds, step_s:
             rows += [_row(name, t, s, keys[j][2], held[i, j]) for name, i in picks.items()]
             rows.append(_row("per trip", t, s, keys[j][2], held[:, j].max()))
     return pd.DataFrame(rows), pd.DataFrame(made)
-
-
-def plugged_window_s(cycles: list[str], temps_c, seeds) -> float:
-    """The plugged window (s) every episode starts with (the protocol's preheat task: one fixed window); a
-    ValueError when the episodes' windows differ (the family's heat_s would not mean the same in each)."""
-    from ev_gym.benchmark import protocol
-    from ev_gym.benchmark.episodes import SEED_BASE, make_env
-
-    kwargs, windows = protocol.load().env_kwargs("preheat"), set()
-    for c, t, s in itertools.product(cycles, temps_c, seeds):
-        env = make_env({**kwargs, "cycle": c, "ambient_temp_c": float(t)})
-        windows.add(float(env.reset(seed=SEED_BASE + int(s))[1]["preconditioning_s"]))
-        env.close()
-    if len(windows) != 1:
-        raise ValueError(f"trip_agnostic: the preheat episodes' plugged windows differ ({sorted(windows)} s); the "
-                         "heating family needs one window")
-    return windows.pop()
 
 
 def _row(policy: str, ambient_c: float, seed: int, cycle: str, reward: float) -> dict:
