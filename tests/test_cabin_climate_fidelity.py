@@ -206,18 +206,13 @@ def test_a_held_out_bound_not_reached(bound, fixture, request):
 
 def _fed_errors(config: str) -> tuple[list[float], list[float]]:
     """Per held-out trip: |trip energy error| (fraction) and SOC MAE (pp), the measured HVAC channels fed instead
-    of the model's cabin, declared loads applied (docs/calibration.md section 11, "The floors that remain")."""
-    from ev_gym.measured.fidelity import energy_and_soc_errors
+    of the model's cabin, declared loads applied (`ev-gym validate --config NAME`'s floor; docs/calibration.md
+    section 11, "The floors that remain")."""
+    from ev_gym.measured.fidelity_floor import trip_floor
     from ev_gym.measured.load import load_trip
-    from ev_gym.measured.replay import replay
 
-    energy, soc = [], []
-    for name in HOLDOUT:
-        rep = replay(load_trip(name), load_model(config), declared_loads=True)
-        energy_error_frac, soc_mae_pp = energy_and_soc_errors(rep.pred, rep.meas)
-        energy.append(abs(energy_error_frac))
-        soc.append(soc_mae_pp)
-    return energy, soc
+    floors = [trip_floor(load_trip(name), load_model(config)) for name in HOLDOUT]
+    return [abs(f.fed_energy_error_frac) for f in floors], [f.fed_soc_mae_pp for f in floors]
 
 
 @pytest.mark.xfail(strict=True, reason="floor: with the measured heater and A/C fed the refit's driving physics "

@@ -4,8 +4,10 @@ Each trip is replayed with its heater and A/C channels withheld (the model's own
 draws the HVAC load) and its declared extra load (unless --no-declared-loads); one row per trip: trip-energy
 error, SOC MAE, battery temperature RMSE, pack voltage RMSE, cabin temperature RMSE, heater correlation and
 energy ratio (ev_gym/measured/fidelity.py); then the acceptance bounds on them, each with the trips that miss it
-(ev_gym/measured/fidelity_bounds.py). `--config configs/i3_tum_climate.toml`: the candidate climate logic
-(a mild-weather set-point band, the cabin start below a sensor floor; docs/calibration.md section 11).
+(ev_gym/measured/fidelity_bounds.py), each also on the floor: the trips with their measured heater and A/C fed
+(ev_gym/measured/fidelity_floor.py; a bound missed there too is missed by any climate controller).
+`--config configs/i3_tum_climate.toml`: the candidate climate logic (a mild-weather set-point band, the cabin
+start below a sensor floor; docs/calibration.md section 11).
 """
 
 from __future__ import annotations
@@ -21,13 +23,21 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from ev_gym.measured.calibrated_model import load_model
-    from ev_gym.measured.fidelity import HOLDOUT, fidelity_table, format_table
+    from ev_gym.measured.fidelity import HOLDOUT, format_table
     from ev_gym.measured.fidelity_bounds import check_bounds, format_bounds
+    from ev_gym.measured.fidelity_floor import fidelity_and_floor_table, format_floor_table
 
     model = load_model(args.config)
-    rows = fidelity_table(model, args.trips or HOLDOUT, declared_loads=not args.no_declared_loads)
+    rows, floors, missing = fidelity_and_floor_table(model, args.trips or HOLDOUT,
+                                                     declared_loads=not args.no_declared_loads)
     print(f"model: {model.config.name}")
     print(format_table(rows))
     print()
-    print(format_bounds(check_bounds(rows)))
+    if floors is None:
+        print(f"floor not computed: no measured heater or A/C channel on {', '.join(missing)}")
+    else:
+        print("The floor: the same trips with their measured heater and A/C fed (the climate controller out)")
+        print(format_floor_table(floors))
+    print()
+    print(format_bounds(check_bounds(rows, floors)))
     return 0

@@ -53,6 +53,11 @@ def _rmse(a, b) -> float:
     return float(np.sqrt(np.mean((a - b) ** 2)))
 
 
+def cabin_rmse_as_sensed_k(pred_cabin_temp_c: np.ndarray, sensor_cabin_temp_c: np.ndarray) -> float:
+    """Cabin temperature RMSE (K) of a prediction as the TUM sensor would show it, max(pred, its 10 degC floor)."""
+    return _rmse(np.maximum(pred_cabin_temp_c, CABIN_SENSOR_FLOOR_C), sensor_cabin_temp_c)
+
+
 def energy_and_soc_errors(pred: dict, meas: dict) -> tuple[float, float]:
     """(trip battery-energy error as a signed fraction of the measured, SOC mean absolute error in percentage
     points) of a replay's predicted and measured channels."""
@@ -71,7 +76,7 @@ def trip_fidelity(trip, model: CalibratedModel, *, declared_loads: bool = True) 
     energy_error_frac, soc_mae_pp = energy_and_soc_errors(pred, meas)
     cabin = None
     if meas["cabin_temp_c"] is not None:
-        cabin = _rmse(np.maximum(pred["cabin_temp_c"], CABIN_SENSOR_FLOOR_C), meas["cabin_temp_c"])
+        cabin = cabin_rmse_as_sensed_k(pred["cabin_temp_c"], meas["cabin_temp_c"])
     heater_meas = trip.withheld_value("heater")
     corr = ratio = None
     if heater_meas is not None:

@@ -3,17 +3,23 @@ that miss it.
 
 The bounds: cabin temperature RMSE <= 3 K on every trip and mean SOC MAE <= 0.3 pp (FASTSim 3 keeps a calibration
 only within these), model / measured heater energy within 0.8-1.25 where the car heated (> 0.1 kWh measured) and
-<= 0.1 kWh where it did not, every trip's |energy error| <= 8 % and the median <= 4 %. Where the shipped model
-misses one, docs/calibration.md section 11 gives the measured floor and what would move it.
+<= 0.1 kWh where it did not, every trip's |energy error| <= 8 % and the median <= 4 %.
+
+With the trips' floors (`fidelity_floor`: the measured heater and A/C fed) each bound that has one is checked again
+on them: the energy and SOC bounds on the driving physics fed the measured HVAC, the cabin bound on the cabin plant
+fed it (the heater bounds have none: there the measured heater is the input). A bound missed there too is a floor
+under any climate controller; docs/calibration.md section 11 says what each rests on and what would move it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from ev_gym.measured.fidelity import TripFidelity
+from ev_gym.measured.fidelity_floor import TripFloor
 
 HEATED_KWH = 0.1                 # a trip on which the car heated: more than this from the measured heater channel
 CABIN_RMSE_MAX_K = 3.0           # cabin temperature RMSE, every trip with a cabin sensor
@@ -26,57 +32,102 @@ FLOORS_DOC = "docs/calibration.md section 11 (the summer cabin): the measured fl
 
 @dataclass(frozen=True, slots=True)
 class BoundCheck:
-    """One bound: what it asks, what the rows give, whether it holds and the trips that miss it (with values)."""
+    """One bound: what it asks, what the rows give, whether it holds and the trips that miss it (with values);
+    `fed`: the same bound on the trips' floors (the measured HVAC fed), None where there is none or none given."""
 
     bound: str
     measured: str
     met: bool
     misses: tuple[str, ...]
+    fed: BoundCheck | None = None
 
 
 def _misses(rows, value, bad, fmt) -> tuple[str, ...]:
     return tuple(f"{r.trip} {fmt(value(r))}" for r in rows if bad(value(r)))
 
 
-def check_bounds(rows: list[TripFidelity]) -> list[BoundCheck]:
-    """Every bound on a fidelity table (trips without a cabin or heater channel are outside those bounds)."""
-    cabin = [r for r in rows if r.cabin_temp_rmse_k is not None]
+def _per_trip(bound, subset, value, bad, fmt) -> BoundCheck:
+    misses = _misses(subset, value, bad, fmt)
+    return BoundCheck(bound, f"{len(subset) - len(misses)} of {len(subset)} trips", not misses, misses)
+
+
+def _median_energy(bound, errors) -> BoundCheck:
+    median = float(np.median(np.abs(errors)))
+    return BoundCheck(bound, f"{100 * median:.1f} %", median <= ENERGY_MEDIAN_MAX_FRAC, ())
+
+
+def _mean_soc(bound, rows, soc) -> BoundCheck:
+    mean = float(np.mean([soc(r) for r in rows]))
+    worst = max(rows, key=soc)
+    met = mean <= SOC_MAE_MEAN_MAX_PP
+    return BoundCheck(bound, f"{mean:.2f} pp", met, () if met else (f"worst {worst.trip} {soc(worst):.2f} pp",))
+
+
+def check_bounds(rows: list[TripFidelity], floors: list[TripFloor] | None = None) -> list[BoundCheck]:
+    """Every bound on a fidelity table (trips without a cabin or heater channel are outside those bounds), each with
+    its check on `floors` (one per row, the same trips) where the bound has one."""
     heated = [r for r in rows if r.measured_heater_energy_kwh is not None and r.measured_heater_energy_kwh > HEATED_KWH]
     unheated = [r for r in rows if r.measured_heater_energy_kwh is not None
                 and r.measured_heater_energy_kwh <= HEATED_KWH]
-    soc = float(np.mean([r.soc_mae_pp for r in rows]))
     lo, hi = HEATER_RATIO_RANGE
+    cabin_bound = f"cabin temperature RMSE <= {CABIN_RMSE_MAX_K:g} K on every trip"
+    energy_bound = f"|energy error| <= {100 * ENERGY_ERROR_MAX_FRAC:g} % on every trip"
+    median_bound = f"median |energy error| <= {100 * ENERGY_MEDIAN_MAX_FRAC:g} %"
+    soc_bound = f"mean SOC MAE <= {SOC_MAE_MEAN_MAX_PP:g} pp"
+    cabin_k, energy_frac = (lambda v: v > CABIN_RMSE_MAX_K, lambda v: f"{v:.2f} K"), \
+        (lambda v: v > ENERGY_ERROR_MAX_FRAC, lambda v: f"{100 * v:.1f} %")
     checks = [
-        (f"cabin temperature RMSE <= {CABIN_RMSE_MAX_K:g} K on every trip", cabin, lambda r: r.cabin_temp_rmse_k,
-         lambda v: v > CABIN_RMSE_MAX_K, lambda v: f"{v:.2f} K"),
-        (f"heater energy model / measured {lo:g}-{hi:g} where the car heated (> {HEATED_KWH} kWh)", heated,
-         lambda r: r.heater_energy_ratio, lambda v: v is None or not lo <= v <= hi,
-         lambda v: "-" if v is None else f"{v:.2f}"),
-        (f"model heater energy <= {HEATED_KWH} kWh where the car did not heat", unheated,
-         lambda r: r.model_heater_energy_kwh, lambda v: v > HEATED_KWH, lambda v: f"{v:.2f} kWh"),
-        (f"|energy error| <= {100 * ENERGY_ERROR_MAX_FRAC:g} % on every trip", rows, lambda r: abs(r.energy_error_frac),
-         lambda v: v > ENERGY_ERROR_MAX_FRAC, lambda v: f"{100 * v:.1f} %"),
+        _per_trip(cabin_bound, [r for r in rows if r.cabin_temp_rmse_k is not None], lambda r: r.cabin_temp_rmse_k,
+                  *cabin_k),
+        _per_trip(f"heater energy model / measured {lo:g}-{hi:g} where the car heated (> {HEATED_KWH} kWh)", heated,
+                  lambda r: r.heater_energy_ratio, lambda v: v is None or not lo <= v <= hi,
+                  lambda v: "-" if v is None else f"{v:.2f}"),
+        _per_trip(f"model heater energy <= {HEATED_KWH} kWh where the car did not heat", unheated,
+                  lambda r: r.model_heater_energy_kwh, lambda v: v > HEATED_KWH, lambda v: f"{v:.2f} kWh"),
+        _per_trip(energy_bound, rows, lambda r: abs(r.energy_error_frac), *energy_frac),
+        _median_energy(median_bound, [r.energy_error_frac for r in rows]),
+        _mean_soc(soc_bound, rows, lambda r: r.soc_mae_pp),
     ]
-    out = []
-    for bound, subset, value, bad, fmt in checks:
-        misses = _misses(subset, value, bad, fmt)
-        out.append(BoundCheck(bound, f"{len(subset) - len(misses)} of {len(subset)} trips", not misses, misses))
-    median = float(np.median(np.abs([r.energy_error_frac for r in rows])))
-    out.append(BoundCheck(f"median |energy error| <= {100 * ENERGY_MEDIAN_MAX_FRAC:g} %", f"{100 * median:.1f} %",
-                          median <= ENERGY_MEDIAN_MAX_FRAC, ()))
-    worst = max(rows, key=lambda r: r.soc_mae_pp)
-    met = soc <= SOC_MAE_MEAN_MAX_PP
-    out.append(BoundCheck(f"mean SOC MAE <= {SOC_MAE_MEAN_MAX_PP:g} pp", f"{soc:.2f} pp", met,
-                          () if met else (f"worst {worst.trip} {worst.soc_mae_pp:.2f} pp",)))
-    return out
+    if floors is None:
+        return checks
+    if [f.trip for f in floors] != [r.trip for r in rows]:
+        raise ValueError("floors must be of the same trips as the rows, in order")
+    fed = [_per_trip(cabin_bound, [f for f in floors if f.plant_cabin_temp_rmse_k is not None],
+                     lambda f: f.plant_cabin_temp_rmse_k, *cabin_k),
+           None, None,
+           _per_trip(energy_bound, floors, lambda f: abs(f.fed_energy_error_frac), *energy_frac),
+           _median_energy(median_bound, [f.fed_energy_error_frac for f in floors]),
+           _mean_soc(soc_bound, floors, lambda f: f.fed_soc_mae_pp)]
+    return [dataclasses.replace(c, fed=f) for c, f in zip(checks, fed, strict=True)]
+
+
+def _reading(c: BoundCheck) -> str:
+    if c.met:
+        return "-"
+    if c.fed is None:
+        return "the controller's (no floor: the measured heater is its input)"
+    return "floor: missed with the measured HVAC fed too" if not c.fed.met else "the controller's: held when fed"
 
 
 def format_bounds(checks: list[BoundCheck]) -> str:
-    """Markdown table of the checks, then where the floors of the missed ones are documented."""
-    lines = ["| bound | measured | holds | trips that miss it |", "|---|---|---|---|"]
+    """Markdown table of the checks (with the floor's columns when the checks carry them), then where the floors
+    of the missed ones are documented."""
+    with_floor = any(c.fed is not None for c in checks)
+    head = "| bound | measured | holds | trips that miss it |"
+    lines = [head + (" with the measured HVAC fed | misses there | missed by |" if with_floor else ""),
+             "|---|---|---|---|" + ("---|---|---|" if with_floor else "")]
     for c in checks:
-        lines.append(f"| {c.bound} | {c.measured} | {'yes' if c.met else 'no'} | {', '.join(c.misses) or '-'} |")
+        line = f"| {c.bound} | {c.measured} | {'yes' if c.met else 'no'} | {', '.join(c.misses) or '-'} |"
+        if with_floor:
+            fed = ("- | - |" if c.fed is None else
+                   f"{c.fed.measured}{'' if c.fed.met else ' (misses)'} | {', '.join(c.fed.misses) or '-'} |")
+            line += f" {fed} {_reading(c)} |"
+        lines.append(line)
     missed = sum(not c.met for c in checks)
     lines.append("")
-    lines.append(f"{len(checks) - missed} of {len(checks)} bounds hold" + (f"; {FLOORS_DOC}" if missed else ""))
+    summary = f"{len(checks) - missed} of {len(checks)} bounds hold"
+    if with_floor:
+        floors = sum(c.fed is not None and not c.fed.met for c in checks)
+        summary += f"; {floors} missed with the measured HVAC fed as well (a floor under any climate controller)"
+    lines.append(summary + (f"; {FLOORS_DOC}" if missed else ""))
     return "\n".join(lines)

@@ -148,17 +148,29 @@ def cabin_step(cabin_temp_c: float, ambient_temp_c: float, setpoint_c: float, en
         if heater_command_w >= 0.0:
             heater_w = min(max(heater_command_w, 0.0), heater_max_w)
     heat_in = cabin_heat_in_w(heater_w, aircon_w, heater_eff_frac, aircon_cop, solar_load_w)
+    t_end, heat_loss_w, interior_end = cabin_plant_step(
+        cabin_temp_c, interior_temp_c, ambient_temp_c, heat_in, conductance_w_per_k, heat_capacity_j_per_k,
+        interior_conductance_w_per_k, interior_heat_capacity_j_per_k, dt_s)
+    return t_end, heater_w, aircon_w, heat_loss_w, interior_end
+
+
+@njit(cache=True)
+def cabin_plant_step(cabin_temp_c: float, interior_temp_c: float, ambient_temp_c: float, heat_in_w: float,
+                     conductance_w_per_k: float, heat_capacity_j_per_k: float, interior_conductance_w_per_k: float,
+                     interior_heat_capacity_j_per_k: float, dt_s: float):
+    """The plant alone over one step, for a net heat input `heat_in_w` (W, + into the air): (cabin_temp_end_c,
+    heat_loss_w, interior_temp_end_c), the mean heat lost to ambient (W, + out) closing the step's energy balance.
+    Without an interior mass (capacity 0) the interior follows the air."""
     if interior_heat_capacity_j_per_k > 0.0:
         t_end, interior_end = cabin_interior_advance_c(
-            cabin_temp_c, interior_temp_c, ambient_temp_c, heat_in, conductance_w_per_k, heat_capacity_j_per_k,
+            cabin_temp_c, interior_temp_c, ambient_temp_c, heat_in_w, conductance_w_per_k, heat_capacity_j_per_k,
             interior_conductance_w_per_k, interior_heat_capacity_j_per_k, dt_s)
         stored_w = (heat_capacity_j_per_k * (t_end - cabin_temp_c)
                     + interior_heat_capacity_j_per_k * (interior_end - interior_temp_c)) / dt_s
-        return t_end, heater_w, aircon_w, heat_in - stored_w, interior_end
-    t_end = cabin_advance_c(cabin_temp_c, ambient_temp_c, heat_in, conductance_w_per_k, heat_capacity_j_per_k,
+        return t_end, heat_in_w - stored_w, interior_end
+    t_end = cabin_advance_c(cabin_temp_c, ambient_temp_c, heat_in_w, conductance_w_per_k, heat_capacity_j_per_k,
                             dt_s)
-    heat_loss_w = heat_in - heat_capacity_j_per_k * (t_end - cabin_temp_c) / dt_s
-    return t_end, heater_w, aircon_w, heat_loss_w, t_end
+    return t_end, heat_in_w - heat_capacity_j_per_k * (t_end - cabin_temp_c) / dt_s, t_end
 
 
 @njit(cache=True)
@@ -182,6 +194,26 @@ def run_cabin(initial_cabin_temp_c: float, ambient_temp_c, setpoint_c: float, en
             STOCK_CLIMATE_W, band_k, band_ambient_min_c, reheat_frac, interior, interior_heat_capacity_j_per_k,
             interior_conductance_w_per_k)
     return temp, heater, aircon
+
+
+@njit(cache=True)
+def run_cabin_plant(initial_cabin_temp_c: float, ambient_temp_c, heater_w, aircon_w, heat_capacity_j_per_k: float,
+                    conductance_w_per_k: float, solar_load_w: float, heater_eff_frac: float, aircon_cop: float,
+                    dt_s: float, interior_heat_capacity_j_per_k: float = 0.0,
+                    interior_conductance_w_per_k: float = 0.0):
+    """The plant driven open loop by given electrical heater and A/C powers (W, per step; e.g. a trip's measured
+    channels) instead of the controller, over an ambient trace (n steps), the interior (if any) starting with the
+    air. Returns cabin_temp_c [n+1]."""
+    n = ambient_temp_c.size
+    temp = np.empty(n + 1)
+    temp[0] = initial_cabin_temp_c
+    interior = initial_cabin_temp_c
+    for k in range(n):
+        heat_in = cabin_heat_in_w(heater_w[k], aircon_w[k], heater_eff_frac, aircon_cop, solar_load_w)
+        temp[k + 1], _, interior = cabin_plant_step(
+            temp[k], interior, ambient_temp_c[k], heat_in, conductance_w_per_k, heat_capacity_j_per_k,
+            interior_conductance_w_per_k, interior_heat_capacity_j_per_k, dt_s)
+    return temp
 
 
 @njit(cache=True)
