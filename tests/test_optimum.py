@@ -127,6 +127,25 @@ def test_a_cache_entry_for_another_model_is_not_used():
     assert oc.episode_key(opt.Episode(env, 1001), opt.TASK_GRIDS["regen_blend"]) != key   # another initial SOC
 
 
+def test_a_key_ignores_an_ulp_and_sees_a_part_per_million_of_any_table_entry():
+    """The key is the same on every machine: numpy's AVX-512 and AVX2 paths differ by one ulp in some table entries
+    (the shipped cache's keys are from one, a user's machine may have the other); a real model change is seen."""
+    episode = opt.Episode(_env("regen_blend"), 1000)
+    grid = opt.TASK_GRIDS["regen_blend"]
+    key, tab = oc.episode_key(episode, grid), episode.r.tab
+    original = tab.copy()
+    try:
+        tab[1745:1774] = np.nextafter(original[1745:1774], np.inf)   # one ulp up, where the two machines differ
+        assert oc.episode_key(episode, grid) == key
+        tab[:] = np.nextafter(original, -np.inf)
+        assert oc.episode_key(episode, grid) == key
+        tab[1745] = original[1745] * (1.0 + 1e-6)
+        assert oc.episode_key(episode, grid) != key
+    finally:
+        tab[:] = original
+    assert oc.episode_key(episode, grid) == key
+
+
 @pytest.mark.slow
 def test_no_policy_scores_above_the_optimum_in_the_cold_cells_of_the_quick_grid():
     """Item 2 of issue 21 where the policies come closest to (and before the fixes of METHOD_VERSION 4 went

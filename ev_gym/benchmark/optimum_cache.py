@@ -15,6 +15,7 @@ it was built.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
 import subprocess
@@ -35,9 +36,23 @@ def cell_name(task: str, cycle: str, ambient_c: float, seed: int) -> str:
     return f"{task}|{cycle}|{float(ambient_c):g}|{int(seed)}"
 
 
+KEY_DIGITS = 10        # significant digits of every number in the key (below)
+KEY_ZERO_BELOW = 1e-12  # magnitudes below this are 0 in the key (no SI quantity of the model is that small)
+
+
+def _canonical(values) -> str:
+    """Numbers as text at KEY_DIGITS significant digits, |v| < KEY_ZERO_BELOW as 0: numpy's SIMD paths differ by an
+    ulp between machines (AVX-512 against AVX2: 17 of the 5421 table entries, 2.6e-16 relative), which must not
+    change a key."""
+    a = np.ravel(np.asarray(values, dtype=np.float64))
+    a = np.where(np.abs(a) < KEY_ZERO_BELOW, 0.0, a)
+    return ",".join(f"{v:.{KEY_DIGITS - 1}e}" for v in a.tolist())
+
+
 def episode_key(episode: opt.Episode, grid: opt.DPGrid) -> str:
     """sha256 of everything the optimum of this episode depends on (module docstring), by name where the kernel
-    has names (parameters P, run settings G, state S), so that a reordered layout keeps the key."""
+    has names (parameters P, run settings G, state S), so that a reordered layout keeps the key; every number at
+    KEY_DIGITS significant digits, so that the key is the same on every machine."""
     from ev_gym.model.layout import PARAM, S
 
     r = episode.r
@@ -46,16 +61,17 @@ def episode_key(episode: opt.Episode, grid: opt.DPGrid) -> str:
     state = opt.buffer_views(episode.w0)
     named.update({f"s.{name}": float(state.s[i]) for name, i in S._asdict().items()})
     named.update({f"ep.{name}": float(state.ep[getattr(opt.E, name)]) for name in ("n_pre", "n_drive")})
-    digest = hashlib.sha256(f"v{METHOD_VERSION} {grid!r} {sorted(named.items())!r}".encode())
-    for array in (r.tab, r.plating_temp_c, r.plating_c_rate):
-        digest.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
+    text = " ".join(f"{name}={_canonical(value)}" for name, value in sorted(named.items()))
+    grid_text = " ".join(f"{f.name}={_canonical(getattr(grid, f.name))}" for f in dataclasses.fields(grid))
+    digest = hashlib.sha256(f"v{METHOD_VERSION} {grid_text} {text}".encode())
     lo, n = int(state.ep[opt.E.offset]), episode.n_drive + 1
-    digest.update(np.ascontiguousarray(r.target_mps[lo:lo + n]).tobytes())
-    digest.update(np.ascontiguousarray(r.grade_rad[lo:lo + n]).tobytes())
+    for array in (r.tab, r.plating_temp_c, r.plating_c_rate, r.target_mps[lo:lo + n], r.grade_rad[lo:lo + n]):
+        digest.update(_canonical(array).encode())
     return digest.hexdigest()
 
 
-def rekey(path: Path = CACHE_PATH) -> int:
+def rekey(path: Path = CACHE_PATH, *, note: str = "keys recomputed, rows unchanged (a change of the key's definition)"
+          ) -> int:
     """Recompute every entry's key with `episode_key` (the rows stay): after a change of the key's definition,
     never of the model. Returns how many keys changed."""
     from ev_gym.benchmark.episodes import SEED_BASE, make_env
@@ -71,7 +87,7 @@ def rekey(path: Path = CACHE_PATH) -> int:
         entry["key"] = key
     data["provenance"].setdefault("rekeys", []).append(
         {"date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()), "git_commit": _git_commit(),
-         "keys_changed": changed, "note": "keys recomputed, rows unchanged (a change of the key's definition)"})
+         "keys_changed": changed, "note": note})
     Path(path).write_text(json.dumps(data, indent=0, separators=(",", ":")) + "\n")
     return changed
 
