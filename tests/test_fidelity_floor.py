@@ -93,7 +93,7 @@ def test_the_plant_fed_the_measured_heater_leaves_the_sunny_winter_morning_too_c
     heater energy (docs/calibration.md section 11)."""
     trip = load_trip("TripB38")
     sensor = trip.extras["cabin_temp_c"][1:]
-    assert np.mean(sensor - np.maximum(plant_cabin_temp_c(trip, load_model()), 10.0)) > CABIN_RMSE_MAX_K
+    assert np.mean(sensor - np.maximum(plant_cabin_temp_c(trip, load_model().config.cabin), 10.0)) > CABIN_RMSE_MAX_K
     floors = {f.trip: f for f in held_out[1]}
     assert floors["TripB38"].plant_cabin_temp_rmse_k > CABIN_RMSE_MAX_K
 

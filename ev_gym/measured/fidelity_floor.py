@@ -25,6 +25,7 @@ from ev_gym.measured.fidelity import HOLDOUT, TripFidelity, cabin_rmse_as_sensed
 from ev_gym.measured.load import load_trip
 from ev_gym.measured.replay import replay
 from ev_gym.model.cabin import run_cabin_plant
+from ev_gym.model.params import CabinParams
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -42,10 +43,9 @@ def _step_mean(x: np.ndarray | None, n_samples: int) -> np.ndarray:
     return np.zeros(n_samples - 1) if x is None else 0.5 * (x[:-1] + x[1:])
 
 
-def plant_cabin_temp_c(trip, model: CalibratedModel) -> np.ndarray:
-    """End-of-step cabin temperature (degC, n_steps - 1) of the config's cabin plant fed the trip's measured
-    heater and A/C electrical power."""
-    cabin = model.config.cabin
+def plant_cabin_temp_c(trip, cabin: CabinParams) -> np.ndarray:
+    """End-of-step cabin temperature (degC, n_steps - 1) of the cabin plant of `cabin` (a config's [cabin]) fed the
+    trip's measured heater and A/C electrical power (its controller fields are not read)."""
     n_steps = trip.n_steps - 1
     temp = run_cabin_plant(
         cabin_start_temp_c(trip, cabin.sensor_floor_start_frac), np.full(n_steps, float(np.mean(trip.ambient_temp_c))),
@@ -65,7 +65,7 @@ def trip_floor(trip, model: CalibratedModel, *, declared_loads: bool = True) -> 
     sensor = trip.extras.get("cabin_temp_c")
     plant = None
     if sensor is not None and model.config.cabin.enabled:
-        plant = cabin_rmse_as_sensed_k(plant_cabin_temp_c(trip, model), sensor[1:])
+        plant = cabin_rmse_as_sensed_k(plant_cabin_temp_c(trip, model.config.cabin), sensor[1:])
     return TripFloor(trip=trip.name, fed_energy_error_frac=energy_error_frac, fed_soc_mae_pp=soc_mae_pp,
                      plant_cabin_temp_rmse_k=plant)
 

@@ -20,8 +20,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ev_gym.config import load_config
-from ev_gym.measured.effects import CABIN_SENSOR_FLOOR_C, cabin_start_temp_c, setpoint_c
-from ev_gym.measured.fidelity import FIT, HOLDOUT
+from ev_gym.measured.effects import cabin_start_temp_c, setpoint_c
+from ev_gym.measured.fidelity import FIT, HOLDOUT, cabin_rmse_as_sensed_k
 from ev_gym.measured.load import load_trip
 from ev_gym.model.cabin import run_cabin
 from ev_gym.model.params import CabinParams
@@ -63,7 +63,7 @@ def cabin_rows(cabin: CabinParams, trips) -> list[CabinRow]:
             cabin.aircon_power_max_w, cabin.aircon_cop, t.dt_s, cabin.setpoint_band_k, cabin.band_ambient_min_c,
             cabin.reheat_frac, cabin.interior_heat_capacity_j_per_k, cabin.interior_conductance_w_per_k)
         cab = t.extras["cabin_temp_c"][1:]
-        rmse = float(np.sqrt(np.mean((np.maximum(temp[1:], CABIN_SENSOR_FLOOR_C) - cab) ** 2)))
+        rmse = cabin_rmse_as_sensed_k(temp[1:], cab)
         h, a = (t.withheld_value(ch) for ch in ("heater", "aircon"))
         rows.append(CabinRow(t.name, rmse, _kwh(heater, t.dt_s), _kwh(0.5 * (h[:-1] + h[1:]), t.dt_s),
                              _kwh(aircon, t.dt_s), 0.0 if a is None else _kwh(0.5 * (a[:-1] + a[1:]), t.dt_s)))
