@@ -94,6 +94,22 @@ def test_halving_the_all_grid_moves_the_optimum_by_less_than_its_tolerance():
     assert abs(scores[1] - scores[0]) < TOLERANCE_REWARD, scores
 
 
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured, not yet fixed: on munich_urban at -20 degC, seed 1, the all grid's "
+                   "11 cabin points (about 4.8 K apart over the band reachable from a -20 degC soak) leave its optimum "
+                   "at -56.00 where the cabin task's 33 points x 0.125 K give -55.30 (+0.70; the full halving of a "
+                   "21-point grid -55.13). A finer all grid costs ~3x per cell and a retrain of all-dp-bc, whose DP "
+                   "demonstrations use it (docs/benchmark.md, 'The all grid')")
+def test_the_all_grid_is_within_its_tolerance_of_the_cabin_tasks_cabin_grid_on_a_cold_long_trip():
+    env = _env("all", "munich_urban", -20.0)
+    scores = []
+    for grid in (opt.TASK_GRIDS["all"], dataclasses.replace(opt.TASK_GRIDS["all"], cabin_points=33,
+                                                            min_spacing_k=0.125)):
+        result = opt.solve(env, 1001, grid)
+        scores.append(run_episode(opt.Replay(result.actions), env, seed=1001)[0]["episode_reward"])
+    assert abs(scores[1] - scores[0]) < TOLERANCE_REWARD, scores
+
+
 def test_halved_grid_is_twice_as_fine_in_every_dimension():
     grid = opt.DPGrid(stage_s=60.0, battery_points=5, cabin_points=3, battery_heater_shares=(0.0, 0.5, 1.0))
     finer = grid.halved()
