@@ -18,7 +18,7 @@ import time
 from ev_gym.benchmark import optimum as opt
 from ev_gym.benchmark import optimum_cache as oc
 
-FIELDS = ("stage_s", "battery_points", "cabin_points", "min_spacing_k")
+FIELDS = {"stage_s": float, "battery_points": int, "cabin_points": int, "min_spacing_k": float}   # and their types
 
 
 def check_cell(job: tuple) -> tuple[tuple, float, float, float]:
@@ -43,8 +43,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ev_gym.benchmark.grid_check", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", default="all")
-    for field in FIELDS:
-        parser.add_argument("--" + field.replace("_", "-"), type=float, default=None,
+    for field, kind in FIELDS.items():
+        parser.add_argument("--" + field.replace("_", "-"), type=kind, default=None,
                             help=f"the finer grid's {field} (default: the protocol's)")
     parser.add_argument("--cycles", default=None, help="comma-separated (default: the quick grid's)")
     parser.add_argument("--temps", default=None, help="comma-separated degC (default: the quick grid's)")
@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     from ev_gym.parallel import Backend, run_map
 
-    changes = {f: (int(v) if f.endswith("points") else v) for f in FIELDS if (v := getattr(args, f)) is not None}
+    changes = {f: v for f in FIELDS if (v := getattr(args, f)) is not None}
     if not changes:
         parser.error("give at least one finer grid field (e.g. --cabin-points 33)")
     cells = [c for c in oc.grid_cells([args.task], full=False)

@@ -23,7 +23,7 @@ import numpy as np
 from ev_gym.measured.calibrated_model import CalibratedModel
 from ev_gym.measured.effects import CABIN_SENSOR_FLOOR_C
 from ev_gym.measured.load import load_trip
-from ev_gym.measured.replay import CABIN_CHANNELS, CHANNELS, replay
+from ev_gym.measured.replay import CABIN_CHANNELS, CHANNELS, replay, step_mean
 from ev_gym.measured.studies.floor_study import WINTER_FIT, WINTER_HOLDOUT
 from ev_gym.measured.studies.injection_study import SUMMER_FIT, SUMMER_HOLDOUT
 
@@ -80,7 +80,7 @@ def trip_fidelity(trip, model: CalibratedModel, *, declared_loads: bool = True) 
     heater_meas = trip.withheld_value("heater")
     corr = ratio = None
     if heater_meas is not None:
-        h_meas = 0.5 * (heater_meas[:-1] + heater_meas[1:])
+        h_meas = step_mean(heater_meas)
         h_pred = pred["cabin_heater_power_w"]
         corr = float(np.corrcoef(h_pred, h_meas)[0, 1]) if h_pred.std() > 0 and h_meas.std() > 0 else None
         ratio = float(h_pred.sum() / h_meas.sum()) if h_meas.sum() > 0 else None

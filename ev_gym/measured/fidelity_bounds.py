@@ -13,7 +13,6 @@ under any climate controller; docs/calibration.md section 11 says what each rest
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,21 +45,21 @@ def _misses(rows, value, bad, fmt) -> tuple[str, ...]:
     return tuple(f"{r.trip} {fmt(value(r))}" for r in rows if bad(value(r)))
 
 
-def _per_trip(bound, subset, value, bad, fmt) -> BoundCheck:
+def _per_trip(bound, subset, value, bad, fmt, fed=None) -> BoundCheck:
     misses = _misses(subset, value, bad, fmt)
-    return BoundCheck(bound, f"{len(subset) - len(misses)} of {len(subset)} trips", not misses, misses)
+    return BoundCheck(bound, f"{len(subset) - len(misses)} of {len(subset)} trips", not misses, misses, fed)
 
 
-def _median_energy(bound, errors) -> BoundCheck:
+def _median_energy(bound, errors, fed=None) -> BoundCheck:
     median = float(np.median(np.abs(errors)))
-    return BoundCheck(bound, f"{100 * median:.1f} %", median <= ENERGY_MEDIAN_MAX_FRAC, ())
+    return BoundCheck(bound, f"{100 * median:.1f} %", median <= ENERGY_MEDIAN_MAX_FRAC, (), fed)
 
 
-def _mean_soc(bound, rows, soc) -> BoundCheck:
+def _mean_soc(bound, rows, soc, fed=None) -> BoundCheck:
     mean = float(np.mean([soc(r) for r in rows]))
     worst = max(rows, key=soc)
     met = mean <= SOC_MAE_MEAN_MAX_PP
-    return BoundCheck(bound, f"{mean:.2f} pp", met, () if met else (f"worst {worst.trip} {soc(worst):.2f} pp",))
+    return BoundCheck(bound, f"{mean:.2f} pp", met, () if met else (f"worst {worst.trip} {soc(worst):.2f} pp",), fed)
 
 
 def check_bounds(rows: list[TripFidelity], floors: list[TripFloor] | None = None) -> list[BoundCheck]:
@@ -74,31 +73,30 @@ def check_bounds(rows: list[TripFidelity], floors: list[TripFloor] | None = None
     energy_bound = f"|energy error| <= {100 * ENERGY_ERROR_MAX_FRAC:g} % on every trip"
     median_bound = f"median |energy error| <= {100 * ENERGY_MEDIAN_MAX_FRAC:g} %"
     soc_bound = f"mean SOC MAE <= {SOC_MAE_MEAN_MAX_PP:g} pp"
+    if floors is not None and [f.trip for f in floors] != [r.trip for r in rows]:
+        raise ValueError("floors must be of the same trips as the rows, in order")
     cabin_k, energy_frac = (lambda v: v > CABIN_RMSE_MAX_K, lambda v: f"{v:.2f} K"), \
         (lambda v: v > ENERGY_ERROR_MAX_FRAC, lambda v: f"{100 * v:.1f} %")
-    checks = [
+
+    fed = {}   # bound -> its check on the floors (the bounds that have one), none without floors
+    if floors is not None:
+        fed = {cabin_bound: _per_trip(cabin_bound, [f for f in floors if f.plant_cabin_temp_rmse_k is not None],
+                                      lambda f: f.plant_cabin_temp_rmse_k, *cabin_k),
+               energy_bound: _per_trip(energy_bound, floors, lambda f: abs(f.fed_energy_error_frac), *energy_frac),
+               median_bound: _median_energy(median_bound, [f.fed_energy_error_frac for f in floors]),
+               soc_bound: _mean_soc(soc_bound, floors, lambda f: f.fed_soc_mae_pp)}
+    return [
         _per_trip(cabin_bound, [r for r in rows if r.cabin_temp_rmse_k is not None], lambda r: r.cabin_temp_rmse_k,
-                  *cabin_k),
+                  *cabin_k, fed=fed.get(cabin_bound)),
         _per_trip(f"heater energy model / measured {lo:g}-{hi:g} where the car heated (> {HEATED_KWH} kWh)", heated,
                   lambda r: r.heater_energy_ratio, lambda v: v is None or not lo <= v <= hi,
                   lambda v: "-" if v is None else f"{v:.2f}"),
         _per_trip(f"model heater energy <= {HEATED_KWH} kWh where the car did not heat", unheated,
                   lambda r: r.model_heater_energy_kwh, lambda v: v > HEATED_KWH, lambda v: f"{v:.2f} kWh"),
-        _per_trip(energy_bound, rows, lambda r: abs(r.energy_error_frac), *energy_frac),
-        _median_energy(median_bound, [r.energy_error_frac for r in rows]),
-        _mean_soc(soc_bound, rows, lambda r: r.soc_mae_pp),
+        _per_trip(energy_bound, rows, lambda r: abs(r.energy_error_frac), *energy_frac, fed=fed.get(energy_bound)),
+        _median_energy(median_bound, [r.energy_error_frac for r in rows], fed=fed.get(median_bound)),
+        _mean_soc(soc_bound, rows, lambda r: r.soc_mae_pp, fed=fed.get(soc_bound)),
     ]
-    if floors is None:
-        return checks
-    if [f.trip for f in floors] != [r.trip for r in rows]:
-        raise ValueError("floors must be of the same trips as the rows, in order")
-    fed = [_per_trip(cabin_bound, [f for f in floors if f.plant_cabin_temp_rmse_k is not None],
-                     lambda f: f.plant_cabin_temp_rmse_k, *cabin_k),
-           None, None,
-           _per_trip(energy_bound, floors, lambda f: abs(f.fed_energy_error_frac), *energy_frac),
-           _median_energy(median_bound, [f.fed_energy_error_frac for f in floors]),
-           _mean_soc(soc_bound, floors, lambda f: f.fed_soc_mae_pp)]
-    return [dataclasses.replace(c, fed=f) for c, f in zip(checks, fed, strict=True)]
 
 
 def _reading(c: BoundCheck) -> str:

@@ -23,7 +23,7 @@ from ev_gym.measured.calibrated_model import CalibratedModel
 from ev_gym.measured.effects import cabin_start_temp_c
 from ev_gym.measured.fidelity import HOLDOUT, TripFidelity, cabin_rmse_as_sensed_k, energy_and_soc_errors, trip_fidelity
 from ev_gym.measured.load import load_trip
-from ev_gym.measured.replay import replay
+from ev_gym.measured.replay import replay, step_mean
 from ev_gym.model.cabin import run_cabin_plant
 from ev_gym.model.params import CabinParams
 
@@ -38,18 +38,13 @@ class TripFloor:
     plant_cabin_temp_rmse_k: float | None  # the cabin plant fed the measured HVAC power, against the cabin sensor
 
 
-def _step_mean(x: np.ndarray | None, n_samples: int) -> np.ndarray:
-    """Per-step mean of a per-sample channel (zeros where the trip has none)."""
-    return np.zeros(n_samples - 1) if x is None else 0.5 * (x[:-1] + x[1:])
-
-
 def plant_cabin_temp_c(trip, cabin: CabinParams) -> np.ndarray:
     """End-of-step cabin temperature (degC, n_steps - 1) of the cabin plant of `cabin` (a config's [cabin]) fed the
     trip's measured heater and A/C electrical power (its controller fields are not read)."""
     n_steps = trip.n_steps - 1
     temp = run_cabin_plant(
         cabin_start_temp_c(trip, cabin.sensor_floor_start_frac), np.full(n_steps, float(np.mean(trip.ambient_temp_c))),
-        _step_mean(trip.heater_power_w, trip.n_steps), _step_mean(trip.aircon_power_w, trip.n_steps),
+        *(np.zeros(n_steps) if x is None else step_mean(x) for x in (trip.heater_power_w, trip.aircon_power_w)),
         cabin.cabin_heat_capacity_j_per_k, cabin.conductance_w_per_k, cabin.solar_load_w,
         cabin.cabin_heater_efficiency_frac, cabin.aircon_cop, trip.dt_s, cabin.interior_heat_capacity_j_per_k,
         cabin.interior_conductance_w_per_k)

@@ -49,11 +49,15 @@ PHASES = ("cruise", "acceleration", "braking")
 PHASE_ACCEL_MPS2 = 0.3
 
 
+def step_mean(x: np.ndarray | None) -> np.ndarray | None:
+    """A per-sample channel as per-step values: the mean of samples k and k+1 (None stays None)."""
+    return None if x is None else 0.5 * (x[:-1] + x[1:])
+
+
 def driving_phase(trip) -> np.ndarray:
     """Phase code (index into PHASES) of every step of `trip`."""
     accel = np.diff(trip.speed_mps) / trip.dt_s
-    p = trip.battery_power_w
-    regen = 0.5 * (p[:-1] + p[1:]) < 0.0
+    regen = step_mean(trip.battery_power_w) < 0.0
     return np.where((accel < -PHASE_ACCEL_MPS2) | regen, 2, np.where(accel > PHASE_ACCEL_MPS2, 1, 0)).astype(np.int8)
 
 
@@ -76,10 +80,8 @@ def declared_hvac_w(trip) -> np.ndarray:
 
 def measured_steps(trip) -> dict:
     """Measured channels aligned to simulator steps."""
-    def mid(x):
-        return None if x is None else 0.5 * (x[:-1] + x[1:])
-    return {"battery_power_w": mid(trip.battery_power_w), "battery_current_a": mid(trip.battery_current_a),
-            "battery_voltage_v": mid(trip.battery_voltage_v), "soc": trip.soc[1:],
+    return {"battery_power_w": step_mean(trip.battery_power_w), "battery_current_a": step_mean(trip.battery_current_a),
+            "battery_voltage_v": step_mean(trip.battery_voltage_v), "soc": trip.soc[1:],
             "battery_temp_c": None if trip.battery_temp_c is None else trip.battery_temp_c[1:],
             "cabin_temp_c": None if "cabin_temp_c" not in trip.extras else trip.extras["cabin_temp_c"][1:]}
 

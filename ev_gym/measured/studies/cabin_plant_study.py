@@ -24,6 +24,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ev_gym.config import load_config
+from ev_gym.measured.effects import setpoint_c
 from ev_gym.measured.fidelity import FIT, HOLDOUT, cabin_rmse_as_sensed_k
 from ev_gym.measured.fidelity_floor import plant_cabin_temp_c
 from ev_gym.measured.load import load_trip
@@ -63,14 +64,14 @@ def fit_plant(base: CabinParams, trips) -> CabinParams:
     return plant(base, g, 1e5 * c, q)
 
 
-def with_setpoint_offset(trips, heating_k: float, other_k: float, heating_below_c: float):
-    """The trips with their declared set-point moved by `heating_k` where the trip's mean ambient is below
-    `heating_below_c`, else by `other_k` (K): the temperature the model's controller holds."""
+def with_setpoint_offset(trips, heating_k: float, other_k: float, heating_below_c: float, default_c: float = 22.0):
+    """The trips with their set-point (`effects.setpoint_c`: declared, else `default_c`) moved by `heating_k` where
+    the trip's mean ambient is below `heating_below_c`, else by `other_k` (K): the temperature the controller holds."""
     out = []
     for t in trips:
         offset = heating_k if float(np.mean(t.ambient_temp_c)) < heating_below_c else other_k
-        out.append(dataclasses.replace(t, meta=dataclasses.replace(t.meta,
-                                                                    cabin_setpoint_c=t.meta.cabin_setpoint_c + offset)))
+        held_c = setpoint_c(t, default_c) + offset
+        out.append(dataclasses.replace(t, meta=dataclasses.replace(t.meta, cabin_setpoint_c=held_c)))
     return out
 
 

@@ -23,6 +23,7 @@ from ev_gym.config import load_config
 from ev_gym.measured.effects import cabin_start_temp_c, setpoint_c
 from ev_gym.measured.fidelity import FIT, HOLDOUT, cabin_rmse_as_sensed_k
 from ev_gym.measured.load import load_trip
+from ev_gym.measured.replay import step_mean
 from ev_gym.model.cabin import run_cabin
 from ev_gym.model.params import CabinParams
 
@@ -65,8 +66,8 @@ def cabin_rows(cabin: CabinParams, trips) -> list[CabinRow]:
         cab = t.extras["cabin_temp_c"][1:]
         rmse = cabin_rmse_as_sensed_k(temp[1:], cab)
         h, a = (t.withheld_value(ch) for ch in ("heater", "aircon"))
-        rows.append(CabinRow(t.name, rmse, _kwh(heater, t.dt_s), _kwh(0.5 * (h[:-1] + h[1:]), t.dt_s),
-                             _kwh(aircon, t.dt_s), 0.0 if a is None else _kwh(0.5 * (a[:-1] + a[1:]), t.dt_s)))
+        rows.append(CabinRow(t.name, rmse, _kwh(heater, t.dt_s), _kwh(step_mean(h), t.dt_s),
+                             _kwh(aircon, t.dt_s), 0.0 if a is None else _kwh(step_mean(a), t.dt_s)))
     return rows
 
 

@@ -18,7 +18,7 @@ import sys
 import numpy as np
 
 from ev_gym.measured.calibrated_model import CalibratedModel, load_model
-from ev_gym.measured.replay import declared_hvac_w, replay
+from ev_gym.measured.replay import declared_hvac_w, replay, step_mean
 from ev_gym.measured.residuals import pooled_rmse_w
 from ev_gym.measured.ship import WINTER
 
@@ -45,7 +45,7 @@ def features(trip, model: CalibratedModel) -> tuple[np.ndarray, np.ndarray]:
     hvac = declared_hvac_w(trip)
     cols = [trac, brake, trac**2 / 1e5, brake**2 / 1e5]
     cols += [_shift(x, s * k) for x in (trac, brake) for k in LAGS_S for s in (1, -1)]
-    cols += [speed, speed**3, 0.5 * (hvac[:-1] + hvac[1:]), np.ones_like(speed)]
+    cols += [speed, speed**3, step_mean(hvac), np.ones_like(speed)]
     return np.stack(cols, axis=1), rep.meas["battery_power_w"]
 
 
